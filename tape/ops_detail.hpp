@@ -1,0 +1,86 @@
+#pragma once
+// Helpers shared by the rule table (ops_*.cpp): shape checks, broadcasting views and the unary-op template.
+// Internal to tape/; not installed for users.
+
+#include <fmt/format.h>
+
+#include "tape/ops.hpp"
+
+namespace koop::detail {
+
+struct Shape {
+  Index rows, cols;
+};
+
+/// Shape of x, checking that x is a live handle; `op` names the caller in errors.
+template <class S>
+Shape shape(Tape<S>& t, Var<S> x, const char* op) {
+  t.check(x, op);
+  const Node<S>& n = t.node(x);
+  return {n.rows, n.cols};
+}
+
+/// The tape both operands live on (throws if they are on different tapes or empty).
+template <class S>
+Tape<S>& tape_of(Var<S> a, Var<S> b, const char* op) {
+  Tape<S>& t = a.tape();
+  t.check(b, op);
+  return t;
+}
+
+/// Result shape of broadcasting a with b; throws naming op and both shapes.
+inline Shape broadcast_shape(const char* op, Shape a, Shape b) {
+  auto dim = [&](Index x, Index y) {
+    if (x == y || y == 1) return x;
+    if (x == 1) return y;
+    throw Error(fmt::format("{}: shapes {}x{} and {}x{} do not broadcast", op, a.rows, a.cols, b.rows, b.cols));
+  };
+  return {dim(a.rows, b.rows), dim(a.cols, b.cols)};
+}
+
+/// Calls f with x as an array expression broadcast to rows x cols.
+template <class S, class F>
+void broadcast(ConstMatMap<S> x, Index rows, Index cols, F&& f) {
+  if (x.rows() == rows && x.cols() == cols)
+    f(x.array());
+  else
+    f(x.replicate(rows / x.rows(), cols / x.cols()).array());
+}
+
+/// Calls f(A, B) with a and b as array expressions broadcast to the shape of y.
+template <class S, class F>
+void broadcast2(Tape<S>& t, Var<S> a, Var<S> b, Var<S> y, F&& f) {
+  const Index r = t.val(y).rows(), c = t.val(y).cols();
+  broadcast<S>(t.val(a), r, c, [&](const auto& A) { broadcast<S>(t.val(b), r, c, [&](const auto& B) { f(A, B); }); });
+}
+
+/// dst += e summed over the axes along which dst was broadcast to e's shape.
+template <class S, class E>
+void add_reduced(MatMap<S> dst, const E& e) {
+  if (dst.rows() == e.rows() && dst.cols() == e.cols())
+    dst.array() += e;
+  else if (dst.rows() == 1 && dst.cols() == e.cols())
+    dst.array() += e.colwise().sum();
+  else if (dst.cols() == 1 && dst.rows() == e.rows())
+    dst.array() += e.rowwise().sum();
+  else
+    dst(0, 0) += e.sum();
+}
+
+/// A constant array expression with the shape of x.
+template <class S, class X>
+auto filled_like(const X& x, S v) {
+  return Eigen::Array<S, Eigen::Dynamic, Eigen::Dynamic>::Constant(x.rows(), x.cols(), v);
+}
+
+/// An elementwise op: value f(X) and derivative d(X, Y) as Eigen array expressions of the input X and output Y.
+template <class S, class F, class D>
+Var<S> unary(const char* op, Var<S> x, F f, D d) {
+  Tape<S>& t = x.tape();
+  Shape s = shape(t, x, op);
+  Var<S> y = t.make(op, s.rows, s.cols, {x});
+  t.out(y).array() = f(t.val(x).array());
+  return t.rule(y, [x, y, d](Tape<S>& t) { t.adj(x).array() += t.adj(y).array() * d(t.val(x).array(), t.val(y).array()); });
+}
+
+}  // namespace koop::detail

@@ -1,0 +1,5 @@
+find_package(CLI11 REQUIRED)
+find_package(benchmark REQUIRED)
+
+add_subdirectory(bench)
+add_subdirectory(koop)

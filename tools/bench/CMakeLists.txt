@@ -1,0 +1,4 @@
+# Benchmark suites run by `koop bench SUITE`. One file per suite; suites.cpp lists them.
+add_library(koop_bench STATIC harness.cpp suites.cpp tape_bench.cpp)
+target_link_libraries(koop_bench PUBLIC koop::tape benchmark::benchmark fmt::fmt)
+koop_target(koop_bench)

@@ -1,0 +1,15 @@
+// The list of bench suites. A new suite adds its entry here and its file to CMakeLists.txt.
+
+#include "tools/bench/harness.hpp"
+
+namespace koop::bench {
+
+int run_tape(const SuiteOptions& o);
+
+std::vector<Suite> suites() {
+  return {
+      {"tape", "per-node cost of tiny ops, guarded solves, MLP forward+backward vs hand-written Eigen", run_tape},
+  };
+}
+
+}  // namespace koop::bench

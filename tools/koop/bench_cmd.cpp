@@ -1,0 +1,50 @@
+// `koop bench SUITE`: runs one benchmark suite, prints its table and optionally writes JSON.
+
+#include <iostream>
+#include <memory>
+
+#include <fmt/format.h>
+
+#include "tape/error.hpp"
+#include "tools/bench/harness.hpp"
+#include "tools/koop/commands.hpp"
+
+namespace koop::cli {
+
+namespace {
+
+struct BenchArgs {
+  std::string suite;
+  bench::SuiteOptions options;
+  bool list = false;
+};
+
+int run_bench(const BenchArgs& a) {
+  const std::vector<bench::Suite> all = bench::suites();
+  std::string known;
+  for (const bench::Suite& s : all) known += (known.empty() ? "" : ", ") + s.name;
+  if (a.list) {
+    for (const bench::Suite& s : all) std::cout << fmt::format("{:<10} {}\n", s.name, s.description);
+    return 0;
+  }
+  if (a.suite.empty()) throw Error(fmt::format("bench: name a suite ({})", known));
+  for (const bench::Suite& s : all)
+    if (s.name == a.suite) return s.run(a.options);
+  throw Error(fmt::format("bench: unknown suite '{}' (known: {})", a.suite, known));
+}
+
+}  // namespace
+
+void add_bench(CLI::App& app, Runner& run) {
+  auto args = std::make_shared<BenchArgs>();
+  CLI::App* sub = app.add_subcommand("bench", "run a benchmark suite (koop bench --list shows them)");
+  sub->add_option("suite", args->suite, "suite to run");
+  sub->add_flag("--list", args->list, "list the suites and exit");
+  sub->add_option("--json", args->options.json_path, "also write the figures to FILE as a JSON list");
+  sub->add_option("--filter", args->options.filter, "run only cases whose name matches this regular expression");
+  sub->add_option("--min-time", args->options.min_time, "minimum seconds per case")->check(CLI::PositiveNumber);
+  sub->add_flag("--torch", args->options.torch, "also run the PyTorch side, where the suite has one");
+  sub->callback([args, &run] { run = [args] { return run_bench(*args); }; });
+}
+
+}  // namespace koop::cli

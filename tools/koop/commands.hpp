@@ -1,0 +1,18 @@
+#pragma once
+// Each `koop` subcommand adds itself to the CLI11 app and, when chosen, sets `run` to the work it does.
+
+#include <CLI/CLI.hpp>
+
+#include <functional>
+
+namespace koop::cli {
+
+/// The chosen subcommand's work; returns the exit status.
+using Runner = std::function<int()>;
+
+/// `koop gradcheck`: checks every registered op's gradient.
+void add_gradcheck(CLI::App& app, Runner& run);
+/// `koop bench SUITE`: runs a benchmark suite.
+void add_bench(CLI::App& app, Runner& run);
+
+}  // namespace koop::cli

@@ -1,0 +1,31 @@
+// The `koop` command line: one binary, one subcommand per job. Bad input is one line on stderr and exit 2.
+
+#include <iostream>
+
+#include "tape/error.hpp"
+#include "tools/koop/commands.hpp"
+
+int main(int argc, char** argv) {
+  CLI::App app{"koop: learn Koopman policies (a matrix autodiff tape, Koopman-LQR, PPO, environments)", "koop"};
+  app.require_subcommand(1, 1);
+  app.set_version_flag("--version", "koop 0.1.0");
+  koop::cli::Runner run;
+  koop::cli::add_gradcheck(app, run);
+  koop::cli::add_bench(app, run);
+  try {
+    app.parse(argc, argv);
+  } catch (const CLI::ParseError& e) {
+    if (e.get_exit_code() == 0) return app.exit(e);  // --help, --version
+    std::cerr << "koop: " << e.what() << " (koop --help lists the commands)\n";
+    return 2;
+  }
+  try {
+    return run ? run() : 2;
+  } catch (const koop::Error& e) {
+    std::cerr << "koop: " << e.what() << "\n";
+    return 2;
+  } catch (const std::exception& e) {
+    std::cerr << "koop: internal error: " << e.what() << "\n";
+    return 1;
+  }
+}

@@ -1,0 +1,34 @@
+#!/usr/bin/env bash
+# Installs the Debian packages koop needs (skipping those already present), then configures and builds.
+#   tools/setup.sh              Release build in build/
+#   tools/setup.sh --sanitize   AddressSanitizer + UBSan build in build-asan/ (optionally: targets to build)
+set -euo pipefail
+cd "$(dirname "$0")/.."
+
+packages=(build-essential cmake pkg-config libeigen3-dev libfmt-dev doctest-dev libcli11-dev libbenchmark-dev
+          libbox2d-dev libbullet-dev libtomlplusplus-dev)
+missing=()
+for p in "${packages[@]}"; do
+  dpkg-query -W -f='${Status}' "$p" 2>/dev/null | grep -q "install ok installed" || missing+=("$p")
+done
+if ((${#missing[@]})); then
+  sudo=""
+  [ "$(id -u)" -ne 0 ] && sudo=sudo
+  echo "setup: installing ${missing[*]}"
+  $sudo apt-get update -qq
+  DEBIAN_FRONTEND=noninteractive $sudo apt-get install -y -qq --no-install-recommends "${missing[@]}" >/dev/null
+fi
+
+jobs=$(nproc)
+if [ "${1:-}" = "--sanitize" ]; then
+  shift
+  cmake -S . -B build-asan -DKOOP_SANITIZE=ON -DCMAKE_BUILD_TYPE=RelWithDebInfo >/dev/null
+  if (($#)); then
+    for target in "$@"; do cmake --build build-asan -j"$jobs" --target "$target"; done
+  else
+    cmake --build build-asan -j"$jobs"
+  fi
+else
+  cmake -S . -B build -DCMAKE_BUILD_TYPE=Release >/dev/null
+  cmake --build build -j"$jobs"
+fi
