@@ -5,6 +5,7 @@
 
 #include <fmt/format.h>
 
+#include "nn/gradcheck_nn.hpp"
 #include "tape/gradcheck.hpp"
 #include "tools/bench/harness.hpp"
 #include "tools/koop/commands.hpp"
@@ -23,6 +24,7 @@ struct GradcheckArgs {
 GradcheckRegistry all_cases() {
   GradcheckRegistry r;
   register_tape_cases(r);
+  nn::register_nn_cases(r);
   return r;
 }
 

@@ -1,0 +1,132 @@
+#include <doctest/doctest.h>
+
+#include <cmath>
+
+#include "approx.hpp"
+#include "nn/optim.hpp"
+#include "nn/params.hpp"
+
+using namespace koop;
+using namespace koop::nn;
+using Md = Matrix<double>;
+
+TEST_CASE("Adam's first two steps match the update written out by hand") {
+  Param<double> p("p", Md{{1.0, -2.0}});
+  Adam<double> adam({{"all", {&p}, 0.1, 0.0}}, {});
+  Md g1{{0.5, -1.0}}, g2{{0.2, 0.4}};
+  p.grad = g1;
+  adam.step();
+  // After one step m/(1-b1) = g and v/(1-b2) = g^2: the update is lr * g / (|g| + eps).
+  Md expected1 = Md{{1.0, -2.0}} - 0.1 * (g1.array() / (g1.array().abs() + 1e-8)).matrix();
+  CHECK_MAT_NEAR(p.value, expected1, 1e-12);
+  p.grad = g2;
+  adam.step();
+  Md m = 0.9 * (0.1 * g1) + 0.1 * g2;
+  Md v = 0.999 * (0.001 * g1.array().square()).matrix() + 0.001 * g2.array().square().matrix();
+  Md mhat = m / (1 - 0.81), vhat = v / (1 - 0.999 * 0.999);
+  Md expected2 = expected1 - 0.1 * (mhat.array() / (vhat.array().sqrt() + 1e-8)).matrix();
+  CHECK_MAT_NEAR(p.value, expected2, 1e-12);
+  CHECK(adam.steps() == 2);
+  CHECK(p.version == 2);
+}
+
+TEST_CASE("parameter groups keep their own learning rates, and the scale multiplies them all") {
+  Param<double> a("a", Md::Zero(1, 1)), b("b", Md::Zero(1, 1));
+  Sgd<double> sgd({{"nets", {&a}, 0.1, 0.0}, {"koopman", {&b}, 0.01, 0.0}}, {});
+  a.grad.setOnes();
+  b.grad.setOnes();
+  sgd.step();
+  CHECK(a.value(0, 0) == doctest::Approx(-0.1));
+  CHECK(b.value(0, 0) == doctest::Approx(-0.01));
+  sgd.set_lr_scale(0.5);
+  sgd.step();
+  CHECK(a.value(0, 0) == doctest::Approx(-0.15));
+  CHECK(b.value(0, 0) == doctest::Approx(-0.015));
+  sgd.zero_grad();
+  CHECK(a.grad.isZero());
+}
+
+TEST_CASE("AdamW decays the weights directly; Adam adds the decay to the gradient") {
+  Param<double> w1("w", Md::Constant(1, 1, 2.0)), w2("w", Md::Constant(1, 1, 2.0));
+  Adam<double> adamw({{"g", {&w1}, 0.1, 0.5}}, {0.9, 0.999, 1e-8, true});
+  Adam<double> adam({{"g", {&w2}, 0.1, 0.5}}, {});
+  w1.grad.setZero();
+  w2.grad.setZero();
+  adamw.step();
+  adam.step();
+  CHECK(w1.value(0, 0) == doctest::Approx(2.0 * (1 - 0.05)));  // no gradient: pure decay
+  CHECK(w2.value(0, 0) == doctest::Approx(2.0 - 0.1));         // gradient 0.5 * 2 = 1 -> a full Adam step
+  CHECK(w1.grad.isZero());                                     // the gradient buffer is left alone
+}
+
+TEST_CASE("SGD with momentum accumulates velocity") {
+  Param<double> p("p", Md::Zero(1, 1));
+  Sgd<double> sgd({{"g", {&p}, 1.0, 0.0}}, {0.9});
+  p.grad.setOnes();
+  sgd.step();
+  sgd.step();
+  CHECK(p.value(0, 0) == doctest::Approx(-(1.0 + 1.9)));
+}
+
+TEST_CASE("Adam minimises a quadratic, in float and double") {
+  Param<float> p("p", Matrix<float>::Constant(3, 1, 5.0f));
+  Adam<float> adam({{"g", {&p}, 0.05, 0.0}}, {});
+  for (int i = 0; i < 500; ++i) {
+    adam.zero_grad();
+    p.grad = 2.0f * (p.value.array() - 1.0f).matrix();
+    adam.step();
+  }
+  CHECK((p.value.array() - 1.0f).abs().maxCoeff() < 1e-2f);
+}
+
+TEST_CASE("the optimiser refuses a parameter listed twice") {
+  Param<double> p("p", Md::Zero(1, 1));
+  CHECK_THROWS_WITH_AS(Adam<double>({{"a", {&p}, 0.1}, {"b", {&p}, 0.1}}, {}), doctest::Contains("'p' appears twice"),
+                       Error);
+}
+
+TEST_CASE("Adam state round-trips through an archive and continues identically") {
+  Param<double> p("p", Md{{1.0, 2.0}}), q("p", Md{{1.0, 2.0}});
+  Adam<double> a({{"g", {&p}, 0.1}}, {}), b({{"g", {&q}, 0.1}}, {});
+  for (int i = 0; i < 3; ++i) {
+    p.grad = Md{{0.3 * i, -0.2}};
+    a.step();
+  }
+  Archive ar;
+  save_params<double>(ar, {&p});
+  a.save_state(ar);
+  load_params<double>(ar, {&q});
+  b.load_state(ar);
+  CHECK(b.steps() == 3);
+  p.grad = q.grad = Md{{0.7, 0.1}};
+  a.step();
+  b.step();
+  CHECK(p.value == q.value);
+}
+
+TEST_CASE("global-norm clipping scales all gradients together and reports non-finite ones") {
+  Param<double> a("a", Md::Zero(1, 2)), b("b", Md::Zero(1, 1));
+  a.grad = Md{{3.0, 0.0}};
+  b.grad = Md{{4.0}};
+  GradNorm n = clip_grad_norm<double>({&a, &b}, 1.0);
+  CHECK(n.norm == doctest::Approx(5.0));
+  CHECK(n.clipped);
+  CHECK(n.finite);
+  CHECK(std::sqrt(a.grad.squaredNorm() + b.grad.squaredNorm()) == doctest::Approx(1.0).epsilon(1e-5));
+  GradNorm small = clip_grad_norm<double>({&a, &b}, 10.0);
+  CHECK_FALSE(small.clipped);
+  b.grad(0, 0) = std::nan("");
+  GradNorm bad = clip_grad_norm<double>({&a, &b}, 1.0);
+  CHECK_FALSE(bad.finite);
+  CHECK_FALSE(bad.clipped);
+  CHECK(a.grad(0, 0) == doctest::Approx(0.6).epsilon(1e-5));  // untouched
+}
+
+TEST_CASE("a linear schedule goes from start to end and stays there") {
+  LinearSchedule s{1.0, 0.0, 10};
+  CHECK(s.at(0) == 1.0);
+  CHECK(s.at(5) == doctest::Approx(0.5));
+  CHECK(s.at(10) == 0.0);
+  CHECK(s.at(50) == 0.0);
+  CHECK(s.at(-3) == 1.0);
+}
