@@ -53,6 +53,7 @@ void check(const std::vector<Param<double>*>& params, const GradFunction& f, con
   double worst_violation = -1;
   for (std::size_t k = 0; k < params.size(); ++k) {
     Param<double>& p = *params[k];
+    if (!p.requires_grad) continue;  // frozen: backward leaves it alone by design
     for (Index j = 0; j < p.value.cols(); ++j) {
       for (Index i = 0; i < p.value.rows(); ++i) {
         const double x = p.value(i, j);

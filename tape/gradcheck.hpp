@@ -36,8 +36,8 @@ struct GradcheckResult {
 using GradFunction = std::function<Var<double>(Tape<double>&)>;
 
 /// Checks d<W, f>/dp for a random seed W against central differences, for every element of every parameter;
-/// also checks that backward twice agrees and that a doubled seed doubles the gradient. Parameter values and
-/// gradients are restored afterwards.
+/// also checks that backward twice agrees and that a doubled seed doubles the gradient. Parameters with
+/// requires_grad off are skipped. Parameter values and gradients are restored afterwards.
 GradcheckResult gradcheck(const std::vector<Param<double>*>& params, const GradFunction& f,
                           const GradcheckOptions& options = {});
 

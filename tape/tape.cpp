@@ -1,5 +1,6 @@
 #include "tape/tape.hpp"
 
+#include <atomic>
 #include <cstring>
 #include <ostream>
 #include <sstream>
@@ -52,8 +53,12 @@ bool Var<S>::valid() const {
 
 // ----- Tape -----
 
+namespace {
+std::atomic<std::uint64_t> g_next_tape_uid{1};
+}
+
 template <class S>
-Tape<S>::Tape() {
+Tape<S>::Tape() : uid_(g_next_tape_uid.fetch_add(1)) {
   nodes_.reserve(256);
   inputs_.reserve(512);
   rules_.reserve(256);
@@ -114,15 +119,22 @@ Var<S> Tape<S>::make(const char* op, Index rows, Index cols, std::span<const Var
 
 template <class S>
 Var<S> Tape<S>::leaf(const Eigen::Ref<const Matrix<S>>& m, bool requires_grad) {
+  Var<S> y = leaf(m.rows(), m.cols(), requires_grad);
+  out(y) = m;
+  return done(y);
+}
+
+template <class S>
+Var<S> Tape<S>::leaf(Index rows, Index cols, bool requires_grad) {
+  if (rows < 0 || cols < 0) throw Error(fmt::format("leaf: negative shape {}x{}", rows, cols));
   Node<S> n;
   n.op = requires_grad ? "leaf" : "const";
-  n.rows = m.rows();
-  n.cols = m.cols();
+  n.rows = rows;
+  n.cols = cols;
   n.first_input = static_cast<std::uint32_t>(inputs_.size());
   n.needs_grad = requires_grad && grad_enabled_;
-  n.value = scratch(n.rows * n.cols);
-  MatMap<S>(n.value, n.rows, n.cols) = m;
-  return done(push(n));
+  n.value = scratch(rows * cols);
+  return push(n);
 }
 
 template <class S>

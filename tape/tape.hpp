@@ -148,6 +148,8 @@ class Tape {
   Var<S> constant(const Eigen::Ref<const Matrix<S>>& m);
   /// A leaf holding a copy of `m`; if requires_grad, its adjoint is readable through Var::grad().
   Var<S> leaf(const Eigen::Ref<const Matrix<S>>& m, bool requires_grad);
+  /// A rows x cols leaf whose value the caller writes through out(); for ops that copy values in without a temporary.
+  Var<S> leaf(Index rows, Index cols, bool requires_grad);
   /// A rows x cols constant filled with `v`.
   Var<S> filled(Index rows, Index cols, S v);
   /// A 1x1 constant.
@@ -168,6 +170,8 @@ class Tape {
   std::size_t size() const { return nodes_.size(); }
   /// Incremented by every reset().
   std::uint32_t generation() const { return generation_; }
+  /// A number no other tape of this process has.
+  std::uint64_t uid() const { return uid_; }
   /// False inside a NoGrad scope.
   bool grad_enabled() const { return grad_enabled_; }
   /// Enables or disables gradient recording (prefer the NoGrad guard).
@@ -249,6 +253,7 @@ class Tape {
   GuardConfig guard_;
   GuardStats stats_;
   std::uint32_t generation_ = 1;
+  std::uint64_t uid_;
   bool grad_enabled_ = true;
   bool anomaly_ = false;
 };

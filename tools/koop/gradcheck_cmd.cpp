@@ -5,6 +5,7 @@
 
 #include <fmt/format.h>
 
+#include "koopman/gradcheck_koopman.hpp"
 #include "nn/gradcheck_nn.hpp"
 #include "tape/gradcheck.hpp"
 #include "tools/bench/harness.hpp"
@@ -25,6 +26,7 @@ GradcheckRegistry all_cases() {
   GradcheckRegistry r;
   register_tape_cases(r);
   nn::register_nn_cases(r);
+  koopman::register_koopman_cases(r);
   return r;
 }
 

@@ -1,0 +1,119 @@
+#include "koopman/gradcheck_koopman.hpp"
+
+#include <functional>
+
+#include <fmt/format.h>
+
+#include "koopman/koopman_lqr.hpp"
+
+namespace koop::koopman {
+
+namespace {
+
+using K = KoopmanLqr<double>;
+using Md = Matrix<double>;
+
+/// Small sizes so that every element of every parameter is checked quickly.
+K::Def small_def() {
+  K::Def d;
+  d.state_dim = 3;
+  d.action_dim = 2;
+  d.latent_dim = 4;
+  d.horizon = 5;
+  d.phi_hidden = {8};
+  d.decoder_hidden = {8};
+  return d;
+}
+
+/// What a case differentiates: the module, a batch of transitions (x, u, x') and the tape.
+using Output = std::function<Var<double>(K&, Tape<double>&, const Transitions<double>&)>;
+
+GradcheckCase koopman_case(const std::string& name, K::Def def, Output output,
+                           std::function<void(K&)> setup = nullptr) {
+  return {name, "koopman", [name, def, output, setup](const GradcheckOptions& o) {
+            Rng rng(o.seed);
+            K policy("k", def, rng);
+            if (setup) setup(policy);
+            Param<double> x("x", rng.normal_matrix<double>(5, def.state_dim));
+            Param<double> u("u", rng.normal_matrix<double>(5, def.action_dim));
+            Param<double> xn("x_next", rng.normal_matrix<double>(5, def.state_dim));
+            nn::ParamList<double> params = policy.params();
+            params.insert(params.end(), {&x, &u, &xn});
+            GradcheckResult r = gradcheck(
+                params,
+                [&](Tape<double>& t) {
+                  Transitions<double> batch{t.param(x), t.param(u), t.param(xn)};
+                  return output(policy, t, batch);
+                },
+                o);
+            r.name = name;
+            r.shapes = fmt::format("n{} m{} k{} T{}", def.state_dim, def.action_dim, def.latent_dim, def.horizon);
+            return r;
+          }};
+}
+
+Var<double> policy_output(K& p, Tape<double>& t, const Transitions<double>& b) { return p.forward(t, b.x).u; }
+
+}  // namespace
+
+void register_koopman_cases(GradcheckRegistry& r) {
+  for (int horizon : {1, 2, 5, 20}) {
+    K::Def d = small_def();
+    d.horizon = horizon;
+    r.add(koopman_case(fmt::format("koopman.policy[T={}]", horizon), d, policy_output));
+    r.add(koopman_case(fmt::format("koopman.cost_to_go[T={}]", horizon), d,
+                       [](K& p, Tape<double>& t, const Transitions<double>& b) { return p.cost_to_go(p.forward(t, b.x)); }));
+  }
+  const K::Def d = small_def();
+  r.add(koopman_case("koopman.fit_loss", d, [](K& p, Tape<double>& t, const Transitions<double>& b) {
+    return p.fit_loss(t, b);
+  }));
+  r.add(koopman_case("koopman.recons_loss", d, [](K& p, Tape<double>& t, const Transitions<double>& b) {
+    return p.recons_loss(t, b.x);
+  }));
+  r.add(koopman_case("koopman.matrix_norm_loss", d, [](K& p, Tape<double>& t, const Transitions<double>&) {
+    return p.matrix_norm_loss(t);
+  }));
+  r.add(koopman_case("koopman.multi_step_fit_loss", d, [](K& p, Tape<double>& t, const Transitions<double>& b) {
+    return p.multi_step_fit_loss(t, {b.x, b.x_next, b.x}, {b.u, scale(b.u, -0.5)});
+  }));
+  r.add(koopman_case("koopman.total_loss", d, [](K& p, Tape<double>& t, const Transitions<double>& b) {
+    KoopmanForward<double> f = p.forward(t, b.x);
+    return add(add(mean(square(f.u)), p.fit_loss(t, b, &f)), add(p.recons_loss(t, b.x), p.matrix_norm_loss(t)));
+  }));
+
+  K::Def state_goal = d, origin = d, full_q = d, learn_r = d, ls = d;
+  state_goal.goal = GoalMode::State;
+  origin.goal = GoalMode::Origin;
+  full_q.full_q = true;
+  learn_r.learn_r = true;
+  ls.least_squares = true;
+  auto nonzero_goal = [](K& p) { p.goal.value.setConstant(0.3); };
+  r.add(koopman_case("koopman.policy[state goal]", state_goal, policy_output, nonzero_goal));
+  r.add(koopman_case("koopman.policy[latent goal]", d, policy_output, nonzero_goal));
+  r.add(koopman_case("koopman.policy[origin goal]", origin, policy_output));
+  r.add(koopman_case("koopman.policy[full Q]", full_q, policy_output, [](K& p) {
+    p.q_factor.value(2, 0) = 0.4;
+    p.q_factor.value(3, 1) = -0.3;
+  }));
+  r.add(koopman_case("koopman.policy[learned R]", learn_r, policy_output));
+  r.add(koopman_case("koopman.policy[least squares]", ls, [](K& p, Tape<double>& t, const Transitions<double>& b) {
+    return p.forward(t, b.x, &b).u;
+  }));
+  // The guarded branch: B with a zero column and a tiny R make M = B^T S B + R nearly singular.
+  r.add(koopman_case(
+      "koopman.policy[guarded solve]", d,
+      [](K& p, Tape<double>& t, const Transitions<double>& b) {
+        const auto before = t.guard_stats().regularized;
+        Var<double> u = p.forward(t, b.x).u;
+        if (t.guard_stats().regularized == before) throw Error("the Riccati guard did not engage");
+        return u;
+      },
+      [](K& p) {
+        p.b.value.col(1).setZero();
+        p.log_r.value.setConstant(-20);
+        p.guard().max_condition = 1e3;
+      }));
+}
+
+}  // namespace koop::koopman

@@ -1,0 +1,305 @@
+#include "koopman/koopman_lqr.hpp"
+
+#include <cmath>
+
+#include <fmt/format.h>
+
+namespace koop::koopman {
+
+GoalMode goal_mode_from_name(const std::string& name) {
+  if (name == "latent") return GoalMode::Latent;
+  if (name == "state") return GoalMode::State;
+  if (name == "origin") return GoalMode::Origin;
+  throw Error(fmt::format("unknown goal mode '{}' (known: latent, state, origin)", name));
+}
+
+namespace {
+
+template <class S>
+typename nn::Mlp<S>::Def mlp_def(Index in, const std::vector<Index>& hidden, Index out, nn::Activation act) {
+  typename nn::Mlp<S>::Def d;
+  d.widths.push_back(in);
+  d.widths.insert(d.widths.end(), hidden.begin(), hidden.end());
+  d.widths.push_back(out);
+  d.hidden = act;
+  return d;
+}
+
+template <class Def>
+void validate(const std::string& name, const Def& d) {
+  if (d.state_dim <= 0 || d.action_dim <= 0 || d.latent_dim <= 0)
+    throw Error(fmt::format("{}: state, action and latent sizes must be positive (got n {}, m {}, k {})", name,
+                            d.state_dim, d.action_dim, d.latent_dim));
+  if (d.horizon < 1) throw Error(fmt::format("{}: horizon {} must be at least 1", name, d.horizon));
+  if (d.least_squares && !(d.least_squares_reg > 0))
+    throw Error(fmt::format("{}: least-squares regulariser must be positive", name));
+}
+
+}  // namespace
+
+template <class S>
+KoopmanLqr<S>::KoopmanLqr(const std::string& name, const Def& def, Rng& rng) : def_(def), name_(name) {
+  validate(name, def);
+  const Index n = def.state_dim, m = def.action_dim, k = def.latent_dim;
+  phi = nn::Mlp<S>(name + ".phi", mlp_def<S>(n, def.phi_hidden, k, def.activation), rng);
+  if (def.decoder) decoder = nn::Mlp<S>(name + ".decoder", mlp_def<S>(k, def.decoder_hidden, n, def.activation), rng);
+  const double a_std = def.a_init_std < 0 ? 1.0 / std::sqrt(static_cast<double>(k)) : def.a_init_std;
+  const double b_std = def.b_init_std < 0 ? 1.0 / std::sqrt(static_cast<double>(k)) : def.b_init_std;
+  a = Param<S>(name + ".A", rng.normal_matrix<S>(k, k, a_std));
+  b = Param<S>(name + ".B", rng.normal_matrix<S>(k, m, b_std));
+  if (def.full_q)
+    q_factor = Param<S>(name + ".q_factor", Matrix<S>::Identity(k, k) * static_cast<S>(std::exp(def.log_q_init / 2)));
+  else
+    log_q = Param<S>(name + ".log_q", Matrix<S>::Constant(1, k, static_cast<S>(def.log_q_init)));
+  log_r = Param<S>(name + ".log_r", Matrix<S>::Constant(1, m, static_cast<S>(def.log_r_init)));
+  log_r.requires_grad = def.learn_r;
+  if (def.goal == GoalMode::Latent) goal = Param<S>(name + ".goal", Matrix<S>::Zero(1, k));
+  if (def.goal == GoalMode::State) goal = Param<S>(name + ".goal", Matrix<S>::Zero(1, n));
+  if (def.least_squares) {
+    ls_a_ = a.value;
+    ls_b_ = b.value;
+  }
+}
+
+template <class S>
+template <class F>
+void KoopmanLqr<S>::for_each_param(F&& f) {
+  auto mlp = [&](nn::Mlp<S>& net, bool network) {
+    for (nn::Linear<S>& l : net.layers) {
+      f(l.weight, network);
+      if (l.bias.value.size()) f(l.bias, network);
+    }
+  };
+  mlp(phi, true);
+  mlp(decoder, true);
+  if (!def_.least_squares) {
+    f(a, false);
+    f(b, false);
+  }
+  f(def_.full_q ? q_factor : log_q, false);
+  f(log_r, false);
+  if (goal.value.size()) f(goal, false);
+}
+
+template <class S>
+nn::ParamList<S> KoopmanLqr<S>::network_params() {
+  nn::ParamList<S> out;
+  for_each_param([&](Param<S>& p, bool network) {
+    if (network) out.push_back(&p);
+  });
+  return out;
+}
+
+template <class S>
+nn::ParamList<S> KoopmanLqr<S>::koopman_params() {
+  nn::ParamList<S> out;
+  for_each_param([&](Param<S>& p, bool network) {
+    if (!network) out.push_back(&p);
+  });
+  return out;
+}
+
+template <class S>
+nn::ParamList<S> KoopmanLqr<S>::params() {
+  nn::ParamList<S> out;
+  for_each_param([&](Param<S>& p, bool) { out.push_back(&p); });
+  return out;
+}
+
+// ----- the differentiable forward -----
+
+template <class S>
+Var<S> KoopmanLqr<S>::encode(Tape<S>& t, Var<S> x) {
+  if (x.cols() != def_.state_dim)
+    throw Error(fmt::format("{}: states have {} columns, the policy takes {}", name_, x.cols(), def_.state_dim));
+  return phi(t, x);
+}
+
+template <class S>
+Var<S> KoopmanLqr<S>::decode(Tape<S>& t, Var<S> z) {
+  if (decoder.layers.empty()) throw Error(fmt::format("{}: built without a decoder", name_));
+  return decoder(t, z);
+}
+
+template <class S>
+Var<S> KoopmanLqr<S>::q_matrix(Tape<S>& t) {
+  if (!def_.full_q) return diag(exp(t.param(log_q)));
+  const Index k = def_.latent_dim;
+  Var<S> lower = mul(t.param(q_factor), t.constant(Matrix<S>(Matrix<S>::Ones(k, k).template triangularView<Eigen::Lower>())));
+  return add(matmul(lower, transpose(lower)), t.constant(Matrix<S>::Identity(k, k) * static_cast<S>(1e-6)));
+}
+
+template <class S>
+Var<S> KoopmanLqr<S>::r_matrix(Tape<S>& t) {
+  return diag(exp(t.param(log_r)));
+}
+
+template <class S>
+Var<S> KoopmanLqr<S>::q_goal(Tape<S>& t, Var<S> q) {
+  switch (def_.goal) {
+    case GoalMode::Latent: return matmul(q, transpose(t.param(goal)));
+    case GoalMode::State: return matmul(q, transpose(phi(t, t.param(goal))));
+    case GoalMode::Origin: break;
+  }
+  return t.filled(def_.latent_dim, 1, S(0));
+}
+
+template <class S>
+KoopmanForward<S> KoopmanLqr<S>::lqr(Tape<S>& t, Var<S> phi_x, Var<S> av, Var<S> bv, RiccatiSolver<S>& solver) {
+  Var<S> q = q_matrix(t);
+  KoopmanForward<S> f;
+  f.phi = phi_x;
+  f.a = av;
+  f.b = bv;
+  f.lqr = solver(av, bv, q, r_matrix(t), q_goal(t, q), def_.horizon);
+  f.u = sub(transpose(f.lqr.k0), matmul(phi_x, transpose(f.lqr.K0)));
+  return f;
+}
+
+template <class S>
+KoopmanForward<S> KoopmanLqr<S>::forward(Tape<S>& t, Var<S> x, const Transitions<S>* fit_batch) {
+  Var<S> phi_x = encode(t, x);
+  if (!def_.least_squares) return lqr(t, phi_x, t.param(a), t.param(b), train_solver_);
+  if (fit_batch) {
+    auto [av, bv] = least_squares_ab(t, *fit_batch);
+    return lqr(t, phi_x, av, bv, train_solver_);
+  }
+  return lqr(t, phi_x, t.constant(ls_a_), t.constant(ls_b_), train_solver_);
+}
+
+template <class S>
+Var<S> KoopmanLqr<S>::cost_to_go(const KoopmanForward<S>& f) {
+  Var<S> quadratic = sum(mul(matmul(f.phi, f.lqr.S0), f.phi), Dim::Cols);
+  return sub(quadratic, scale(matmul(f.phi, f.lqr.s0), S(2)));
+}
+
+// ----- losses -----
+
+namespace {
+template <class S>
+void check_batch(const std::string& name, const Transitions<S>& b, Index n, Index m) {
+  if (b.x.cols() != n || b.x_next.cols() != n || b.u.cols() != m || b.x.rows() != b.u.rows() ||
+      b.x.rows() != b.x_next.rows())
+    throw Error(fmt::format("{}: transitions x {}x{}, u {}x{}, x' {}x{} do not match n {} and m {}", name, b.x.rows(),
+                            b.x.cols(), b.u.rows(), b.u.cols(), b.x_next.rows(), b.x_next.cols(), n, m));
+}
+
+/// mean over rows of the squared row norm of d.
+template <class S>
+Var<S> mean_sq_norm(Var<S> d) {
+  return scale(sum(square(d)), S(1) / static_cast<S>(d.rows()));
+}
+}  // namespace
+
+template <class S>
+Var<S> KoopmanLqr<S>::fit_loss(Tape<S>& t, const Transitions<S>& batch, const KoopmanForward<S>* f) {
+  check_batch(name_, batch, def_.state_dim, def_.action_dim);
+  Var<S> av, bv;
+  if (f) {
+    av = f->a;
+    bv = f->b;
+  } else if (def_.least_squares) {
+    av = t.constant(ls_a_);
+    bv = t.constant(ls_b_);
+  } else {
+    av = t.param(a);
+    bv = t.param(b);
+  }
+  Var<S> pred = add(matmul(encode(t, batch.x), transpose(av)), matmul(batch.u, transpose(bv)));
+  return mean_sq_norm(sub(encode(t, batch.x_next), pred));
+}
+
+template <class S>
+Var<S> KoopmanLqr<S>::recons_loss(Tape<S>& t, Var<S> x) {
+  return mean_sq_norm(sub(decode(t, encode(t, x)), x));
+}
+
+template <class S>
+Var<S> KoopmanLqr<S>::matrix_norm_loss(Tape<S>& t) {
+  return add(sqrt(sum(square(t.param(a)))), sqrt(sum(square(t.param(b)))));
+}
+
+template <class S>
+Var<S> KoopmanLqr<S>::multi_step_fit_loss(Tape<S>& t, const std::vector<Var<S>>& xs, const std::vector<Var<S>>& us) {
+  if (xs.size() < 2 || us.size() + 1 != xs.size())
+    throw Error(fmt::format("{}: multi-step fit needs H+1 states and H actions (got {} and {})", name_, xs.size(),
+                            us.size()));
+  Var<S> av = def_.least_squares ? t.constant(ls_a_) : t.param(a);
+  Var<S> bv = def_.least_squares ? t.constant(ls_b_) : t.param(b);
+  Var<S> at = transpose(av), bt = transpose(bv);
+  Var<S> z = encode(t, xs[0]);
+  Var<S> total;
+  for (std::size_t h = 0; h < us.size(); ++h) {
+    if (us[h].cols() != def_.action_dim || us[h].rows() != xs[0].rows())
+      throw Error(fmt::format("{}: action batch {} is {}x{}", name_, h, us[h].rows(), us[h].cols()));
+    z = add(matmul(z, at), matmul(us[h], bt));
+    Var<S> term = mean_sq_norm(sub(encode(t, xs[h + 1]), z));
+    total = h == 0 ? term : add(total, term);
+  }
+  return scale(total, S(1) / static_cast<S>(us.size()));
+}
+
+template <class S>
+std::pair<Var<S>, Var<S>> KoopmanLqr<S>::least_squares_ab(Tape<S>& t, const Transitions<S>& batch) {
+  check_batch(name_, batch, def_.state_dim, def_.action_dim);
+  const Index k = def_.latent_dim, m = def_.action_dim;
+  const S inv_n = S(1) / static_cast<S>(batch.x.rows());
+  Var<S> zu = concat<S>({encode(t, batch.x), batch.u}, Dim::Cols);
+  Var<S> zut = transpose(zu);
+  Var<S> gram = add(scale(matmul(zut, zu), inv_n),
+                    t.constant(Matrix<S>::Identity(k + m, k + m) * static_cast<S>(def_.least_squares_reg)));
+  Var<S> w = solve_spd(gram, scale(matmul(zut, encode(t, batch.x_next)), inv_n));  // [A^T; B^T]
+  Var<S> av = transpose(slice(w, 0, 0, k, k)), bv = transpose(slice(w, k, 0, m, k));
+  ls_a_ = av.value();
+  ls_b_ = bv.value();
+  ++ls_version_;
+  return {av, bv};
+}
+
+// ----- the real-time path -----
+
+template <class S>
+bool KoopmanLqr<S>::cache_fresh() const {
+  std::size_t i = 0;
+  bool fresh = true;
+  const_cast<KoopmanLqr*>(this)->for_each_param([&](Param<S>& p, bool) {
+    fresh = fresh && i < cache_versions_.size() && cache_versions_[i] == p.version;
+    ++i;
+  });
+  return fresh && i + 1 == cache_versions_.size() && cache_versions_[i] == ls_version_;
+}
+
+template <class S>
+void KoopmanLqr<S>::refresh() {
+  cache_tape_.reset();
+  NoGrad<S> no_grad(cache_tape_);
+  Var<S> av = cache_tape_.constant(def_.least_squares ? ls_a_ : a.value);
+  Var<S> bv = cache_tape_.constant(def_.least_squares ? ls_b_ : b.value);
+  Var<S> phi_dummy = cache_tape_.filled(1, def_.latent_dim, S(0));
+  KoopmanForward<S> f = lqr(cache_tape_, phi_dummy, av, bv, cache_solver_);
+  cache_k_ = f.lqr.K0.value();
+  cache_kff_ = f.lqr.k0.value();
+  cache_versions_.clear();
+  for_each_param([&](Param<S>& p, bool) { cache_versions_.push_back(p.version); });
+  cache_versions_.push_back(ls_version_);
+}
+
+template <class S>
+void KoopmanLqr<S>::act(std::span<const S> x, std::span<S> u) {
+  const Index n = def_.state_dim, m = def_.action_dim;
+  if (static_cast<Index>(x.size()) != n || static_cast<Index>(u.size()) != m)
+    throw Error(fmt::format("{}: act takes a state of size {} and an action of size {} (got {} and {})", name_, n, m,
+                            x.size(), u.size()));
+  Eigen::Map<const Matrix<S>> xs(x.data(), 1, n);
+  if (!xs.allFinite()) throw Error(fmt::format("{}: act got a non-finite state", name_));
+  if (!cache_fresh()) refresh();
+  const Matrix<S>& z = phi.infer(xs, act_ws_);
+  Eigen::Map<Matrix<S>> out(u.data(), 1, m);
+  out = cache_kff_.transpose();
+  out.noalias() -= z * cache_k_.transpose();
+}
+
+template class KoopmanLqr<float>;
+template class KoopmanLqr<double>;
+
+}  // namespace koop::koopman

@@ -1,0 +1,140 @@
+#pragma once
+// The Koopman LQR policy (paper Eq. 14-20, DESIGN.md section 6): an MLP observable phi lifts the state to k
+// dimensions, where phi(x') ~ A phi(x) + B u; the action is the first control of the T-step LQR in that space,
+// u = -K0 phi(x) + k0. Everything is differentiable; the real-time path caches K0 and k0 and runs phi alone.
+
+#include <span>
+#include <string>
+#include <vector>
+
+#include "koopman/riccati.hpp"
+#include "nn/linear.hpp"
+
+namespace koop::koopman {
+
+/// Where the regulation target of the LQR cost comes from.
+enum class GoalMode {
+  Latent,  ///< a learned latent goal g (1 x k)
+  State,   ///< a learned state goal x_g (1 x n) mapped through phi
+  Origin,  ///< g = 0
+};
+
+/// Parses "latent", "state" or "origin"; throws koop::Error listing them.
+GoalMode goal_mode_from_name(const std::string& name);
+
+/// A batch of transitions (x, u, x'), each N rows.
+template <class S>
+struct Transitions {
+  Var<S> x, u, x_next;
+};
+
+/// Everything one forward pass computes, for the policy loss and the auxiliary losses alike.
+template <class S>
+struct KoopmanForward {
+  Var<S> phi;            ///< N x k
+  Var<S> u;              ///< N x m: -phi K0^T + k0^T
+  Var<S> a, b;           ///< the dynamics used (the parameters, or the least-squares fit)
+  RiccatiTerms<S> lqr;   ///< K0, k0, S0, s0
+};
+
+template <class S>
+class KoopmanLqr {
+ public:
+  struct Def {
+    Index state_dim = 0;   ///< n
+    Index action_dim = 0;  ///< m
+    Index latent_dim = 4;  ///< k
+    int horizon = 5;       ///< T
+    std::vector<Index> phi_hidden = {32, 32};
+    nn::Activation activation = nn::Activation::Tanh;
+    bool decoder = true;  ///< a decoder k -> n for the reconstruction loss
+    std::vector<Index> decoder_hidden = {32, 32};
+    GoalMode goal = GoalMode::Latent;
+    bool learn_r = false;  ///< R is frozen by default (the paper: learning it makes the problem ill-posed)
+    bool full_q = false;   ///< Q = L L^T + eps I from a learned lower-triangular L, instead of exp(q) on the diagonal
+    bool least_squares = false;  ///< A, B from a regularised least-squares fit of each batch instead of parameters
+    double least_squares_reg = 1e-3;
+    double a_init_std = -1;  ///< A ~ N(0, std^2); < 0 means 1/sqrt(k), which keeps its spectral radius near 1
+    double b_init_std = -1;  ///< B ~ N(0, std^2); < 0 means 1/sqrt(k)
+    double log_q_init = 0;   ///< initial log diag Q
+    double log_r_init = 0;   ///< initial log diag R
+  };
+
+  /// A module with parameters named `name`.phi..., `name`.A, ... drawn from rng. Throws koop::Error on a bad Def.
+  KoopmanLqr(const std::string& name, const Def& def, Rng& rng);
+  KoopmanLqr(const KoopmanLqr&) = delete;
+  KoopmanLqr& operator=(const KoopmanLqr&) = delete;
+
+  /// The observable phi(x): N x n -> N x k.
+  Var<S> encode(Tape<S>& t, Var<S> x);
+  /// The decoder: N x k -> N x n (requires Def::decoder).
+  Var<S> decode(Tape<S>& t, Var<S> z);
+  /// phi, the Riccati recursion and the policy output for a batch of states. In least-squares mode, pass the
+  /// batch A and B are fitted to (without one the last fit is used, as a constant).
+  KoopmanForward<S> forward(Tape<S>& t, Var<S> x, const Transitions<S>* fit_batch = nullptr);
+  /// The policy output u (N x m).
+  Var<S> policy(Tape<S>& t, Var<S> x) { return forward(t, x).u; }
+  /// Cost-to-go J(x) = phi^T S0 phi - 2 phi^T s0 (+ const), one row per state (N x 1).
+  Var<S> cost_to_go(const KoopmanForward<S>& f);
+
+  /// mean over the batch of |phi(x') - A phi(x) - B u|^2 (the dynamics of `f`, or the parameters if null).
+  Var<S> fit_loss(Tape<S>& t, const Transitions<S>& batch, const KoopmanForward<S>* f = nullptr);
+  /// mean over the batch of |decode(phi(x)) - x|^2.
+  Var<S> recons_loss(Tape<S>& t, Var<S> x);
+  /// |A|_F + |B|_F.
+  Var<S> matrix_norm_loss(Tape<S>& t);
+  /// Rolls the latent dynamics from phi(xs[0]) through us and averages |phi(xs[t]) - z_t|^2 over t and the batch.
+  Var<S> multi_step_fit_loss(Tape<S>& t, const std::vector<Var<S>>& xs, const std::vector<Var<S>>& us);
+  /// The regularised least-squares A (k x k) and B (k x m) for a batch, differentiable with respect to phi.
+  std::pair<Var<S>, Var<S>> least_squares_ab(Tape<S>& t, const Transitions<S>& batch);
+
+  /// phi and decoder weights: the "network" parameter group.
+  nn::ParamList<S> network_params();
+  /// A, B, Q, R and the goal: the "koopman" parameter group (lr 0.01 in the paper).
+  nn::ParamList<S> koopman_params();
+  /// Both groups.
+  nn::ParamList<S> params();
+
+  /// Recomputes the cached K0 and k0 from the current parameters (no tape is kept).
+  void refresh();
+  /// Whether the cache was built from the current parameter versions.
+  bool cache_fresh() const;
+  /// u = -K0 phi(x) + k0 for one state with no tape and, once warm, no heap allocation. Refreshes a stale cache
+  /// first (call refresh() outside a real-time loop to keep that out of it). Throws on wrong sizes or NaN/Inf.
+  void act(std::span<const S> x, std::span<S> u);
+  /// The cached feedback K0 (m x k) and feedforward k0 (m x 1).
+  const Matrix<S>& cached_gain() const { return cache_k_; }
+  const Matrix<S>& cached_feedforward() const { return cache_kff_; }
+
+  /// Guard settings of the Riccati solves.
+  GuardConfig& guard() { return train_solver_.guard(); }
+  const Def& def() const { return def_; }
+
+  nn::Mlp<S> phi;
+  nn::Mlp<S> decoder;
+  Param<S> a, b;   ///< k x k, k x m
+  Param<S> log_q;  ///< 1 x k (diagonal Q)
+  Param<S> q_factor;  ///< k x k lower-triangular factor (full Q)
+  Param<S> log_r;  ///< 1 x m
+  Param<S> goal;   ///< 1 x k (Latent) or 1 x n (State); empty for Origin
+
+ private:
+  Var<S> q_matrix(Tape<S>& t);
+  Var<S> r_matrix(Tape<S>& t);
+  Var<S> q_goal(Tape<S>& t, Var<S> q);
+  KoopmanForward<S> lqr(Tape<S>& t, Var<S> phi_x, Var<S> a, Var<S> b, RiccatiSolver<S>& solver);
+  template <class F>
+  void for_each_param(F&& f);
+
+  Def def_;
+  std::string name_;
+  RiccatiSolver<S> train_solver_, cache_solver_;
+  Matrix<S> ls_a_, ls_b_;  // last least-squares fit
+  std::uint64_t ls_version_ = 0;
+  Matrix<S> cache_k_, cache_kff_;
+  std::vector<std::uint64_t> cache_versions_;  // of every parameter, then the least-squares fit
+  typename nn::Mlp<S>::Workspace act_ws_;
+  Tape<S> cache_tape_;
+};
+
+}  // namespace koop::koopman
