@@ -1,47 +1,11 @@
 // Arena reuse: once a computation has run, running it again (forward, backward, reset) allocates nothing.
-// malloc is interposed to count every heap allocation, including Eigen's and the standard library's.
+// Every heap allocation is counted, including Eigen's and the standard library's.
 
 #include <doctest/doctest.h>
 
-#include <cstdlib>
-
+#include "alloc_counter.hpp"
 #include "tape/ops.hpp"
 #include "tape/rng.hpp"
-
-extern "C" {
-void* __libc_malloc(size_t);
-void* __libc_calloc(size_t, size_t);
-void* __libc_realloc(void*, size_t);
-void* __libc_memalign(size_t, size_t);
-}
-
-namespace {
-std::size_t g_allocations = 0;
-}
-
-extern "C" {
-void* malloc(size_t n) {
-  ++g_allocations;
-  return __libc_malloc(n);
-}
-void* calloc(size_t n, size_t s) {
-  ++g_allocations;
-  return __libc_calloc(n, s);
-}
-void* realloc(void* p, size_t n) {
-  ++g_allocations;
-  return __libc_realloc(p, n);
-}
-void* aligned_alloc(size_t a, size_t n) {
-  ++g_allocations;
-  return __libc_memalign(a, n);
-}
-int posix_memalign(void** out, size_t a, size_t n) {
-  ++g_allocations;
-  *out = __libc_memalign(a, n);
-  return *out ? 0 : 12;
-}
-}
 
 using namespace koop;
 
@@ -73,15 +37,15 @@ TEST_CASE_TEMPLATE("a second identical iteration allocates nothing", S, float, d
   Matrix<S> x = rng.normal_matrix<S>(64, 8);
   Tape<S> t;
   iteration(t, p, x);  // warm-up: the arena grows
-  const std::size_t before = g_allocations;
+  const std::size_t before = test::heap_allocations();
   iteration(t, p, x);
   iteration(t, p, x);
-  CHECK(g_allocations - before == 0);
+  CHECK(test::heap_allocations() - before == 0);
 }
 
 TEST_CASE("the counter sees allocations (the test can fail)") {
-  const std::size_t before = g_allocations;
+  const std::size_t before = test::heap_allocations();
   Matrix<double> m(16, 16);
   m.setZero();
-  CHECK(g_allocations > before);
+  CHECK(test::heap_allocations() > before);
 }

@@ -1,0 +1,30 @@
+// The real-time path: once warm, act() makes no heap allocation.
+
+#include <doctest/doctest.h>
+
+#include <vector>
+
+#include "alloc_counter.hpp"
+#include "koopman/koopman_lqr.hpp"
+
+using namespace koop;
+using namespace koop::koopman;
+
+TEST_CASE_TEMPLATE("act allocates nothing once warm", S, float, double) {
+  for (Index hidden : {32, 256}) {
+    Rng rng(1);
+    typename KoopmanLqr<S>::Def d;
+    d.state_dim = 8;
+    d.action_dim = 2;
+    d.phi_hidden = {hidden, hidden};
+    KoopmanLqr<S> policy("k", d, rng);
+    std::vector<S> x(8, S(0.1)), u(2);
+    policy.act(x, u);  // warm-up: builds the cache and the workspace
+    const std::size_t before = test::heap_allocations();
+    for (int i = 0; i < 100; ++i) {
+      x[static_cast<std::size_t>(i % 8)] = static_cast<S>(i) * S(0.01);
+      policy.act(x, u);
+    }
+    CHECK(test::heap_allocations() == before);
+  }
+}

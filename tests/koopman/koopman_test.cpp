@@ -1,0 +1,185 @@
+// The Koopman LQR module: the cached real-time path against the tape, cache staleness, checkpoints, bad input.
+
+#include <doctest/doctest.h>
+
+#include <filesystem>
+#include <vector>
+
+#include "approx.hpp"
+#include "koopman/koopman_lqr.hpp"
+#include "nn/optim.hpp"
+#include "nn/params.hpp"
+
+using namespace koop;
+using namespace koop::koopman;
+using Md = Matrix<double>;
+
+namespace {
+
+KoopmanLqr<double>::Def def_for(GoalMode goal) {
+  KoopmanLqr<double>::Def d;
+  d.state_dim = 5;
+  d.action_dim = 2;
+  d.latent_dim = 4;
+  d.horizon = 5;
+  d.goal = goal;
+  return d;
+}
+
+Md act_batch(KoopmanLqr<double>& p, const Md& xs) {
+  Md out(xs.rows(), p.def().action_dim);
+  std::vector<double> x(static_cast<std::size_t>(xs.cols())), u(static_cast<std::size_t>(out.cols()));
+  for (Index i = 0; i < xs.rows(); ++i) {
+    for (Index j = 0; j < xs.cols(); ++j) x[static_cast<std::size_t>(j)] = xs(i, j);
+    p.act(x, u);
+    for (Index j = 0; j < out.cols(); ++j) out(i, j) = u[static_cast<std::size_t>(j)];
+  }
+  return out;
+}
+
+}  // namespace
+
+TEST_CASE("the cached act equals the tape path to 1e-12 for every goal mode") {
+  for (GoalMode g : {GoalMode::Latent, GoalMode::State, GoalMode::Origin}) {
+    Rng rng(1);
+    KoopmanLqr<double> policy("k", def_for(g), rng);
+    if (policy.goal.value.size()) policy.goal.value.setConstant(0.4);
+    Md xs = rng.normal_matrix<double>(6, 5);
+    Tape<double> t;
+    Md tape_u = policy.policy(t, t.constant(xs)).value();
+    CHECK_MAT_NEAR(act_batch(policy, xs), tape_u, 1e-12);
+    CHECK(policy.cache_fresh());
+  }
+}
+
+TEST_CASE("a parameter update makes the cache stale, and act never uses a stale one") {
+  Rng rng(2);
+  KoopmanLqr<double> policy("k", def_for(GoalMode::Latent), rng);
+  nn::Adam<double> adam({{"net", policy.network_params(), 1e-2}, {"koopman", policy.koopman_params(), 1e-2}}, {});
+  Md xs = rng.normal_matrix<double>(3, 5);
+  Md before = act_batch(policy, xs);
+  Tape<double> t;
+  t.backward(mean(square(policy.policy(t, t.constant(xs)))));
+  adam.step();
+  CHECK_FALSE(policy.cache_fresh());
+  Md after = act_batch(policy, xs);
+  CHECK(policy.cache_fresh());
+  t.reset();
+  CHECK_MAT_NEAR(after, policy.policy(t, t.constant(xs)).value(), 1e-12);
+  CHECK(test::max_diff(after, before) > 1e-6);
+}
+
+TEST_CASE("least-squares mode fits A and B to a batch, and act uses the last fit") {
+  Rng rng(3);
+  KoopmanLqr<double>::Def d = def_for(GoalMode::Origin);
+  d.least_squares = true;
+  KoopmanLqr<double> policy("k", d, rng);
+  CHECK(policy.koopman_params().size() == 2);  // log_q and log_r: A and B are not parameters here
+  Md x = rng.normal_matrix<double>(40, 5), u = rng.normal_matrix<double>(40, 2);
+  Md xn = x * 0.9 + rng.normal_matrix<double>(40, 5, 0.01);
+  Tape<double> t;
+  Transitions<double> batch{t.constant(x), t.constant(u), t.constant(xn)};
+  KoopmanForward<double> f = policy.forward(t, batch.x, &batch);
+  CHECK_FALSE(policy.cache_fresh());
+  // The fit is the least-squares optimum: the normal-equation residual of [A B] vanishes.
+  Tape<double> t2;
+  Md z = policy.encode(t2, t2.constant(x)).value(), zn = policy.encode(t2, t2.constant(xn)).value();
+  Md zu(40, 6);
+  zu << z, u;
+  Md w(6, 4);
+  w << f.a.value().transpose(), f.b.value().transpose();
+  Md grad = zu.transpose() * (zu * w - zn) / 40.0 + 1e-3 * w;
+  CHECK(grad.norm() < 1e-10);
+  CHECK_MAT_NEAR(act_batch(policy, x.topRows(3)), Md(f.u.value().topRows(3)), 1e-12);
+}
+
+TEST_CASE("the policy can be evaluated twice on one tape before backward") {
+  Rng rng(4);
+  KoopmanLqr<double> policy("k", def_for(GoalMode::Latent), rng);
+  Tape<double> t;
+  Md x = rng.normal_matrix<double>(4, 5);
+  Var<double> u1 = policy.policy(t, t.constant(x));
+  Var<double> u2 = policy.policy(t, t.constant(x));
+  t.backward(add(sum(u1), sum(u2)));
+  Md two_calls = policy.a.grad;
+  policy.a.zero_grad();
+  t.reset();
+  t.backward(scale(sum(policy.policy(t, t.constant(x))), 2.0));
+  CHECK_MAT_NEAR(two_calls, policy.a.grad, 1e-12);
+}
+
+TEST_CASE("parameter groups split the networks from the Koopman matrices, and R is frozen by default") {
+  Rng rng(5);
+  KoopmanLqr<double> policy("pi", def_for(GoalMode::Latent), rng);
+  std::vector<std::string> names;
+  for (Param<double>* p : policy.koopman_params()) names.push_back(p->name);
+  CHECK(names == std::vector<std::string>{"pi.A", "pi.B", "pi.log_q", "pi.log_r", "pi.goal"});
+  CHECK(policy.network_params().size() == 12);  // phi and decoder: 3 layers each, weight and bias
+  CHECK_FALSE(policy.log_r.requires_grad);
+  Tape<double> t;
+  t.backward(sum(policy.policy(t, t.constant(Md::Ones(2, 5)))));
+  CHECK(policy.log_r.grad.isZero());
+  CHECK_FALSE(policy.log_q.grad.isZero());
+}
+
+TEST_CASE("a saved policy loads back exactly; a policy of another shape is refused and left unchanged") {
+  Rng rng(6);
+  KoopmanLqr<float>::Def d;
+  d.state_dim = 4;
+  d.action_dim = 2;
+  KoopmanLqr<float> policy("k", d, rng);
+  nn::Archive a;
+  nn::save_params(a, policy.params());
+  const std::string path = (std::filesystem::temp_directory_path() / "koop-koopman-test.koop").string();
+  a.save(path);
+
+  Rng other_rng(7);
+  KoopmanLqr<float> same("k", d, other_rng);
+  nn::load_params(nn::Archive::load(path), same.params());
+  for (std::size_t i = 0; i < policy.params().size(); ++i) CHECK(same.params()[i]->value == policy.params()[i]->value);
+
+  KoopmanLqr<float>::Def bigger = d;
+  bigger.latent_dim = 8;
+  KoopmanLqr<float> different("k", bigger, other_rng);
+  const Matrix<float> a_before = different.a.value;
+  CHECK_THROWS_WITH_AS(nn::load_params(nn::Archive::load(path), different.params()), doctest::Contains("in the file"),
+                       Error);
+  CHECK(different.a.value == a_before);
+  std::filesystem::remove(path);
+}
+
+TEST_CASE("wrong sizes and non-finite states give clear errors") {
+  Rng rng(8);
+  KoopmanLqr<double> policy("k", def_for(GoalMode::Latent), rng);
+  Tape<double> t;
+  CHECK_THROWS_WITH_AS(policy.policy(t, t.constant(Md::Ones(2, 4))), doctest::Contains("4 columns, the policy takes 5"),
+                       Error);
+  std::vector<double> x(5, 0.0), u(2), wrong(3);
+  CHECK_THROWS_WITH_AS(policy.act(wrong, u), doctest::Contains("size 5"), Error);
+  CHECK_THROWS_AS(policy.act(x, wrong), Error);
+  x[2] = INFINITY;
+  CHECK_THROWS_WITH_AS(policy.act(x, u), doctest::Contains("non-finite"), Error);
+  Transitions<double> bad{t.constant(Md::Ones(3, 5)), t.constant(Md::Ones(2, 2)), t.constant(Md::Ones(3, 5))};
+  CHECK_THROWS_WITH_AS(policy.fit_loss(t, bad), doctest::Contains("do not match"), Error);
+  CHECK_THROWS_AS(goal_mode_from_name("somewhere"), Error);
+  KoopmanLqr<double>::Def no_decoder = def_for(GoalMode::Latent);
+  no_decoder.decoder = false;
+  KoopmanLqr<double> p2("k", no_decoder, rng);
+  CHECK_THROWS_WITH_AS(p2.recons_loss(t, t.constant(Md::Ones(1, 5))), doctest::Contains("decoder"), Error);
+}
+
+TEST_CASE("float training matches double to float precision") {
+  Rng rng_d(9), rng_f(9);
+  KoopmanLqr<double>::Def dd = def_for(GoalMode::Latent);
+  KoopmanLqr<float>::Def df;
+  df.state_dim = dd.state_dim;
+  df.action_dim = dd.action_dim;
+  KoopmanLqr<double> pd("k", dd, rng_d);
+  KoopmanLqr<float> pf("k", df, rng_f);
+  Md x = Rng(10).normal_matrix<double>(3, 5);
+  Tape<double> td;
+  Tape<float> tf;
+  Md ud = pd.policy(td, td.constant(x)).value();
+  Matrix<float> uf = pf.policy(tf, tf.constant(x.cast<float>())).value();
+  CHECK_MAT_NEAR(uf.cast<double>(), ud, 1e-4);
+}

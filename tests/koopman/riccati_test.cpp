@@ -1,0 +1,189 @@
+// The Riccati recursion against independent solutions: the T-step LQR solved as one least-squares problem
+// over the stacked controls, and the discrete algebraic Riccati equation solved by the doubling algorithm.
+
+#include <doctest/doctest.h>
+
+#include <Eigen/Cholesky>
+#include <Eigen/LU>
+
+#include "approx.hpp"
+#include "koopman/koopman_lqr.hpp"
+
+using namespace koop;
+using namespace koop::koopman;
+using Md = Matrix<double>;
+
+namespace {
+
+struct Lqr {
+  Md a, b, q, r, g;  // g is k x 1
+};
+
+Lqr random_lqr(Rng& rng, Index k, Index m, bool with_goal) {
+  Lqr p;
+  p.a = rng.normal_matrix<double>(k, k, 0.5);
+  p.b = rng.normal_matrix<double>(k, m);
+  p.q = rng.uniform_matrix<double>(k, 1, 0.5, 2.0).asDiagonal();
+  p.r = rng.uniform_matrix<double>(m, 1, 0.5, 2.0).asDiagonal();
+  p.g = with_goal ? rng.normal_matrix<double>(k, 1) : Md::Zero(k, 1);
+  return p;
+}
+
+/// The first control of the T-step problem min sum_{t<T} |x_t - g|_Q^2 + |u_t|_R^2 + |x_T - g|_Q^2, from the
+/// normal equations of the stacked controls U = (u_0, ..., u_{T-1}).
+Md brute_force_first_control(const Lqr& p, const Md& x0, int horizon) {
+  const Index k = p.a.rows(), m = p.b.cols(), n_u = m * horizon;
+  Md lhs = Md::Zero(n_u, n_u), rhs = Md::Zero(n_u, 1);
+  Md f = Md::Identity(k, k);  // x_t = f x0 + g_t U
+  Md gt = Md::Zero(k, n_u);
+  for (int t = 1; t <= horizon; ++t) {
+    gt = p.a * gt;
+    gt.middleCols((t - 1) * m, m) = p.b;
+    f = p.a * f;
+    lhs += gt.transpose() * p.q * gt;
+    rhs -= gt.transpose() * p.q * (f * x0 - p.g);
+  }
+  for (int t = 0; t < horizon; ++t) lhs.block(t * m, t * m, m, m) += p.r;
+  Md u = lhs.ldlt().solve(rhs);
+  return u.topRows(m);
+}
+
+/// The stabilising solution of P = A^T P A - A^T P B (R + B^T P B)^-1 B^T P A + Q by the structure-preserving
+/// doubling algorithm.
+Md dare_doubling(const Lqr& p) {
+  const Index k = p.a.rows();
+  Md a = p.a, g = p.b * p.r.inverse() * p.b.transpose(), h = p.q;
+  for (int i = 0; i < 60; ++i) {
+    Eigen::PartialPivLU<Md> w(Md::Identity(k, k) + g * h);
+    Md a_next = a * w.solve(a);
+    Md g_next = g + a * w.solve(g * a.transpose());
+    Md h_next = h + a.transpose() * h * w.solve(a);
+    const bool converged = (h_next - h).norm() <= 1e-14 * h_next.norm();
+    a = a_next;
+    g = g_next;
+    h = h_next;
+    if (converged) break;
+  }
+  return h;
+}
+
+RiccatiTerms<double> solve(Tape<double>& t, const Lqr& p, int horizon) {
+  return riccati<double>(t.constant(p.a), t.constant(p.b), t.constant(p.q), t.constant(p.r),
+                         t.constant(Md(p.q * p.g)), horizon);
+}
+
+}  // namespace
+
+TEST_CASE("with phi the identity, the policy is the first control of the brute-force T-step LQR") {
+  Rng rng(1);
+  for (bool with_goal : {false, true})
+    for (int horizon : {1, 2, 5, 12}) {
+      CAPTURE(with_goal);
+      CAPTURE(horizon);
+      Lqr p = random_lqr(rng, 4, 2, with_goal);
+      Md x0 = rng.normal_matrix<double>(4, 1);
+      Tape<double> t;
+      RiccatiTerms<double> r = solve(t, p, horizon);
+      Md u = -r.K0.value() * x0 + r.k0.value();
+      CHECK_MAT_NEAR(u, brute_force_first_control(p, x0, horizon), 1e-9);
+      CHECK_MAT_NEAR(r.S0.value(), Md(r.S0.value().transpose()), 0);
+    }
+}
+
+TEST_CASE("the module with an identity observable gives the brute-force control for a batch of states") {
+  Rng rng(2);
+  KoopmanLqr<double>::Def def;
+  def.state_dim = def.latent_dim = 3;
+  def.action_dim = 2;
+  def.horizon = 6;
+  def.phi_hidden = {};
+  def.decoder = false;
+  KoopmanLqr<double> policy("k", def, rng);
+  policy.phi.layers[0].weight.value.setIdentity();
+  policy.phi.layers[0].bias.value.setZero();
+  policy.goal.value << 0.5, -1.0, 0.25;
+  Lqr p{policy.a.value, policy.b.value, Md(policy.log_q.value.array().exp().matrix().asDiagonal()),
+        Md(policy.log_r.value.array().exp().matrix().asDiagonal()), Md(policy.goal.value.transpose())};
+  Md xs = rng.normal_matrix<double>(4, 3);
+  Tape<double> t;
+  Md u = policy.policy(t, t.constant(xs)).value();
+  for (Index i = 0; i < xs.rows(); ++i)
+    CHECK_MAT_NEAR(Md(u.row(i).transpose()), brute_force_first_control(p, xs.row(i).transpose(), def.horizon), 1e-9);
+}
+
+TEST_CASE("as T grows, S0 converges to the solution of the discrete algebraic Riccati equation") {
+  Rng rng(3);
+  for (int trial = 0; trial < 3; ++trial) {
+    Lqr p = random_lqr(rng, 5, 2, false);
+    Md dare = dare_doubling(p);
+    // The doubling solution satisfies the DARE itself.
+    Md residual = p.a.transpose() * dare * p.a -
+                  p.a.transpose() * dare * p.b * (p.r + p.b.transpose() * dare * p.b).inverse() * p.b.transpose() *
+                      dare * p.a +
+                  p.q - dare;
+    REQUIRE(residual.norm() < 1e-8 * dare.norm());
+    double previous = INFINITY;
+    for (int horizon : {5, 20, 80, 300}) {
+      Tape<double> t;
+      const double err = (solve(t, p, horizon).S0.value() - dare).norm() / dare.norm();
+      CHECK(err <= previous + 1e-12);
+      previous = err;
+    }
+    CHECK(previous < 1e-9);
+  }
+}
+
+TEST_CASE("where float overflows in the reference code, k 32 T 100 stays finite forward and backward") {
+  // The paper's initialisation: A and B drawn N(0, 1), so A has a spectral radius of about sqrt(32).
+  KoopmanLqr<float>::Def def;
+  def.state_dim = 8;
+  def.action_dim = 4;
+  def.latent_dim = 32;
+  def.horizon = 100;
+  def.a_init_std = 1.0;
+  def.b_init_std = 1.0;
+  def.decoder = false;
+  int finite = 0;
+  for (std::uint64_t seed = 0; seed < 20; ++seed) {
+    Rng rng(seed);
+    KoopmanLqr<float> policy("k", def, rng);
+    Tape<float> t;
+    Var<float> x = t.constant(rng.normal_matrix<float>(16, 8));
+    Var<float> loss = mean(square(policy.policy(t, x)));
+    t.backward(loss);
+    bool ok = std::isfinite(loss.item());
+    for (Param<float>* p : policy.params()) ok = ok && p->grad.allFinite();
+    finite += ok;
+  }
+  CHECK(finite == 20);
+}
+
+TEST_CASE("a NaN inside the recursion is counted and never reaches the parameter gradients") {
+  Rng rng(4);
+  KoopmanLqr<double>::Def def;
+  def.state_dim = 3;
+  def.action_dim = 1;
+  def.decoder = false;
+  KoopmanLqr<double> policy("k", def, rng);
+  policy.a.value(0, 0) = std::nan("");
+  Tape<double> t;
+  Var<double> u = policy.policy(t, t.constant(Md::Ones(2, 3)));
+  CHECK_FALSE(u.value().allFinite());
+  CHECK(t.guard_stats().non_finite >= 1);
+  t.backward(sum(u));
+  for (Param<double>* p : policy.koopman_params()) CHECK(p->grad.allFinite());
+}
+
+TEST_CASE("the recursion rejects a zero horizon and mismatched matrices") {
+  Tape<double> t;
+  Var<double> a = t.constant(Md::Identity(3, 3)), b = t.constant(Md::Ones(3, 1)), r = t.constant(Md::Ones(1, 1));
+  Var<double> qg = t.constant(Md::Zero(3, 1));
+  CHECK_THROWS_WITH_AS(riccati<double>(a, b, a, r, qg, 0), doctest::Contains("horizon 0"), Error);
+  CHECK_THROWS_WITH_AS(riccati<double>(a, b, a, t.constant(Md::Ones(2, 2)), qg, 3), doctest::Contains("do not fit"), Error);
+  KoopmanLqr<double>::Def def;
+  def.state_dim = 2;
+  def.action_dim = 1;
+  def.horizon = 0;
+  Rng rng(5);
+  CHECK_THROWS_WITH_AS(KoopmanLqr<double>("k", def, rng), doctest::Contains("horizon"), Error);
+}
