@@ -1,0 +1,118 @@
+#pragma once
+// The Gymnasium-style environment interface (DESIGN.md section 8). An env has a spec, reset(seed) and step(action);
+// the time limit sets `truncated`, the task sets `terminated`. The base class does everything every env needs —
+// validating and clipping actions, counting steps, catching physics blow-ups — so a concrete env only writes its
+// dynamics in on_reset/on_step.
+
+#include <Eigen/Core>
+
+#include <cstdint>
+#include <stdexcept>
+#include <string>
+
+#include "envs/rng.hpp"
+#include "envs/scene.hpp"
+
+namespace koop::envs {
+
+/// Every bad-input failure in envs/: wrong action size, NaN actions, unknown names or options, misuse.
+class EnvError : public std::runtime_error {
+ public:
+  using std::runtime_error::runtime_error;
+};
+
+/// What an env looks like from outside.
+struct EnvSpec {
+  std::string name;
+  int obs_dim = 0;
+  int act_dim = 0;
+  Eigen::VectorXd obs_low, obs_high;  ///< declared observation bounds (may be infinite)
+  Eigen::VectorXd act_low, act_high;  ///< actions are clipped into these inside step()
+  int max_episode_steps = 0;          ///< the time limit; reaching it sets truncated
+};
+
+/// The outcome of one step, without the observation.
+struct StepInfo {
+  double reward = 0;
+  bool terminated = false;     ///< the task ended the episode (fall, goal, physics error)
+  bool truncated = false;      ///< the time limit ended the episode
+  bool physics_error = false;  ///< the simulation produced a non-finite or runaway state; terminated is set too
+  /// True when the episode is over and the env needs reset().
+  bool done() const { return terminated || truncated; }
+};
+
+/// The outcome of one step with its observation.
+struct StepResult : StepInfo {
+  Eigen::VectorXd observation;
+};
+
+class Env {
+ public:
+  virtual ~Env() = default;
+  Env(const Env&) = delete;
+  Env& operator=(const Env&) = delete;
+
+  /// Sizes, bounds, time limit and name.
+  const EnvSpec& spec() const { return spec_; }
+
+  /// Reseeds the env's random stream with `seed` and starts an episode; returns the first observation.
+  Eigen::VectorXd reset(std::uint64_t seed);
+  /// Starts an episode continuing the env's random stream (what automatic resets use).
+  Eigen::VectorXd reset();
+  /// reset(seed) writing the observation into `obs` (size obs_dim) instead of allocating.
+  void reset_into(std::uint64_t seed, Eigen::Ref<Eigen::VectorXd> obs);
+  /// reset() writing the observation into `obs` (size obs_dim).
+  void reset_into(Eigen::Ref<Eigen::VectorXd> obs);
+
+  /// Advances one step. The action is clipped into [act_low, act_high]; a wrong size or a NaN/Inf entry throws
+  /// EnvError and leaves the env untouched. Stepping a finished episode throws EnvError: call reset() first.
+  StepResult step(const Eigen::Ref<const Eigen::VectorXd>& action);
+  /// step() writing the observation into `obs` (size obs_dim); allocates nothing.
+  StepInfo step_into(const Eigen::Ref<const Eigen::VectorXd>& action, Eigen::Ref<Eigen::VectorXd> obs);
+
+  /// Steps in the current episode so far.
+  int elapsed_steps() const { return steps_; }
+  /// True before the first reset and after an episode ended.
+  bool needs_reset() const { return needs_reset_; }
+  /// Changes the time limit (steps > 0); takes effect from the current step count on.
+  void set_max_episode_steps(int steps);
+
+  /// The current scene as shapes, for rendering.
+  virtual Scene scene() const = 0;
+
+  /// Applies `action` (already valid and clipped, size act_dim) and advances the simulation only: no observation,
+  /// reward, checks or bookkeeping. For measuring how much the rest of step() costs; not for training.
+  virtual void step_physics_only(const Eigen::Ref<const Eigen::VectorXd>& action) = 0;
+
+ protected:
+  /// What a concrete env reports from one step; the base class adds time limits and blow-up handling.
+  struct Transition {
+    double reward = 0;
+    bool terminated = false;
+    bool physics_error = false;  ///< set when the simulation state is non-finite or runs away
+  };
+
+  explicit Env(EnvSpec spec);
+
+  /// Starts an episode drawing from rng(); writes the first observation.
+  virtual void on_reset(Eigen::Ref<Eigen::VectorXd> obs) = 0;
+  /// Advances one step with a valid, clipped action; writes the observation.
+  virtual Transition on_step(const Eigen::VectorXd& action, Eigen::Ref<Eigen::VectorXd> obs) = 0;
+
+  /// The env's random stream.
+  EnvRng& rng() { return rng_; }
+ private:
+  void check_action(const Eigen::Ref<const Eigen::VectorXd>& action) const;
+  void check_obs_size(Eigen::Index size, const char* what) const;
+
+  EnvSpec spec_;
+  EnvRng rng_;
+  Eigen::VectorXd clipped_;
+  int steps_ = 0;
+  bool needs_reset_ = true;
+};
+
+/// Fills a spec's bound vectors with the same value in every entry.
+Eigen::VectorXd constant_bounds(int size, double value);
+
+}  // namespace koop::envs

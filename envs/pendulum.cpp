@@ -1,0 +1,103 @@
+#include "envs/pendulum.hpp"
+
+#include <algorithm>
+#include <cmath>
+#include <numbers>
+
+namespace koop::envs {
+
+namespace {
+
+EnvSpec pendulum_spec(const PendulumDef& d) {
+  EnvSpec s;
+  s.name = "Pendulum";
+  s.obs_dim = 3;
+  s.act_dim = 1;
+  s.obs_high = Eigen::Vector3d(1, 1, d.max_speed);
+  s.obs_low = -s.obs_high;
+  s.act_low = constant_bounds(1, -d.max_torque);
+  s.act_high = constant_bounds(1, d.max_torque);
+  s.max_episode_steps = d.max_episode_steps;
+  return s;
+}
+
+}  // namespace
+
+double wrap_angle(double x) {
+  constexpr double two_pi = 2 * std::numbers::pi;
+  double r = std::fmod(x + std::numbers::pi, two_pi);
+  if (r < 0) r += two_pi;
+  return r - std::numbers::pi;
+}
+
+Pendulum::Pendulum(const PendulumDef& def) : Env(pendulum_spec(def)), def_(def) {
+  if (!(def.mass > 0 && def.length > 0 && def.dt > 0 && def.max_torque > 0 && def.max_speed > 0))
+    throw EnvError("Pendulum: mass, length, dt, max_torque and max_speed must be positive");
+}
+
+void Pendulum::set_state(double theta, double theta_dot) {
+  theta_ = theta;
+  theta_dot_ = theta_dot;
+}
+
+void Pendulum::on_reset(Eigen::Ref<Eigen::VectorXd> obs) {
+  theta_ = rng().uniform(-std::numbers::pi, std::numbers::pi);
+  theta_dot_ = rng().uniform(-1.0, 1.0);
+  last_torque_ = 0;
+  observe(obs);
+}
+
+void Pendulum::integrate(double torque) {
+  const double g = def_.gravity, m = def_.mass, l = def_.length;
+  // Semi-implicit Euler: the new speed moves the angle, as in the classic task.
+  const double accel = 3 * g / (2 * l) * std::sin(theta_) + 3.0 / (m * l * l) * torque;
+  theta_dot_ = std::clamp(theta_dot_ + accel * def_.dt, -def_.max_speed, def_.max_speed);
+  theta_ += theta_dot_ * def_.dt;
+  last_torque_ = torque;
+}
+
+Env::Transition Pendulum::on_step(const Eigen::VectorXd& action, Eigen::Ref<Eigen::VectorXd> obs) {
+  const double u = action[0];
+  const double th = wrap_angle(theta_);
+  Transition t;
+  t.reward = -(th * th + 0.1 * theta_dot_ * theta_dot_ + 0.001 * u * u);
+  integrate(u);
+  t.physics_error = !std::isfinite(theta_) || !std::isfinite(theta_dot_);
+  observe(obs);
+  return t;
+}
+
+void Pendulum::step_physics_only(const Eigen::Ref<const Eigen::VectorXd>& action) { integrate(action[0]); }
+
+void Pendulum::observe(Eigen::Ref<Eigen::VectorXd> obs) const {
+  obs[0] = std::cos(theta_);
+  obs[1] = std::sin(theta_);
+  obs[2] = theta_dot_;
+}
+
+Scene Pendulum::scene() const {
+  Scene s;
+  s.camera = {-2.2, 2.2, -2.2, 2.2};
+  // The rod points along (−sin θ, cos θ): straight up at θ = 0, counter-clockwise for positive θ.
+  const double ux = -std::sin(theta_), uy = std::cos(theta_), half_width = 0.1, len = def_.length;
+  const double nx = -uy * half_width, ny = ux * half_width;
+  s.shapes.push_back(Polygon{{{nx, ny}, {ux * len + nx, uy * len + ny}, {ux * len - nx, uy * len - ny}, {-nx, -ny}},
+                             {0.8, 0.3, 0.3, 1},
+                             {0.5, 0.15, 0.15, 1}});
+  s.shapes.push_back(Circle{{ux * len, uy * len}, half_width, {0.8, 0.3, 0.3, 1}});
+  s.shapes.push_back(Circle{{0, 0}, 0.05, {0, 0, 0, 1}});
+  // The torque as an arc around the pivot whose length grows with |u|, pointing the way it turns.
+  const double sweep = std::clamp(last_torque_ / def_.max_torque, -1.0, 1.0) * std::numbers::pi * 0.75;
+  if (std::abs(sweep) > 1e-3) {
+    Line arc{{}, {0.2, 0.2, 0.2, 1}, 0.03};
+    const double start = std::atan2(uy, ux);
+    for (int i = 0; i <= 16; ++i) {
+      const double a = start + sweep * i / 16.0;
+      arc.points.push_back({0.35 * std::cos(a), 0.35 * std::sin(a)});
+    }
+    s.shapes.push_back(std::move(arc));
+  }
+  return s;
+}
+
+}  // namespace koop::envs

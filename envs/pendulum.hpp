@@ -1,0 +1,50 @@
+#pragma once
+// The classic torque-limited pendulum swing-up: a 1 m, 1 kg rod on a motor, upright at theta = 0.
+
+#include "envs/env.hpp"
+
+namespace koop::envs {
+
+/// Pendulum settings; the defaults are the classic task.
+struct PendulumDef {
+  double gravity = 10.0;
+  double mass = 1.0;
+  double length = 1.0;
+  double dt = 0.05;
+  double max_torque = 2.0;  ///< action bound (N·m)
+  double max_speed = 8.0;   ///< angular speed is clipped to ±max_speed (rad/s)
+  int max_episode_steps = 200;
+};
+
+/// Observation [cos θ, sin θ, θ̇]; action [torque] in [−max_torque, max_torque]; reward −(θ² + 0.1θ̇² + 0.001u²)
+/// of the state before the step, θ wrapped to [−π, π); reset θ ~ U(−π, π), θ̇ ~ U(−1, 1); never terminates.
+class Pendulum final : public Env {
+ public:
+  /// A pendulum with the given settings.
+  explicit Pendulum(const PendulumDef& def = {});
+
+  /// Angle (rad, unwrapped) and angular velocity (rad/s) of the current state.
+  double angle() const { return theta_; }
+  double angular_velocity() const { return theta_dot_; }
+  /// Sets the state directly (tests, constructed states); the episode continues from it.
+  void set_state(double theta, double theta_dot);
+
+  /// The pivot, the rod and the applied torque's direction.
+  Scene scene() const override;
+  /// The integration step alone.
+  void step_physics_only(const Eigen::Ref<const Eigen::VectorXd>& action) override;
+
+ private:
+  void on_reset(Eigen::Ref<Eigen::VectorXd> obs) override;
+  Transition on_step(const Eigen::VectorXd& action, Eigen::Ref<Eigen::VectorXd> obs) override;
+  void integrate(double torque);
+  void observe(Eigen::Ref<Eigen::VectorXd> obs) const;
+
+  PendulumDef def_;
+  double theta_ = 0, theta_dot_ = 0, last_torque_ = 0;
+};
+
+/// x wrapped into [−π, π).
+double wrap_angle(double x);
+
+}  // namespace koop::envs

@@ -1,0 +1,136 @@
+#include "envs/registry.hpp"
+
+#include <charconv>
+#include <cmath>
+#include <functional>
+
+#include "envs/bipedal_walker.hpp"
+#include "envs/inverted_pendulum.hpp"
+#include "envs/pendulum.hpp"
+
+namespace koop::envs {
+
+namespace {
+
+/// Reads an env's options, remembering which were used so that leftovers can be reported.
+class OptionReader {
+ public:
+  OptionReader(const std::string& env, const EnvOptions& given) : env_(env), given_(given) {}
+
+  bool boolean(const std::string& key, bool fallback) {
+    const std::string* v = take(key);
+    if (!v) return fallback;
+    if (*v == "true" || *v == "1" || *v == "yes") return true;
+    if (*v == "false" || *v == "0" || *v == "no") return false;
+    throw EnvError(env_ + ": option " + key + " must be true or false, got '" + *v + "'");
+  }
+
+  int integer(const std::string& key, int fallback) {
+    const std::string* v = take(key);
+    if (!v) return fallback;
+    int out = 0;
+    const auto [end, ec] = std::from_chars(v->data(), v->data() + v->size(), out);
+    if (ec != std::errc() || end != v->data() + v->size() || out <= 0)
+      throw EnvError(env_ + ": option " + key + " must be a positive integer, got '" + *v + "'");
+    return out;
+  }
+
+  double number(const std::string& key, double fallback) {
+    const std::string* v = take(key);
+    if (!v) return fallback;
+    std::size_t used = 0;
+    double out = 0;
+    try {
+      out = std::stod(*v, &used);
+    } catch (const std::exception&) {
+      used = 0;
+    }
+    if (used == 0 || used != v->size() || !std::isfinite(out))
+      throw EnvError(env_ + ": option " + key + " must be a finite number, got '" + *v + "'");
+    return out;
+  }
+
+  /// Throws if an option was given that nothing read; `known` lists what the env takes.
+  void finish(const EnvOptions& known) const {
+    for (const auto& [key, value] : given_) {
+      if (used_.count(key)) continue;
+      std::string list = "max_episode_steps";
+      for (const auto& [k, v] : known) list += ", " + k;
+      throw EnvError(env_ + ": unknown option '" + key + "' (known: " + list + ")");
+    }
+  }
+
+ private:
+  const std::string* take(const std::string& key) {
+    auto it = given_.find(key);
+    if (it == given_.end()) return nullptr;
+    used_[key] = true;
+    return &it->second;
+  }
+
+  std::string env_;
+  const EnvOptions& given_;
+  std::map<std::string, bool> used_;
+};
+
+struct Entry {
+  EnvOptions defaults;  // the options besides max_episode_steps, with their default values
+  std::function<std::unique_ptr<Env>(OptionReader&)> make;
+};
+
+std::unique_ptr<Env> make_walker(OptionReader& o, bool hardcore_default) {
+  BipedalWalkerDef d;
+  d.hardcore = o.boolean("hardcore", hardcore_default);
+  return std::make_unique<BipedalWalker>(d);
+}
+
+const std::map<std::string, Entry>& registry() {
+  static const std::map<std::string, Entry> entries = {
+      {"Pendulum",
+       {{{"g", "10"}},
+        [](OptionReader& o) {
+          PendulumDef d;
+          d.gravity = o.number("g", d.gravity);
+          return std::make_unique<Pendulum>(d);
+        }}},
+      {"InvertedPendulum", {{}, [](OptionReader&) { return std::make_unique<InvertedPendulum>(); }}},
+      {"InvertedPendulumSwingup",
+       {{}, [](OptionReader&) { return std::make_unique<InvertedPendulum>(InvertedPendulumDef{.swingup = true}); }}},
+      {"BipedalWalker", {{{"hardcore", "false"}}, [](OptionReader& o) { return make_walker(o, false); }}},
+      {"BipedalWalkerHardcore", {{{"hardcore", "true"}}, [](OptionReader& o) { return make_walker(o, true); }}},
+  };
+  return entries;
+}
+
+const Entry& find(const std::string& name) {
+  const auto& r = registry();
+  auto it = r.find(name);
+  if (it == r.end()) {
+    std::string list;
+    for (const auto& [n, e] : r) list += (list.empty() ? "" : ", ") + n;
+    throw EnvError("unknown env '" + name + "' (known: " + list + ")");
+  }
+  return it->second;
+}
+
+}  // namespace
+
+std::unique_ptr<Env> make_env(const std::string& name, const EnvOptions& options) {
+  const Entry& e = find(name);
+  OptionReader reader(name, options);
+  std::unique_ptr<Env> env = e.make(reader);
+  const int limit = reader.integer("max_episode_steps", env->spec().max_episode_steps);
+  reader.finish(e.defaults);
+  env->set_max_episode_steps(limit);
+  return env;
+}
+
+std::vector<std::string> env_names() {
+  std::vector<std::string> names;
+  for (const auto& [n, e] : registry()) names.push_back(n);
+  return names;
+}
+
+EnvOptions env_options(const std::string& name) { return find(name).defaults; }
+
+}  // namespace koop::envs

@@ -1,0 +1,141 @@
+#include "envs/vec_env.hpp"
+
+#include <algorithm>
+#include <cmath>
+#include <string>
+
+namespace koop::envs {
+
+namespace {
+
+std::vector<std::unique_ptr<Env>> make_copies(const VecEnvDef& def) {
+  if (def.num_envs < 1) throw EnvError("VecEnv: num_envs must be at least 1, got " + std::to_string(def.num_envs));
+  std::vector<std::unique_ptr<Env>> envs;
+  for (int i = 0; i < def.num_envs; ++i) envs.push_back(make_env(def.name, def.options));
+  return envs;
+}
+
+/// Workers for `num_threads` over `num_envs` envs: more threads than envs would only idle.
+int pool_size(int num_threads, std::size_t num_envs) {
+  if (num_threads < 1) throw EnvError("VecEnv: num_threads must be at least 1, got " + std::to_string(num_threads));
+  return std::max(1, std::min(num_threads, static_cast<int>(num_envs)));
+}
+
+}  // namespace
+
+VecEnv::VecEnv(const VecEnvDef& def) : VecEnv(make_copies(def), def.num_threads) {}
+
+VecEnv::VecEnv(std::vector<std::unique_ptr<Env>> envs, int num_threads)
+    : envs_(std::move(envs)), pool_(pool_size(num_threads, envs_.size())) {
+  init();
+}
+
+void VecEnv::init() {
+  if (envs_.empty()) throw EnvError("VecEnv: no envs");
+  for (const auto& e : envs_) {
+    if (!e) throw EnvError("VecEnv: null env");
+    const EnvSpec& s = e->spec();
+    if (s.name != spec().name || s.obs_dim != spec().obs_dim || s.act_dim != spec().act_dim)
+      throw EnvError("VecEnv: all envs must share one spec ('" + spec().name + "' vs '" + s.name + "')");
+  }
+  const int n = num_envs(), od = spec().obs_dim, ad = spec().act_dim;
+  slots_.resize(static_cast<std::size_t>(n));
+  for (Slot& s : slots_) {
+    s.action.resize(ad);
+    s.obs.resize(od);
+    s.final_obs.resize(od);
+  }
+  out_.observations.setZero(n, od);
+  out_.final_observations.setZero(n, od);
+  out_.rewards.setZero(n);
+  out_.terminated.setConstant(n, false);
+  out_.truncated.setConstant(n, false);
+  out_.physics_error.setConstant(n, false);
+  out_.finished.reserve(static_cast<std::size_t>(n));
+}
+
+std::pair<int, int> VecEnv::range(int worker) const {
+  // Contiguous blocks: which thread runs an env never changes its results, only the wall time.
+  const long n = num_envs(), w = pool_.size();
+  return {static_cast<int>(n * worker / w), static_cast<int>(n * (worker + 1) / w)};
+}
+
+const Eigen::MatrixXd& VecEnv::reset(std::uint64_t seed) {
+  reset_seed_ = seed;
+  auto job = [this](int w) { reset_range(w); };
+  pool_.run(job);
+  for (int i = 0; i < num_envs(); ++i) {
+    const Slot& s = slots_[static_cast<std::size_t>(i)];
+    out_.observations.row(i) = s.obs.transpose();
+  }
+  out_.rewards.setZero();
+  out_.terminated.setConstant(false);
+  out_.truncated.setConstant(false);
+  out_.physics_error.setConstant(false);
+  out_.finished.clear();
+  started_ = true;
+  return out_.observations;
+}
+
+void VecEnv::reset_range(int worker) {
+  const auto [begin, end] = range(worker);
+  for (int i = begin; i < end; ++i) {
+    Slot& s = slots_[static_cast<std::size_t>(i)];
+    envs_[static_cast<std::size_t>(i)]->reset_into(stream_seed(reset_seed_, static_cast<std::uint64_t>(i)), s.obs);
+    s.episode_return = 0;
+    s.episode_length = 0;
+  }
+}
+
+const VecStep& VecEnv::step(const Eigen::Ref<const Eigen::MatrixXd>& actions) {
+  if (!started_) throw EnvError("VecEnv '" + spec().name + "': step() before reset()");
+  if (actions.rows() != num_envs() || actions.cols() != spec().act_dim)
+    throw EnvError("VecEnv '" + spec().name + "': actions are " + std::to_string(actions.rows()) + " x " +
+                   std::to_string(actions.cols()) + ", expected " + std::to_string(num_envs()) + " x " +
+                   std::to_string(spec().act_dim));
+  for (Eigen::Index j = 0; j < actions.cols(); ++j)
+    for (Eigen::Index i = 0; i < actions.rows(); ++i)
+      if (!std::isfinite(actions(i, j)))
+        throw EnvError("VecEnv '" + spec().name + "': action (" + std::to_string(i) + ", " + std::to_string(j) +
+                       ") is not finite; no env was stepped");
+  for (int i = 0; i < num_envs(); ++i) slots_[static_cast<std::size_t>(i)].action = actions.row(i).transpose();
+
+  auto job = [this](int w) { step_range(w); };
+  pool_.run(job);
+
+  // Gather on the calling thread, in env order, so the output never depends on the threads.
+  out_.finished.clear();
+  for (int i = 0; i < num_envs(); ++i) {
+    Slot& s = slots_[static_cast<std::size_t>(i)];
+    out_.observations.row(i) = s.obs.transpose();
+    out_.rewards[i] = s.info.reward;
+    out_.terminated[i] = s.info.terminated;
+    out_.truncated[i] = s.info.truncated;
+    out_.physics_error[i] = s.info.physics_error;
+    if (s.info.done()) {
+      out_.final_observations.row(i) = s.final_obs.transpose();
+      out_.finished.push_back({i, s.episode_return, s.episode_length, s.info.terminated, s.info.truncated,
+                               s.info.physics_error});
+      s.episode_return = 0;
+      s.episode_length = 0;
+    }
+  }
+  return out_;
+}
+
+void VecEnv::step_range(int worker) {
+  const auto [begin, end] = range(worker);
+  for (int i = begin; i < end; ++i) {
+    Slot& s = slots_[static_cast<std::size_t>(i)];
+    Env& env = *envs_[static_cast<std::size_t>(i)];
+    s.info = env.step_into(s.action, s.obs);
+    s.episode_return += s.info.reward;
+    ++s.episode_length;
+    if (s.info.done()) {
+      s.final_obs = s.obs;
+      env.reset_into(s.obs);  // continues the env's own stream: the next episode depends only on the seed
+    }
+  }
+}
+
+}  // namespace koop::envs

@@ -1,0 +1,4 @@
+koop_test(envs_tests LABEL envs
+  SOURCES env_test.cpp registry_test.cpp pendulum_test.cpp inverted_pendulum_test.cpp walker_terrain_test.cpp
+          bipedal_walker_test.cpp vec_env_test.cpp random_actions_test.cpp
+  LIBS koop::envs)

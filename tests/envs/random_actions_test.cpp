@@ -1,0 +1,39 @@
+// 10^5 random-action steps per env (actions beyond the bounds included, so clipping is exercised): no NaN, no
+// physics error, no crash. The walkers run in a two-thread VecEnv, which also exercises the pool under load.
+
+#include <doctest/doctest.h>
+
+#include "envs/vec_env.hpp"
+
+using namespace koop::envs;
+
+namespace {
+
+void soak(const std::string& name, const EnvOptions& options, int num_envs, int steps_per_env) {
+  CAPTURE(name);
+  VecEnv v(VecEnvDef{name, options, num_envs, 2});
+  REQUIRE(v.reset(99).allFinite());
+  EnvRng rng(7);
+  Eigen::MatrixXd a(num_envs, v.spec().act_dim);
+  long physics_errors = 0, episodes = 0;
+  bool finite = true;
+  for (int s = 0; s < steps_per_env; ++s) {
+    for (Eigen::Index j = 0; j < a.cols(); ++j)
+      for (Eigen::Index i = 0; i < a.rows(); ++i) a(i, j) = rng.uniform(-1.5, 1.5) * v.spec().act_high[j];
+    const VecStep& out = v.step(a);
+    finite = finite && out.observations.allFinite() && out.rewards.allFinite();
+    physics_errors += out.physics_error.count();
+    episodes += static_cast<long>(out.finished.size());
+  }
+  CHECK(finite);
+  CHECK(physics_errors == 0);
+  CHECK(episodes > 0);
+}
+
+}  // namespace
+
+TEST_CASE("Pendulum: 1e5 random steps") { soak("Pendulum", {}, 4, 25000); }
+TEST_CASE("InvertedPendulum: 1e5 random steps") { soak("InvertedPendulum", {}, 4, 25000); }
+TEST_CASE("InvertedPendulumSwingup: 1e5 random steps") { soak("InvertedPendulumSwingup", {}, 4, 25000); }
+TEST_CASE("BipedalWalker: 1e5 random steps") { soak("BipedalWalker", {}, 4, 25000); }
+TEST_CASE("BipedalWalkerHardcore: 1e5 random steps") { soak("BipedalWalker", {{"hardcore", "true"}}, 4, 25000); }
