@@ -5,6 +5,7 @@
 #include <fmt/format.h>
 
 #include "koopman/koopman_lqr.hpp"
+#include "koopman/residual.hpp"
 
 namespace koop::koopman {
 
@@ -100,6 +101,20 @@ void register_koopman_cases(GradcheckRegistry& r) {
   r.add(koopman_case("koopman.policy[least squares]", ls, [](K& p, Tape<double>& t, const Transitions<double>& b) {
     return p.forward(t, b.x, &b).u;
   }));
+  r.add({"koopman.residual_policy", "koopman", [](const GradcheckOptions& o) {
+           Rng rng(o.seed);
+           KoopmanResidual<double>::Def rd;
+           rd.koopman = small_def();
+           rd.hidden = {6};
+           rd.output_gain = 1.0;
+           KoopmanResidual<double> policy("res", rd, rng);
+           Param<double> x("x", rng.normal_matrix<double>(4, 3));
+           nn::ParamList<double> params = policy.params();
+           params.push_back(&x);
+           GradcheckResult res = gradcheck(params, [&](Tape<double>& t) { return policy.policy(t, t.param(x)); }, o);
+           res.shapes = "n3 m2 k4 T5 +mlp[6]";
+           return res;
+         }});
   // The guarded branch: B with a zero column and a tiny R make M = B^T S B + R nearly singular.
   r.add(koopman_case(
       "koopman.policy[guarded solve]", d,

@@ -7,6 +7,7 @@
 
 #include "approx.hpp"
 #include "koopman/koopman_lqr.hpp"
+#include "koopman/residual.hpp"
 #include "nn/optim.hpp"
 #include "nn/params.hpp"
 
@@ -182,4 +183,24 @@ TEST_CASE("float training matches double to float precision") {
   Md ud = pd.policy(td, td.constant(x)).value();
   Matrix<float> uf = pf.policy(tf, tf.constant(x.cast<float>())).value();
   CHECK_MAT_NEAR(uf.cast<double>(), ud, 1e-4);
+}
+
+TEST_CASE("the residual policy adds an MLP to the Koopman output, on the tape and in act") {
+  Rng rng(11);
+  KoopmanResidual<double>::Def rd;
+  rd.koopman = def_for(GoalMode::Latent);
+  rd.output_gain = 1.0;
+  KoopmanResidual<double> policy("res", rd, rng);
+  Md xs = rng.normal_matrix<double>(3, 5);
+  Tape<double> t;
+  Md u = policy.policy(t, t.constant(xs)).value();
+  Md parts = policy.koopman.policy(t, t.constant(xs)).value() + policy.residual(t, t.constant(xs)).value();
+  CHECK_MAT_NEAR(u, parts, 1e-14);
+  std::vector<double> x(5), out(2);
+  for (Index j = 0; j < 5; ++j) x[static_cast<std::size_t>(j)] = xs(0, j);
+  policy.act(x, out);
+  CHECK(out[0] == doctest::Approx(u(0, 0)).epsilon(1e-12));
+  CHECK(out[1] == doctest::Approx(u(0, 1)).epsilon(1e-12));
+  CHECK(policy.residual_params().size() == 6);
+  CHECK(policy.params().size() == policy.network_params().size() + policy.koopman_params().size());
 }

@@ -1,0 +1,60 @@
+#include "koopman/residual.hpp"
+
+namespace koop::koopman {
+
+namespace {
+template <class S>
+typename nn::Mlp<S>::Def residual_def(const typename KoopmanResidual<S>::Def& d) {
+  typename nn::Mlp<S>::Def m;
+  m.widths.push_back(d.koopman.state_dim);
+  m.widths.insert(m.widths.end(), d.hidden.begin(), d.hidden.end());
+  m.widths.push_back(d.koopman.action_dim);
+  m.hidden = d.activation;
+  m.output_gain = d.output_gain;
+  return m;
+}
+}  // namespace
+
+template <class S>
+KoopmanResidual<S>::KoopmanResidual(const std::string& name, const Def& def, Rng& rng)
+    : koopman(name + ".koopman", def.koopman, rng), residual(name + ".residual", residual_def<S>(def), rng) {}
+
+template <class S>
+KoopmanForward<S> KoopmanResidual<S>::forward(Tape<S>& t, Var<S> x, const Transitions<S>* fit_batch) {
+  KoopmanForward<S> f = koopman.forward(t, x, fit_batch);
+  f.u = add(f.u, residual(t, x));
+  return f;
+}
+
+template <class S>
+void KoopmanResidual<S>::act(std::span<const S> x, std::span<S> u) {
+  koopman.act(x, u);
+  const Matrix<S>& r = residual.infer(Eigen::Map<const Matrix<S>>(x.data(), 1, static_cast<Index>(x.size())), ws_);
+  Eigen::Map<Matrix<S>>(u.data(), 1, static_cast<Index>(u.size())) += r;
+}
+
+template <class S>
+nn::ParamList<S> KoopmanResidual<S>::network_params() {
+  nn::ParamList<S> out = koopman.network_params();
+  residual.collect(out);
+  return out;
+}
+
+template <class S>
+nn::ParamList<S> KoopmanResidual<S>::residual_params() {
+  nn::ParamList<S> out;
+  residual.collect(out);
+  return out;
+}
+
+template <class S>
+nn::ParamList<S> KoopmanResidual<S>::params() {
+  nn::ParamList<S> out = koopman.params();
+  residual.collect(out);
+  return out;
+}
+
+template class KoopmanResidual<float>;
+template class KoopmanResidual<double>;
+
+}  // namespace koop::koopman
