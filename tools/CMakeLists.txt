@@ -3,3 +3,4 @@ find_package(benchmark REQUIRED)
 
 add_subdirectory(bench)
 add_subdirectory(koop)
+add_subdirectory(examples)
