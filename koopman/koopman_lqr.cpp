@@ -299,6 +299,18 @@ void KoopmanLqr<S>::act(std::span<const S> x, std::span<S> u) {
   out.noalias() -= z * cache_k_.transpose();
 }
 
+template <class S>
+void KoopmanLqr<S>::act_batch(const Eigen::Ref<const Matrix<S>>& x, Eigen::Ref<Matrix<S>> u) {
+  if (x.cols() != def_.state_dim || u.cols() != def_.action_dim || u.rows() != x.rows())
+    throw Error(fmt::format("{}: act_batch takes N x {} states and N x {} actions (got {}x{} and {}x{})", name_,
+                            def_.state_dim, def_.action_dim, x.rows(), x.cols(), u.rows(), u.cols()));
+  if (!x.allFinite()) throw Error(fmt::format("{}: act_batch got a non-finite state", name_));
+  if (!cache_fresh()) refresh();
+  const Matrix<S>& z = phi.infer(x, act_ws_);
+  u.rowwise() = cache_kff_.col(0).transpose();
+  u.noalias() -= z * cache_k_.transpose();
+}
+
 template class KoopmanLqr<float>;
 template class KoopmanLqr<double>;
 

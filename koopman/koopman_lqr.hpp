@@ -102,6 +102,9 @@ class KoopmanLqr {
   /// u = -K0 phi(x) + k0 for one state with no tape and, once warm, no heap allocation. Refreshes a stale cache
   /// first (call refresh() outside a real-time loop to keep that out of it). Throws on wrong sizes or NaN/Inf.
   void act(std::span<const S> x, std::span<S> u);
+  /// act() for a batch of states (N x n) into u (N x m), as rollouts of many envs need; allocation-free once warm
+  /// for a given N.
+  void act_batch(const Eigen::Ref<const Matrix<S>>& x, Eigen::Ref<Matrix<S>> u);
   /// The cached feedback K0 (m x k) and feedforward k0 (m x 1).
   const Matrix<S>& cached_gain() const { return cache_k_; }
   const Matrix<S>& cached_feedforward() const { return cache_kff_; }

@@ -34,6 +34,12 @@ void KoopmanResidual<S>::act(std::span<const S> x, std::span<S> u) {
 }
 
 template <class S>
+void KoopmanResidual<S>::act_batch(const Eigen::Ref<const Matrix<S>>& x, Eigen::Ref<Matrix<S>> u) {
+  koopman.act_batch(x, u);
+  u += residual.infer(x, ws_);
+}
+
+template <class S>
 nn::ParamList<S> KoopmanResidual<S>::network_params() {
   nn::ParamList<S> out = koopman.network_params();
   residual.collect(out);

@@ -26,6 +26,8 @@ class KoopmanResidual {
   /// Both parts for one state, tape-free and allocation-free once warm.
   void act(std::span<const S> x, std::span<S> u);
 
+  /// act() for a batch of states (N x n) into u (N x m).
+  void act_batch(const Eigen::Ref<const Matrix<S>>& x, Eigen::Ref<Matrix<S>> u);
   /// phi, decoder and the residual MLP.
   nn::ParamList<S> network_params();
   /// The residual MLP alone (the paper gives it weight decay 0.05).

@@ -204,3 +204,13 @@ TEST_CASE("the residual policy adds an MLP to the Koopman output, on the tape an
   CHECK(policy.residual_params().size() == 6);
   CHECK(policy.params().size() == policy.network_params().size() + policy.koopman_params().size());
 }
+
+TEST_CASE("act_batch equals act row by row") {
+  Rng rng(12);
+  KoopmanLqr<double> policy("k", def_for(GoalMode::Latent), rng);
+  Md xs = rng.normal_matrix<double>(7, 5), u(7, 2);
+  policy.act_batch(xs, u);
+  CHECK_MAT_NEAR(u, act_batch(policy, xs), 1e-14);
+  Md wrong(6, 2);
+  CHECK_THROWS_AS(policy.act_batch(xs, wrong), Error);
+}
