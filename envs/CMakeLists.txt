@@ -19,6 +19,7 @@ add_library(koop_envs
   inverted_pendulum.cpp
   walker_terrain.cpp
   walker_world.cpp
+  walker_lidar.cpp
   bipedal_walker.cpp
   walker_scene.cpp
 )

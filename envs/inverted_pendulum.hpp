@@ -32,8 +32,9 @@ class InvertedPendulum final : public Env {
   State state() const;
   /// Sets the joint state directly (tests, constructed states); the episode continues from it.
   void set_state(const State& s);
-  /// Masses (kg) of cart and pole as built from the model's geometry.
+  /// The cart's mass (kg), from its capsule's volume at density 1000.
   double cart_mass() const;
+  /// The pole's mass (kg), from its capsule's volume at density 1000.
   double pole_mass() const;
   /// The pole's moment of inertia about its centre of mass, around the hinge axis (kg·m²).
   double pole_inertia() const;

@@ -23,8 +23,9 @@ class Pendulum final : public Env {
   /// A pendulum with the given settings.
   explicit Pendulum(const PendulumDef& def = {});
 
-  /// Angle (rad, unwrapped) and angular velocity (rad/s) of the current state.
+  /// The angle (rad from upright, unwrapped).
   double angle() const { return theta_; }
+  /// The angular velocity (rad/s).
   double angular_velocity() const { return theta_dot_; }
   /// Sets the state directly (tests, constructed states); the episode continues from it.
   void set_state(double theta, double theta_dot);

@@ -18,6 +18,7 @@ constexpr std::uint64_t stream_seed(std::uint64_t seed, std::uint64_t index) {
   return mix64(mix64(seed) ^ mix64(index + 0x632be59bd9b4e019ull));
 }
 
+/// A random stream for one env: resets draw from it, and only the seed decides it.
 class EnvRng {
  public:
   /// A stream fixed by `seed`.

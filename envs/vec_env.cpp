@@ -54,6 +54,12 @@ void VecEnv::init() {
   out_.finished.reserve(static_cast<std::size_t>(n));
 }
 
+Env& VecEnv::env(int i) {
+  if (i < 0 || i >= num_envs())
+    throw EnvError("VecEnv: env index " + std::to_string(i) + " out of range [0, " + std::to_string(num_envs()) + ")");
+  return *envs_[static_cast<std::size_t>(i)];
+}
+
 std::pair<int, int> VecEnv::range(int worker) const {
   // Contiguous blocks: which thread runs an env never changes its results, only the wall time.
   const long n = num_envs(), w = pool_.size();

@@ -49,10 +49,12 @@ class VecEnv {
 
   /// The spec shared by all copies.
   const EnvSpec& spec() const { return envs_.front()->spec(); }
+  /// N, the number of copies.
   int num_envs() const { return static_cast<int>(envs_.size()); }
+  /// Workers stepping the copies, the calling thread included (at most num_envs()).
   int num_threads() const { return pool_.size(); }
-  /// Copy i (for scenes or inspection; stepping it directly desynchronises the batch).
-  Env& env(int i) { return *envs_.at(static_cast<std::size_t>(i)); }
+  /// Copy i (for scenes or inspection; stepping it directly desynchronises the batch). Throws EnvError if out of range.
+  Env& env(int i);
 
   /// Seeds env i with stream_seed(seed, i), resets all, returns the N × obs_dim observations.
   const Eigen::MatrixXd& reset(std::uint64_t seed);

@@ -43,17 +43,6 @@ b2RevoluteJointDef motor_joint(b2Body* a, b2Body* b, b2Vec2 anchor_a, b2Vec2 anc
   return jd;
 }
 
-/// Keeps the nearest terrain hit along a ray; walker parts (no terrain category bit) are filtered out.
-class NearestGround final : public b2RayCastCallback {
- public:
-  float ReportFixture(b2Fixture* fixture, const b2Vec2&, const b2Vec2&, float fraction) override {
-    if ((fixture->GetFilterData().categoryBits & kTerrainCategory) == 0) return -1;
-    nearest = fraction;
-    return fraction;  // clip the ray here: later reports can only be nearer
-  }
-  float nearest = 1;
-};
-
 }  // namespace
 
 void WalkerWorld::build(bool hardcore, EnvRng& rng) {
@@ -81,6 +70,9 @@ void WalkerWorld::build_terrain_body() {
     edge.SetTwoSided(vec(terrain_.x[i], terrain_.y[i]), vec(terrain_.x[i + 1], terrain_.y[i + 1]));
     terrain_body_->CreateFixture(&fd);
   }
+  ground_.clear();
+  for (std::size_t i = 0; i < terrain_.x.size(); ++i) ground_.push_back(vec(terrain_.x[i], terrain_.y[i]));
+  boxes_.clear();
   b2PolygonShape poly;
   fd.shape = &poly;
   for (const auto& quad : terrain_.obstacles) {
@@ -88,6 +80,7 @@ void WalkerWorld::build_terrain_body() {
     for (int k = 0; k < 4; ++k) v[k] = vec(quad[k].x, quad[k].y);
     poly.Set(v, 4);
     terrain_body_->CreateFixture(&fd);
+    boxes_.push_back({b2Min(v[0], v[2]), b2Max(v[0], v[2])});
   }
 }
 
@@ -139,18 +132,6 @@ void WalkerWorld::apply_action(const double* action) {
 }
 
 void WalkerWorld::step() { world_->Step(static_cast<float>(1 / kFps), kVelocityIterations, kPositionIterations); }
-
-void WalkerWorld::cast_lidar() {
-  const b2Vec2 from = hull_->GetPosition();
-  for (int i = 0; i < kLidarRays; ++i) {
-    // From straight down (i = 0) sweeping forward in steps of 0.15 rad.
-    const double a = 1.5 * i / 10.0;
-    const b2Vec2 to = from + vec(std::sin(a) * kLidarRange, -std::cos(a) * kLidarRange);
-    NearestGround ray;
-    world_->RayCast(&ray, from, to);
-    lidar_[i] = ray.nearest;
-  }
-}
 
 void WalkerWorld::move_walker(double dx, double dy) {
   const b2Vec2 d = vec(dx, dy);

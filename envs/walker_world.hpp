@@ -6,6 +6,7 @@
 
 #include <array>
 #include <optional>
+#include <vector>
 
 #include "envs/rng.hpp"
 #include "envs/walker_terrain.hpp"
@@ -22,28 +23,37 @@ class WalkerWorld final : public b2ContactListener {
   void apply_action(const double* action);
   /// One world step of 1/50 s.
   void step();
-  /// Casts the ten lidar rays from the hull; fractions in [0, 1], 1 = nothing within range.
+  /// Casts the ten lidar rays from the hull against the terrain; fractions in [0, 1], 1 = nothing within range.
+  /// Intersects the few ground edges and obstacle boxes under the rays directly (the terrain is static and ours).
   void cast_lidar();
+  /// The same rays through Box2D's world ray cast, keeping the nearest terrain fixture; the reference that
+  /// cast_lidar() is tested against.
+  std::array<float, kLidarRays> cast_lidar_box2d() const;
   /// Translates hull and legs by (dx, dy).
   void move_walker(double dx, double dy);
   /// True when every body's position and velocity are finite.
   bool finite() const;
 
-  /// The Box2D objects, valid after build().
+  /// The Box2D world (valid after build(), like the bodies below).
   b2World& world() { return *world_; }
+  /// The hull body.
   const b2Body& hull() const { return *hull_; }
+  /// The hull body, for setting its state directly.
   b2Body& hull() { return *hull_; }
-  /// legs: upper 0, lower 0, upper 1, lower 1.
-  const b2Body& leg(int i) const { return *legs_[i]; }
-  /// joints: hip 0, knee 0, hip 1, knee 1.
-  const b2RevoluteJoint& joint(int i) const { return *joints_[i]; }
+  /// Leg part i: upper 0, lower 0, upper 1, lower 1.
+  const b2Body& leg(int i) const { return *legs_[static_cast<std::size_t>(i)]; }
+  /// Joint i: hip 0, knee 0, hip 1, knee 1.
+  const b2RevoluteJoint& joint(int i) const { return *joints_[static_cast<std::size_t>(i)]; }
+  /// The static body carrying every ground edge and obstacle.
   const b2Body& terrain_body() const { return *terrain_body_; }
+  /// The track the terrain body was built from.
   const Terrain& terrain() const { return terrain_; }
 
   /// True once anything touched the hull.
   bool hull_touched() const { return game_over_; }
   /// Ground contact of lower leg 0 or 1.
   bool foot_contact(int foot) const { return foot_contact_[foot]; }
+  /// The fractions from the last cast_lidar().
   const std::array<float, kLidarRays>& lidar() const { return lidar_; }
 
  private:
@@ -58,6 +68,8 @@ class WalkerWorld final : public b2ContactListener {
   std::array<b2Body*, 4> legs_{};
   std::array<b2RevoluteJoint*, 4> joints_{};
   Terrain terrain_;
+  std::vector<b2Vec2> ground_;  // the terrain vertices as Box2D stores them (float)
+  std::vector<b2AABB> boxes_;   // the obstacle boxes as Box2D stores them
   bool game_over_ = false;
   std::array<bool, 2> foot_contact_{};
   std::array<float, kLidarRays> lidar_{};

@@ -1,0 +1,145 @@
+// Steady-state stepping allocates nothing: env steps, VecEnv batches on the worker pool, and the automatic resets
+// of the pendulums. malloc and friends are interposed to count every heap allocation on every thread.
+
+#include <doctest/doctest.h>
+
+#include <algorithm>
+#include <atomic>
+#include <cstdlib>
+
+#include "envs/bipedal_walker.hpp"
+#include "envs/vec_env.hpp"
+
+extern "C" {
+void* __libc_malloc(size_t);
+void* __libc_calloc(size_t, size_t);
+void* __libc_realloc(void*, size_t);
+void* __libc_memalign(size_t, size_t);
+}
+
+namespace {
+std::atomic<long> g_heap_calls{0};
+}
+
+extern "C" {
+void* malloc(size_t n) {
+  g_heap_calls.fetch_add(1, std::memory_order_relaxed);
+  return __libc_malloc(n);
+}
+void* calloc(size_t n, size_t s) {
+  g_heap_calls.fetch_add(1, std::memory_order_relaxed);
+  return __libc_calloc(n, s);
+}
+void* realloc(void* p, size_t n) {
+  g_heap_calls.fetch_add(1, std::memory_order_relaxed);
+  return __libc_realloc(p, n);
+}
+void* aligned_alloc(size_t a, size_t n) {
+  g_heap_calls.fetch_add(1, std::memory_order_relaxed);
+  return __libc_memalign(a, n);
+}
+int posix_memalign(void** out, size_t a, size_t n) {
+  g_heap_calls.fetch_add(1, std::memory_order_relaxed);
+  *out = __libc_memalign(a, n);
+  return *out ? 0 : 12;
+}
+}
+
+using namespace koop::envs;
+
+namespace {
+
+/// Heap calls made by f().
+template <class F>
+long heap_calls(F&& f) {
+  const long before = g_heap_calls.load();
+  f();
+  return g_heap_calls.load() - before;
+}
+
+/// A wide stance for both walker legs (the test in bipedal_walker_test.cpp explains it): no falls, so no resets.
+void stance(const Eigen::Ref<const Eigen::VectorXd>& obs, Eigen::Ref<Eigen::VectorXd> a) {
+  for (int leg = 0; leg < 2; ++leg) {
+    const double hip = obs[4 + 5 * leg], hip_speed = obs[5 + 5 * leg] * 4;
+    const double knee = obs[6 + 5 * leg] - 1.0, knee_speed = obs[7 + 5 * leg] * 6;
+    a[2 * leg] = std::clamp(2.0 * ((leg == 0 ? 0.6 : -0.6) - hip) - 0.1 * hip_speed, -1.0, 1.0);
+    a[2 * leg + 1] = std::clamp(2.0 * (-0.5 - knee) - 0.1 * knee_speed, -1.0, 1.0);
+  }
+}
+
+}  // namespace
+
+TEST_CASE("the counter sees allocations") {
+  const long calls = heap_calls([] {
+    Eigen::VectorXd v(1000);
+    v.setZero();
+    CHECK(v.sum() == 0);
+  });
+  CHECK(calls >= 1);
+}
+
+TEST_CASE("pendulum batches, automatic resets included, allocate nothing") {
+  for (const char* name : {"Pendulum", "InvertedPendulumSwingup"}) {
+    CAPTURE(name);
+    VecEnv v(VecEnvDef{name, {{"max_episode_steps", "25"}}, 4, 2});
+    v.reset(1);
+    Eigen::MatrixXd actions = Eigen::MatrixXd::Constant(4, 1, 0.5);
+    for (int i = 0; i < 60; ++i) v.step(actions);  // warm-up: Bullet sizes its solver arrays on first use
+    long episodes = 0;
+    const long calls = heap_calls([&] {
+      for (int i = 0; i < 200; ++i) {
+        actions(i % 4, 0) = -actions(i % 4, 0);
+        episodes += static_cast<long>(v.step(actions).finished.size());
+      }
+    });
+    CHECK(episodes == 4 * 8);
+    CHECK(calls == 0);
+  }
+}
+
+TEST_CASE("walker steps allocate nothing, alone or batched") {
+  BipedalWalker w;
+  Eigen::VectorXd obs = w.reset(3), a(4);
+  for (int i = 0; i < 50; ++i) {
+    stance(obs, a);
+    w.step_into(a, obs);
+  }
+  long calls = heap_calls([&] {
+    for (int i = 0; i < 200; ++i) {
+      stance(obs, a);
+      REQUIRE_FALSE(w.step_into(a, obs).done());
+    }
+  });
+  CHECK(calls == 0);
+
+  VecEnv v(VecEnvDef{"BipedalWalker", {}, 4, 2});
+  Eigen::MatrixXd batch_obs = v.reset(5), actions(4, 4);
+  Eigen::VectorXd row_obs(24), row_act(4);
+  auto control = [&] {
+    for (int i = 0; i < 4; ++i) {
+      row_obs = batch_obs.row(i).transpose();
+      stance(row_obs, row_act);
+      actions.row(i) = row_act.transpose();
+    }
+  };
+  for (int i = 0; i < 50; ++i) {
+    control();
+    batch_obs = v.step(actions).observations;
+  }
+  long episodes = 0;
+  calls = heap_calls([&] {
+    for (int i = 0; i < 200; ++i) {
+      control();
+      const VecStep& out = v.step(actions);
+      episodes += static_cast<long>(out.finished.size());
+      batch_obs = out.observations;
+    }
+  });
+  CHECK(episodes == 0);
+  CHECK(calls == 0);
+
+  // A walker reset builds a fresh Box2D world (so an episode depends only on its seed): that allocates, a little.
+  const long reset_calls = heap_calls([&] { w.reset(4); });
+  MESSAGE("heap calls in one BipedalWalker reset: " << reset_calls);
+  CHECK(reset_calls < 100);
+}
