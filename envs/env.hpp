@@ -92,6 +92,7 @@ class Env {
     bool physics_error = false;  ///< set when the simulation state is non-finite or runs away
   };
 
+  /// Checks the spec's sizes and bounds (EnvError if inconsistent); the env needs reset() before its first step.
   explicit Env(EnvSpec spec);
 
   /// Starts an episode drawing from rng(); writes the first observation.
@@ -101,6 +102,7 @@ class Env {
 
   /// The env's random stream.
   EnvRng& rng() { return rng_; }
+
  private:
   void check_action(const Eigen::Ref<const Eigen::VectorXd>& action) const;
   void check_obs_size(Eigen::Index size, const char* what) const;
@@ -112,7 +114,7 @@ class Env {
   bool needs_reset_ = true;
 };
 
-/// Fills a spec's bound vectors with the same value in every entry.
+/// A bound vector with the same value in every entry.
 Eigen::VectorXd constant_bounds(int size, double value);
 
 }  // namespace koop::envs

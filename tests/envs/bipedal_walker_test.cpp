@@ -143,6 +143,23 @@ TEST_CASE("a scripted stance keeps the hull off the ground for 500 steps") {
   }
 }
 
+TEST_CASE("standing until the time limit truncates at 1600 steps (2000 in hardcore mode) without terminating") {
+  for (bool hardcore : {false, true}) {
+    CAPTURE(hardcore);
+    BipedalWalker w(BipedalWalkerDef{.hardcore = hardcore});
+    Eigen::VectorXd obs = w.reset(1);
+    StepInfo r;
+    int steps = 0;
+    do {
+      r = w.step_into(stance(obs), obs);
+      ++steps;
+    } while (!r.done());
+    CHECK(steps == (hardcore ? 2000 : 1600));
+    CHECK(r.truncated);
+    CHECK_FALSE(r.terminated);
+  }
+}
+
 TEST_CASE("the same seed gives the same episode, whatever the env did before") {
   BipedalWalker used(BipedalWalkerDef{.hardcore = true}), fresh(BipedalWalkerDef{.hardcore = true});
   EnvRng rng(5);
