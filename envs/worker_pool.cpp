@@ -6,9 +6,12 @@ namespace koop::envs {
 
 namespace {
 
-// Spin this many rounds before sleeping on the futex: a batch of env steps arrives every few tens of microseconds
-// in a training loop, and a short spin saves the wake-up latency without burning a core when idle.
-constexpr int kSpinRounds = 2000;
+// Waiting for a batch to start or finish goes through three stages. A short busy spin catches the common case of
+// the next batch arriving within a microsecond or two; then yielding lets the thread we wait for run when the
+// machine has fewer free cores than threads (spinning would only take its time slice); then a futex sleep, so an
+// idle pool costs nothing.
+constexpr int kSpinRounds = 256;
+constexpr int kYieldRounds = 64;
 
 template <class T, class Pred>
 void spin_then_wait(std::atomic<T>& a, Pred done) {
@@ -17,6 +20,10 @@ void spin_then_wait(std::atomic<T>& a, Pred done) {
 #if defined(__x86_64__) || defined(__i386__)
     __builtin_ia32_pause();
 #endif
+  }
+  for (int i = 0; i < kYieldRounds; ++i) {
+    if (done(a.load(std::memory_order_acquire))) return;
+    std::this_thread::yield();
   }
   for (T v = a.load(std::memory_order_acquire); !done(v); v = a.load(std::memory_order_acquire)) a.wait(v);
 }
