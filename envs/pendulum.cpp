@@ -24,10 +24,10 @@ EnvSpec pendulum_spec(const PendulumDef& d) {
 }  // namespace
 
 double wrap_angle(double x) {
-  constexpr double two_pi = 2 * std::numbers::pi;
-  double r = std::fmod(x + std::numbers::pi, two_pi);
-  if (r < 0) r += two_pi;
-  return r - std::numbers::pi;
+  constexpr double pi = std::numbers::pi, two_pi = 2 * std::numbers::pi;
+  // floor instead of fmod: several times faster, and this runs on every step's reward.
+  const double r = x - two_pi * std::floor((x + pi) / two_pi);
+  return r >= pi ? r - two_pi : r;  // rounding can land exactly on pi
 }
 
 Pendulum::Pendulum(const PendulumDef& def) : Env(pendulum_spec(def)), def_(def) {
