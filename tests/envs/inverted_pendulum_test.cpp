@@ -169,3 +169,23 @@ TEST_CASE("non-finite and runaway states end the episode with the flag") {
   p.reset(0);
   CHECK_FALSE(p.step(push(0)).physics_error);
 }
+
+TEST_CASE("the scene puts the cart at x and the pole tip where the angle points") {
+  InvertedPendulum p;
+  p.reset(0);
+  p.set_state({0.4, 0, 0.5, 0});
+  const Scene s = p.scene();
+  // The pole is the wide line starting at the cart's hinge.
+  const Line* pole = nullptr;
+  for (const Shape& shape : s.shapes)
+    if (const auto* l = std::get_if<Line>(&shape); l && l->width > 0.05) pole = l;
+  REQUIRE(pole);
+  REQUIRE(pole->points.size() == 2);
+  CHECK(pole->points[0].x == doctest::Approx(0.4));
+  CHECK(pole->points[0].y == doctest::Approx(0));
+  // Rotating the tip (0.001, 0.6) by 0.5 rad about +y moves it towards +x.
+  CHECK(pole->points[1].x == doctest::Approx(0.4 + 0.001 * std::cos(0.5) + 0.6 * std::sin(0.5)));
+  CHECK(pole->points[1].y == doctest::Approx(-0.001 * std::sin(0.5) + 0.6 * std::cos(0.5)));
+  CHECK(s.camera.x_min < -1.0);
+  CHECK(s.camera.x_max > 1.0);
+}
