@@ -77,6 +77,12 @@ class Env {
   /// Changes the time limit (steps > 0); takes effect from the current step count on.
   void set_max_episode_steps(int steps);
 
+  /// The random stream's state, for checkpoints: reset() after set_rng_state(s) starts the same episode as the
+  /// reset() that followed rng_state() == s.
+  std::uint64_t rng_state() const { return rng_.state(); }
+  /// Sets the random stream's state (see rng_state()).
+  void set_rng_state(std::uint64_t s) { rng_.set_state(s); }
+
   /// The current scene as shapes, for rendering.
   virtual Scene scene() const = 0;
 

@@ -27,6 +27,11 @@ class EnvRng {
   /// Restarts the stream from `seed`.
   void reseed(std::uint64_t seed) { state_ = mix64(seed ^ 0x5851f42d4c957f2dull); }
 
+  /// The whole state (one word), for checkpoints.
+  std::uint64_t state() const { return state_; }
+  /// Continues the stream from a state taken with state().
+  void set_state(std::uint64_t s) { state_ = s; }
+
   /// 64 random bits.
   std::uint64_t next() {
     state_ += 0x9e3779b97f4a7c15ull;

@@ -44,6 +44,7 @@ void VecEnv::init() {
     s.action.resize(ad);
     s.obs.resize(od);
     s.final_obs.resize(od);
+    s.actions.reserve(static_cast<std::size_t>(spec().max_episode_steps) * static_cast<std::size_t>(ad));
   }
   out_.observations.setZero(n, od);
   out_.final_observations.setZero(n, od);
@@ -86,11 +87,19 @@ const Eigen::MatrixXd& VecEnv::reset(std::uint64_t seed) {
 void VecEnv::reset_range(int worker) {
   const auto [begin, end] = range(worker);
   for (int i = begin; i < end; ++i) {
-    Slot& s = slots_[static_cast<std::size_t>(i)];
-    envs_[static_cast<std::size_t>(i)]->reset_into(stream_seed(reset_seed_, static_cast<std::uint64_t>(i)), s.obs);
-    s.episode_return = 0;
-    s.episode_length = 0;
+    envs_[static_cast<std::size_t>(i)]->set_rng_state(EnvRng(stream_seed(reset_seed_, static_cast<std::uint64_t>(i))).state());
+    reset_slot(i);
   }
+}
+
+void VecEnv::reset_slot(int i) {
+  Slot& s = slots_[static_cast<std::size_t>(i)];
+  Env& env = *envs_[static_cast<std::size_t>(i)];
+  s.rng_at_reset = env.rng_state();
+  env.reset_into(s.obs);
+  s.episode_return = 0;
+  s.episode_length = 0;
+  s.actions.clear();
 }
 
 const VecStep& VecEnv::step(const Eigen::Ref<const Eigen::MatrixXd>& actions) {
@@ -135,13 +144,56 @@ void VecEnv::step_range(int worker) {
     Slot& s = slots_[static_cast<std::size_t>(i)];
     Env& env = *envs_[static_cast<std::size_t>(i)];
     s.info = env.step_into(s.action, s.obs);
+    s.actions.insert(s.actions.end(), s.action.data(), s.action.data() + s.action.size());
     s.episode_return += s.info.reward;
     ++s.episode_length;
     if (s.info.done()) {
       s.final_obs = s.obs;
-      env.reset_into(s.obs);  // continues the env's own stream: the next episode depends only on the seed
+      const double episode_return = s.episode_return;
+      const int episode_length = s.episode_length;
+      reset_slot(i);  // continues the env's own stream: the next episode depends only on the seed
+      s.episode_return = episode_return;  // handed to the caller by step(), then cleared there
+      s.episode_length = episode_length;
     }
   }
+}
+
+VecEnvState VecEnv::state() const {
+  if (!started_) throw EnvError("VecEnv '" + spec().name + "': state() before reset()");
+  VecEnvState st;
+  for (const Slot& s : slots_) st.envs.push_back({s.rng_at_reset, s.actions});
+  return st;
+}
+
+void VecEnv::restore(const VecEnvState& state) {
+  const int ad = spec().act_dim;
+  if (static_cast<int>(state.envs.size()) != num_envs())
+    throw EnvError("VecEnv '" + spec().name + "': state holds " + std::to_string(state.envs.size()) +
+                   " envs, this one has " + std::to_string(num_envs()));
+  for (const EpisodeState& e : state.envs)
+    if (e.actions.size() % static_cast<std::size_t>(ad) != 0)
+      throw EnvError("VecEnv '" + spec().name + "': stored actions do not divide into actions of size " +
+                     std::to_string(ad));
+  for (int i = 0; i < num_envs(); ++i) {
+    const EpisodeState& e = state.envs[static_cast<std::size_t>(i)];
+    Slot& s = slots_[static_cast<std::size_t>(i)];
+    Env& env = *envs_[static_cast<std::size_t>(i)];
+    env.set_rng_state(e.rng_at_reset);
+    reset_slot(i);
+    const std::size_t steps = e.actions.size() / static_cast<std::size_t>(ad);
+    for (std::size_t k = 0; k < steps; ++k) {
+      s.action = Eigen::Map<const Eigen::VectorXd>(e.actions.data() + k * static_cast<std::size_t>(ad), ad);
+      const StepInfo info = env.step_into(s.action, s.obs);
+      if (info.done()) throw EnvError("VecEnv '" + spec().name + "': replaying env " + std::to_string(i) +
+                                      " ended its episode early (the state is not from this env)");
+      s.actions.insert(s.actions.end(), s.action.data(), s.action.data() + ad);
+      s.episode_return += info.reward;
+      ++s.episode_length;
+    }
+    out_.observations.row(i) = s.obs.transpose();
+  }
+  out_.finished.clear();
+  started_ = true;
 }
 
 }  // namespace koop::envs

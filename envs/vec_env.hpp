@@ -40,6 +40,18 @@ struct VecStep {
   std::vector<EpisodeRecord> finished;  ///< episodes that ended in this step, by env index
 };
 
+/// Where one env is in its current episode: the random state its episode started from and every action applied
+/// since (act_dim values per step). Physics is deterministic, so replaying them recreates the env exactly.
+struct EpisodeState {
+  std::uint64_t rng_at_reset = 0;
+  std::vector<double> actions;
+};
+
+/// The state of every env of a VecEnv, for checkpoints.
+struct VecEnvState {
+  std::vector<EpisodeState> envs;
+};
+
 class VecEnv {
  public:
   /// `def.num_envs` copies of a registered env.
@@ -64,6 +76,13 @@ class VecEnv {
   /// The last step's (or reset's) results.
   const VecStep& last() const { return out_; }
 
+  /// Each env's current episode as its starting random state and its actions so far.
+  VecEnvState state() const;
+  /// Recreates the envs from state(): each env restarts its episode from the stored random state and replays the
+  /// actions, so observations, episode returns and lengths and every later step match the original run. Throws
+  /// EnvError on a state for another number of envs or action size, or one whose replay ends an episode.
+  void restore(const VecEnvState& state);
+
  private:
   /// Per-env buffers, written only by the worker that owns the env.
   struct Slot {
@@ -71,7 +90,10 @@ class VecEnv {
     StepInfo info;
     double episode_return = 0;
     int episode_length = 0;
+    std::uint64_t rng_at_reset = 0;  // the env's random state before its current episode's reset
+    std::vector<double> actions;     // applied in the current episode, act_dim per step (capacity kept)
   };
+  void reset_slot(int i);
   void init();
   void step_range(int worker);
   void reset_range(int worker);

@@ -2,7 +2,9 @@
 // A small, fixed random number generator (xoshiro256**, seeded by splitmix64) whose streams are identical on
 // every platform, unlike std:: distributions. Used for initialisation, test inputs and sampling.
 
+#include <array>
 #include <cmath>
+#include <cstring>
 #include <cstdint>
 #include <numbers>
 
@@ -25,6 +27,19 @@ class Rng {
       s = z ^ (z >> 31);
     }
     has_spare_ = false;
+  }
+
+  /// The whole generator state, for checkpoints: four words, then the cached normal (as bits) and whether it is set.
+  std::array<std::uint64_t, 6> state() const {
+    std::uint64_t spare_bits;
+    std::memcpy(&spare_bits, &spare_, sizeof spare_bits);
+    return {state_[0], state_[1], state_[2], state_[3], spare_bits, has_spare_ ? 1u : 0u};
+  }
+  /// Restores a state taken with state(); the stream continues exactly where it was.
+  void set_state(const std::array<std::uint64_t, 6>& s) {
+    for (int i = 0; i < 4; ++i) state_[i] = s[static_cast<std::size_t>(i)];
+    std::memcpy(&spare_, &s[4], sizeof spare_);
+    has_spare_ = s[5] != 0;
   }
 
   /// 64 random bits.

@@ -12,6 +12,10 @@ using Runner = std::function<int()>;
 
 /// `koop gradcheck`: checks every registered op's gradient.
 void add_gradcheck(CLI::App& app, Runner& run);
+/// `koop train`: trains a policy.
+void add_train(CLI::App& app, Runner& run);
+/// `koop eval`: evaluates a checkpoint.
+void add_eval(CLI::App& app, Runner& run);
 /// `koop bench SUITE`: runs a benchmark suite.
 void add_bench(CLI::App& app, Runner& run);
 

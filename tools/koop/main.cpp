@@ -2,6 +2,7 @@
 
 #include <iostream>
 
+#include "envs/env.hpp"
 #include "tape/error.hpp"
 #include "tools/koop/commands.hpp"
 
@@ -10,6 +11,8 @@ int main(int argc, char** argv) {
   app.require_subcommand(1, 1);
   app.set_version_flag("--version", "koop 0.1.0");
   koop::cli::Runner run;
+  koop::cli::add_train(app, run);
+  koop::cli::add_eval(app, run);
   koop::cli::add_gradcheck(app, run);
   koop::cli::add_bench(app, run);
   try {
@@ -22,6 +25,9 @@ int main(int argc, char** argv) {
   try {
     return run ? run() : 2;
   } catch (const koop::Error& e) {
+    std::cerr << "koop: " << e.what() << "\n";
+    return 2;
+  } catch (const koop::envs::EnvError& e) {
     std::cerr << "koop: " << e.what() << "\n";
     return 2;
   } catch (const std::exception& e) {

@@ -1,0 +1,15 @@
+find_package(tomlplusplus REQUIRED)
+
+# The shipped configs/*.toml, compiled in.
+file(GLOB koop_configs CONFIGURE_DEPENDS ${PROJECT_SOURCE_DIR}/configs/*.toml)
+set(embedded ${CMAKE_CURRENT_BINARY_DIR}/embedded_configs.cpp)
+add_custom_command(OUTPUT ${embedded}
+  COMMAND ${CMAKE_COMMAND} -DCONFIG_DIR=${PROJECT_SOURCE_DIR}/configs -DOUTPUT=${embedded}
+          -P ${PROJECT_SOURCE_DIR}/cmake/EmbedConfigs.cmake
+  DEPENDS ${koop_configs} ${PROJECT_SOURCE_DIR}/cmake/EmbedConfigs.cmake
+  COMMENT "Embedding configs/*.toml")
+
+add_library(koop_rl normalize.cpp gae.cpp actor_critic.cpp ppo.cpp config.cpp evaluate.cpp run.cpp trainer.cpp ${embedded})
+add_library(koop::rl ALIAS koop_rl)
+target_link_libraries(koop_rl PUBLIC koop::koopman koop::envs PRIVATE tomlplusplus::tomlplusplus)
+koop_target(koop_rl)

@@ -1,0 +1,421 @@
+#include "rl/config.hpp"
+
+#include <toml++/toml.h>
+
+#include <charconv>
+#include <fstream>
+#include <functional>
+#include <sstream>
+
+#include <fmt/format.h>
+
+namespace koop::rl {
+
+namespace {
+
+/// A value as read from TOML or from a command line, before it is checked against the key's type.
+struct Raw {
+  enum Kind { Integer, Float, Boolean, Text, IntList } kind = Text;
+  std::int64_t i = 0;
+  double f = 0;
+  bool b = false;
+  std::string s;
+  std::vector<std::int64_t> list;
+
+  static Raw integer(std::int64_t v) {
+    Raw r;
+    r.kind = Integer;
+    r.i = v;
+    return r;
+  }
+  static Raw number(double v) {
+    Raw r;
+    r.kind = Float;
+    r.f = v;
+    return r;
+  }
+  static Raw boolean(bool v) {
+    Raw r;
+    r.kind = Boolean;
+    r.b = v;
+    return r;
+  }
+  static Raw text(std::string v) {
+    Raw r;
+    r.s = std::move(v);
+    return r;
+  }
+  static Raw ints() {
+    Raw r;
+    r.kind = IntList;
+    return r;
+  }
+};
+
+/// One configuration key: how to set it from a raw value, and how to write it as TOML.
+struct Field {
+  std::string key;
+  std::function<void(const Raw&)> set;  // throws a message without location; the caller adds it
+  std::function<std::string()> show;
+};
+
+[[noreturn]] void type_error(const char* expected) { throw Error(fmt::format("must be {}", expected)); }
+
+double as_float(const Raw& r) {
+  if (r.kind == Raw::Float) return r.f;
+  if (r.kind == Raw::Integer) return static_cast<double>(r.i);
+  type_error("a number");
+}
+
+std::int64_t as_int(const Raw& r) {
+  if (r.kind != Raw::Integer) type_error("an integer");
+  return r.i;
+}
+
+template <class T>
+Field int_field(std::string key, T& ref, std::int64_t min) {
+  return {key,
+          [&ref, min](const Raw& r) {
+            const std::int64_t v = as_int(r);
+            if (v < min) throw Error(fmt::format("must be at least {} (got {})", min, v));
+            ref = static_cast<T>(v);
+          },
+          [&ref] { return fmt::format("{}", ref); }};
+}
+
+Field float_field(std::string key, double& ref) {
+  return {key, [&ref](const Raw& r) { ref = as_float(r); }, [&ref] { return fmt::format("{}", ref); }};
+}
+
+Field bool_field(std::string key, bool& ref) {
+  return {key,
+          [&ref](const Raw& r) {
+            if (r.kind != Raw::Boolean) type_error("true or false");
+            ref = r.b;
+          },
+          [&ref] { return std::string(ref ? "true" : "false"); }};
+}
+
+std::string quoted(const std::string& s) {
+  std::string out = "\"";
+  for (char ch : s) {
+    if (ch == '"' || ch == '\\') out += '\\';
+    out += ch;
+  }
+  return out + "\"";
+}
+
+/// A string key whose values are checked by `parse` (which throws with the list of valid values).
+template <class T>
+Field enum_field(std::string key, T& ref, std::function<T(const std::string&)> parse,
+                 std::function<std::string(T)> name) {
+  return {key,
+          [&ref, parse](const Raw& r) {
+            if (r.kind != Raw::Text) type_error("a string");
+            ref = parse(r.s);
+          },
+          [&ref, name] { return quoted(name(ref)); }};
+}
+
+Field string_field(std::string key, std::string& ref) {
+  return {key,
+          [&ref](const Raw& r) {
+            if (r.kind != Raw::Text) type_error("a string");
+            ref = r.s;
+          },
+          [&ref] { return quoted(ref); }};
+}
+
+Field widths_field(std::string key, std::vector<Index>& ref) {
+  return {key,
+          [&ref](const Raw& r) {
+            if (r.kind != Raw::IntList) type_error("a list of positive integers, e.g. [64, 64]");
+            std::vector<Index> out;
+            for (std::int64_t v : r.list) {
+              if (v <= 0) type_error("a list of positive integers, e.g. [64, 64]");
+              out.push_back(static_cast<Index>(v));
+            }
+            ref = out;
+          },
+          [&ref] {
+            std::string s = "[";
+            for (std::size_t i = 0; i < ref.size(); ++i) s += fmt::format("{}{}", i ? ", " : "", ref[i]);
+            return s + "]";
+          }};
+}
+
+std::vector<Field> fields(TrainConfig& c) {
+  ActorCriticDef& p = c.policy;
+  auto& k = c.policy.koopman;
+  PpoConfig& o = c.ppo;
+  std::function<nn::Activation(const std::string&)> act_parse = [](const std::string& s) {
+    return nn::activation_from_name(s);
+  };
+  std::function<std::string(nn::Activation)> act_name = [](nn::Activation a) { return nn::activation_name(a); };
+  return {
+      string_field("env.name", c.env),
+      enum_field<PolicyKind>("policy.kind", p.kind, policy_kind_from_name, policy_kind_name),
+      widths_field("policy.actor_hidden", p.actor_hidden),
+      widths_field("policy.critic_hidden", p.critic_hidden),
+      enum_field<nn::Activation>("policy.activation", p.activation, act_parse, act_name),
+      float_field("policy.actor_output_gain", p.actor_output_gain),
+      float_field("policy.log_std_init", p.log_std_init),
+      bool_field("policy.shared_log_std", p.shared_log_std),
+      float_field("policy.residual_output_gain", p.residual_output_gain),
+      int_field("koopman.latent_dim", k.latent_dim, 1),
+      int_field("koopman.horizon", k.horizon, 1),
+      widths_field("koopman.phi_hidden", k.phi_hidden),
+      enum_field<nn::Activation>("koopman.activation", k.activation, act_parse, act_name),
+      bool_field("koopman.decoder", k.decoder),
+      widths_field("koopman.decoder_hidden", k.decoder_hidden),
+      enum_field<koopman::GoalMode>(
+          "koopman.goal", k.goal, koopman::goal_mode_from_name,
+          [](koopman::GoalMode g) {
+            return std::string(g == koopman::GoalMode::Latent ? "latent" : g == koopman::GoalMode::State ? "state" : "origin");
+          }),
+      bool_field("koopman.learn_r", k.learn_r),
+      bool_field("koopman.full_q", k.full_q),
+      float_field("koopman.a_init_std", k.a_init_std),
+      float_field("koopman.b_init_std", k.b_init_std),
+      float_field("koopman.log_q_init", k.log_q_init),
+      float_field("koopman.log_r_init", k.log_r_init),
+      enum_field<std::string>(
+          "train.algo", c.algo,
+          [](const std::string& s) {
+            if (s != "ppo") throw Error(fmt::format("unknown algo '{}' (known: ppo)", s));
+            return s;
+          },
+          [](std::string s) { return s; }),
+      int_field("train.seed", c.seed, 0),
+      int_field("train.threads", c.threads, 1),
+      int_field("train.checkpoint_every", c.checkpoint_every, 1),
+      int_field("train.eval_episodes", c.eval_episodes, 0),
+      int_field("ppo.num_envs", o.num_envs, 1),
+      int_field("ppo.num_steps", o.num_steps, 1),
+      int_field("ppo.total_steps", o.total_steps, 1),
+      float_field("ppo.learning_rate", o.learning_rate),
+      float_field("ppo.koopman_lr", o.koopman_lr),
+      float_field("ppo.residual_weight_decay", o.residual_weight_decay),
+      float_field("ppo.adam_eps", o.adam_eps),
+      bool_field("ppo.anneal_lr", o.anneal_lr),
+      float_field("ppo.gamma", o.gamma),
+      float_field("ppo.gae_lambda", o.gae_lambda),
+      int_field("ppo.num_minibatches", o.num_minibatches, 1),
+      int_field("ppo.update_epochs", o.update_epochs, 1),
+      bool_field("ppo.norm_adv", o.norm_adv),
+      float_field("ppo.clip_coef", o.clip_coef),
+      bool_field("ppo.clip_vloss", o.clip_vloss),
+      float_field("ppo.ent_coef", o.ent_coef),
+      float_field("ppo.vf_coef", o.vf_coef),
+      float_field("ppo.max_grad_norm", o.max_grad_norm),
+      float_field("ppo.target_kl", o.target_kl),
+      bool_field("ppo.normalize_obs", o.normalize_obs),
+      float_field("ppo.obs_clip", o.obs_clip),
+      bool_field("ppo.scale_reward", o.scale_reward),
+      float_field("ppo.reward_clip", o.reward_clip),
+      bool_field("ppo.bootstrap_truncation", o.bootstrap_truncation),
+      float_field("ppo.fit_coef", o.fit_coef),
+      float_field("ppo.recons_coef", o.recons_coef),
+      float_field("ppo.matrix_norm_coef", o.matrix_norm_coef),
+  };
+}
+
+Field* find_field(std::vector<Field>& fs, const std::string& key) {
+  for (Field& f : fs)
+    if (f.key == key) return &f;
+  return nullptr;
+}
+
+[[noreturn]] void unknown_key(const std::string& where, const std::string& key) {
+  std::string section = key.substr(0, key.find('.'));
+  std::string known;
+  for (const std::string& k : config_keys())
+    if (k.rfind(section + ".", 0) == 0) known += (known.empty() ? "" : ", ") + k;
+  if (known.empty())
+    known = "sections: env, policy, koopman, train, ppo";
+  throw Error(fmt::format("{}unknown key '{}' (known: {})", where, key, known));
+}
+
+/// A TOML value as a Raw, or nullopt-like failure via the Text kind with an explanation.
+bool to_raw(const toml::node& n, Raw& out) {
+  if (auto v = n.value_exact<std::int64_t>()) {
+    out = Raw::integer(*v);
+  } else if (auto d = n.value_exact<double>()) {
+    out = Raw::number(*d);
+  } else if (auto b = n.value_exact<bool>()) {
+    out = Raw::boolean(*b);
+  } else if (auto s = n.value_exact<std::string>()) {
+    out = Raw::text(*s);
+  } else if (const toml::array* arr = n.as_array()) {
+    out = Raw::ints();
+    for (const toml::node& e : *arr) {
+      auto v = e.value_exact<std::int64_t>();
+      if (!v) return false;
+      out.list.push_back(*v);
+    }
+  } else {
+    return false;
+  }
+  return true;
+}
+
+std::string location(const std::string& source, const toml::node& n) {
+  return fmt::format("{}:{}:{}: ", source, n.source().begin.line, n.source().begin.column);
+}
+
+/// An option value as the string the env registry parses.
+std::string option_text(const toml::node& n) {
+  if (auto b = n.value_exact<bool>()) return *b ? "true" : "false";
+  if (auto i = n.value_exact<std::int64_t>()) return std::to_string(*i);
+  if (auto d = n.value_exact<double>()) return fmt::format("{}", *d);
+  if (auto s = n.value_exact<std::string>()) return *s;
+  return "";
+}
+
+Raw parse_text_value(const std::string& text) {
+  std::string v = text;
+  auto trim = [](std::string s) {
+    const auto a = s.find_first_not_of(" \t"), b = s.find_last_not_of(" \t");
+    return a == std::string::npos ? std::string() : s.substr(a, b - a + 1);
+  };
+  v = trim(v);
+  if (v == "true" || v == "false") return Raw::boolean(v == "true");
+  std::int64_t i = 0;
+  auto [ip, iec] = std::from_chars(v.data(), v.data() + v.size(), i);
+  if (iec == std::errc() && ip == v.data() + v.size() && !v.empty()) return Raw::integer(i);
+  double d = 0;
+  auto [dp, dec] = std::from_chars(v.data(), v.data() + v.size(), d);
+  if (dec == std::errc() && dp == v.data() + v.size() && !v.empty()) return Raw::number(d);
+  std::string list = v;
+  if (!list.empty() && list.front() == '[' && list.back() == ']') list = list.substr(1, list.size() - 2);
+  if (!list.empty() && list.find_first_not_of("0123456789, -") == std::string::npos) {
+    Raw r = Raw::ints();
+    std::stringstream ss(list);
+    std::string item;
+    while (std::getline(ss, item, ',')) {
+      item = trim(item);
+      std::int64_t x = 0;
+      auto [p, ec] = std::from_chars(item.data(), item.data() + item.size(), x);
+      if (ec != std::errc() || p != item.data() + item.size()) return Raw::text(v);
+      r.list.push_back(x);
+    }
+    return r;
+  }
+  if (v.size() >= 2 && v.front() == '"' && v.back() == '"') v = v.substr(1, v.size() - 2);
+  return Raw::text(v);
+}
+
+}  // namespace
+
+void apply_toml(TrainConfig& c, const std::string& text, const std::string& source) {
+  toml::table doc;
+  try {
+    doc = toml::parse(text, source);
+  } catch (const toml::parse_error& e) {
+    throw Error(fmt::format("{}:{}:{}: {}", source, e.source().begin.line, e.source().begin.column, e.description()));
+  }
+  std::vector<Field> fs = fields(c);
+  for (auto&& [section_key, section_node] : doc) {
+    const std::string section(section_key.str());
+    const toml::table* section_table = section_node.as_table();
+    if (!section_table)
+      throw Error(fmt::format("{}'{}' must be a section ([{}])", location(source, section_node), section, section));
+    for (auto&& [key, node] : *section_table) {
+      const std::string full = section + "." + std::string(key.str());
+      if (full == "env.options") {
+        const toml::table* opts = node.as_table();
+        if (!opts) throw Error(fmt::format("{}env.options must be a table", location(source, node)));
+        for (auto&& [name, value] : *opts) {
+          const std::string text_value = option_text(value);
+          if (text_value.empty()) throw Error(fmt::format("{}env option '{}' must be a value", location(source, value), name.str()));
+          c.env_options[std::string(name.str())] = text_value;
+        }
+        continue;
+      }
+      Field* f = find_field(fs, full);
+      if (!f) unknown_key(location(source, node), full);
+      Raw raw;
+      if (!to_raw(node, raw)) throw Error(fmt::format("{}'{}' has a value of an unsupported type", location(source, node), full));
+      try {
+        f->set(raw);
+      } catch (const Error& e) {
+        throw Error(fmt::format("{}'{}' {}", location(source, node), full, e.what()));
+      }
+    }
+  }
+}
+
+void apply_toml_file(TrainConfig& c, const std::string& path) {
+  std::ifstream f(path);
+  if (!f) throw Error(fmt::format("cannot read config file {}", path));
+  std::stringstream ss;
+  ss << f.rdbuf();
+  apply_toml(c, ss.str(), path);
+}
+
+void apply_override(TrainConfig& c, const std::string& assignment) {
+  const auto eq = assignment.find('=');
+  if (eq == std::string::npos || eq == 0)
+    throw Error(fmt::format("--set '{}': expected key=value, e.g. ppo.num_envs=8", assignment));
+  std::string key = assignment.substr(0, eq);
+  const std::string value = assignment.substr(eq + 1);
+  if (key.rfind("env.options.", 0) == 0) {
+    c.env_options[key.substr(12)] = value;
+    return;
+  }
+  std::vector<Field> fs = fields(c);
+  Field* f = find_field(fs, key);
+  if (!f) unknown_key("--set: ", key);
+  try {
+    f->set(parse_text_value(value));
+  } catch (const Error& e) {
+    throw Error(fmt::format("--set {}: '{}' {}", assignment, key, e.what()));
+  }
+}
+
+std::string to_toml(const TrainConfig& c) {
+  TrainConfig copy = c;
+  std::vector<Field> fs = fields(copy);
+  std::string out = "# The fully resolved configuration of this run: koop train --config this-file reproduces it.\n";
+  std::string section;
+  for (const Field& f : fs) {
+    const std::string s = f.key.substr(0, f.key.find('.'));
+    if (s != section) {
+      out += fmt::format("\n[{}]\n", s);
+      section = s;
+    }
+    out += fmt::format("{} = {}\n", f.key.substr(f.key.find('.') + 1), f.show());
+    if (f.key == "env.name" && !c.env_options.empty()) {
+      out += "\n[env.options]\n";
+      for (const auto& [k, v] : c.env_options) out += fmt::format("{} = {}\n", k, quoted(v));
+    }
+  }
+  return out;
+}
+
+std::vector<std::string> config_keys() {
+  TrainConfig c;
+  std::vector<std::string> keys;
+  for (const Field& f : fields(c)) keys.push_back(f.key);
+  return keys;
+}
+
+}  // namespace koop::rl
+
+namespace koop::rl {
+
+const std::vector<std::pair<std::string, std::string>>& embedded_configs();
+
+std::string builtin_config(const std::string& env) {
+  for (const auto& [name, text] : embedded_configs())
+    if (name == env) return text;
+  return "";
+}
+
+std::vector<std::string> builtin_config_names() {
+  std::vector<std::string> names;
+  for (const auto& [name, text] : embedded_configs()) names.push_back(name);
+  return names;
+}
+
+}  // namespace koop::rl

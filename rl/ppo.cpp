@@ -1,0 +1,312 @@
+// PPO, top to bottom. One iteration = rollout (the real-time inference path, no tape) + GAE + update epochs of
+// minibatch gradient steps on the tape. The details that matter (specs/rl.md section 1) are marked "detail:".
+
+#include "rl/ppo.hpp"
+
+#include <chrono>
+#include <cmath>
+#include <numbers>
+#include <numeric>
+
+#include <fmt/format.h>
+
+#include "nn/params.hpp"
+#include "rl/gae.hpp"
+
+namespace koop::rl {
+
+namespace {
+
+using Clock = std::chrono::steady_clock;
+
+double seconds_since(Clock::time_point t0) { return std::chrono::duration<double>(Clock::now() - t0).count(); }
+
+/// Parameter groups: networks at the base rate, Koopman matrices at theirs, the residual MLP with weight decay.
+std::vector<nn::ParamGroup<float>> optimiser_groups(ActorCritic<float>& policy, const PpoConfig& c) {
+  ParamGroups<float> g = policy.groups();
+  std::vector<nn::ParamGroup<float>> groups{{"networks", g.networks, c.learning_rate, 0.0}};
+  if (!g.koopman.empty()) groups.push_back({"koopman", g.koopman, c.koopman_lr, 0.0});
+  if (!g.residual.empty()) groups.push_back({"residual", g.residual, c.learning_rate, c.residual_weight_decay});
+  return groups;
+}
+
+/// log N(a; mean, std) summed over action dimensions, row by row (the same formula as the tape's op).
+void gaussian_log_prob_rows(const Eigen::MatrixXf& a, const Eigen::MatrixXf& mean, const Eigen::RowVectorXf& std_dev,
+                            Eigen::Ref<Eigen::VectorXf> out) {
+  const float half_log_2pi = 0.5f * std::log(2.0f * std::numbers::pi_v<float>);
+  const float log_std_sum = std_dev.array().log().sum();
+  for (Eigen::Index i = 0; i < a.rows(); ++i) {
+    const float quad = ((a.row(i) - mean.row(i)).array() / std_dev.array()).square().sum();
+    out(i) = -0.5f * quad - log_std_sum - half_log_2pi * static_cast<float>(a.cols());
+  }
+}
+
+}  // namespace
+
+Ppo::Ppo(envs::VecEnv& env, ActorCritic<float>& policy, const PpoConfig& config, std::uint64_t seed)
+    : env_(env),
+      policy_(policy),
+      config_(config),
+      optimizer_(optimiser_groups(policy, config), {0.9, 0.999, config.adam_eps, false}),
+      params_(policy.params()),
+      obs_norm_(env.spec().obs_dim, config.obs_clip, config.normalize_obs),
+      reward_scaler_(env.num_envs(), config.gamma, config.reward_clip, config.scale_reward),
+      rng_(seed ^ 0x5eedc0ffee123457ull) {
+  if (config.num_envs != env.num_envs())
+    throw Error(fmt::format("ppo: config has {} envs but the vector env has {}", config.num_envs, env.num_envs()));
+  const Index batch = steps_per_iteration();
+  if (config.num_minibatches < 1 || batch % config.num_minibatches != 0)
+    throw Error(fmt::format("ppo: the batch of {} steps does not split into {} minibatches", batch,
+                            config.num_minibatches));
+  const Index n = env.spec().obs_dim, m = env.spec().act_dim, e = env.num_envs(), t = config.num_steps;
+  obs_raw_ = env.reset(seed);
+  obs_norm_.update(obs_raw_);
+  obs_.resize(e, n);
+  obs_norm_.normalize(obs_raw_, obs_);
+  buf_obs_.resize(batch, n);
+  buf_next_obs_.resize(batch, n);
+  buf_actions_.resize(batch, m);
+  buf_clipped_.resize(batch, m);
+  buf_logprob_.resize(batch);
+  for (Eigen::MatrixXd* b : {&buf_rewards_, &buf_values_, &buf_terminated_, &buf_truncated_, &buf_truncated_values_})
+    b->setZero(t, e);
+}
+
+int Ppo::num_iterations() const {
+  return static_cast<int>(std::max<std::int64_t>(1, config_.total_steps / steps_per_iteration()));
+}
+
+IterationStats Ppo::iterate() {
+  IterationStats s;
+  s.iteration = iteration_ + 1;
+  // detail: learning rate annealed linearly to 0 over the run, for every parameter group alike.
+  s.lr_scale = config_.anneal_lr ? 1.0 - static_cast<double>(iteration_) / num_iterations() : 1.0;
+  optimizer_.set_lr_scale(s.lr_scale);
+  auto t0 = Clock::now();
+  rollout(s);
+  s.rollout_seconds = seconds_since(t0);
+  t0 = Clock::now();
+  update(s);
+  s.update_seconds = seconds_since(t0);
+  ++iteration_;
+  s.env_steps = iteration_ * steps_per_iteration();
+  return s;
+}
+
+// ----- rollout -----
+
+void Ppo::rollout(IterationStats& s) {
+  const Index e = env_.num_envs(), n = env_.spec().obs_dim, m = env_.spec().act_dim;
+  const Eigen::RowVectorXf std_dev = policy_.std_dev().row(0);
+  const Eigen::RowVectorXf low = env_.spec().act_low.cast<float>().transpose();
+  const Eigen::RowVectorXf high = env_.spec().act_high.cast<float>().transpose();
+  Eigen::MatrixXf mean(e, m), actions(e, m), values(e, 1), final_norm(e, n), final_values(e, 1);
+  Eigen::VectorXf logprob(e);
+  for (int step = 0; step < config_.num_steps; ++step) {
+    const Index row = step * e;
+    buf_obs_.middleRows(row, e) = obs_;
+    policy_.mean_batch(obs_, mean);
+    policy_.value_batch(obs_, values);
+    // detail: a Gaussian around the mean with a state-independent std; the unclipped sample is stored, and the
+    // env clips it to its bounds.
+    for (Index i = 0; i < e; ++i)
+      for (Index j = 0; j < m; ++j) actions(i, j) = mean(i, j) + std_dev(j) * static_cast<float>(rng_.normal());
+    gaussian_log_prob_rows(actions, mean, std_dev, logprob);
+    buf_actions_.middleRows(row, e) = actions;
+    buf_clipped_.middleRows(row, e) = actions.cwiseMax(low.replicate(e, 1)).cwiseMin(high.replicate(e, 1));
+    buf_logprob_.segment(row, e) = logprob;
+    buf_values_.row(step) = values.col(0).cast<double>().transpose();
+
+    const envs::VecStep& out = env_.step(actions.cast<double>());
+    for (const envs::EpisodeRecord& ep : out.finished) {
+      s.episode_returns.push_back(ep.episode_return);
+      s.episode_lengths.push_back(ep.length);
+      s.physics_errors += ep.physics_error;
+    }
+    Eigen::VectorXd rewards = out.rewards;
+    // detail: rewards divided by the running std of the discounted return, then clipped.
+    reward_scaler_.scale(rewards, out.terminated || out.truncated);
+    buf_rewards_.row(step) = rewards.transpose();
+    buf_terminated_.row(step) = out.terminated.cast<double>().transpose();
+    buf_truncated_.row(step) = out.truncated.cast<double>().transpose();
+
+    // detail: observations standardised by running statistics (updated with every new observation), clipped.
+    obs_raw_ = out.observations;
+    obs_norm_.update(obs_raw_);
+    obs_norm_.normalize(obs_raw_, obs_);
+    buf_next_obs_.middleRows(row, e) = obs_;
+    if ((out.terminated || out.truncated).any()) {
+      obs_norm_.normalize(out.final_observations, final_norm);
+      policy_.value_batch(final_norm, final_values);
+      for (Index i = 0; i < e; ++i) {
+        if (!out.terminated(i) && !out.truncated(i)) continue;
+        buf_next_obs_.row(row + i) = final_norm.row(i);  // the transition's real successor, not the reset state
+        buf_truncated_values_(step, i) = final_values(i, 0);
+      }
+    }
+  }
+}
+
+// ----- update -----
+
+void Ppo::update(IterationStats& s) {
+  const Index e = env_.num_envs(), batch = steps_per_iteration(), m = env_.spec().act_dim;
+  const Index mb_size = batch / config_.num_minibatches;
+  const Index n = env_.spec().obs_dim;
+
+  // detail: GAE with bootstrapping from V(final obs) when the time limit ended an episode.
+  GaeInput in{buf_rewards_, buf_values_, buf_terminated_, buf_truncated_, buf_truncated_values_, {}};
+  Eigen::MatrixXf last_values(e, 1);
+  policy_.value_batch(obs_, last_values);
+  in.last_values = last_values.col(0).cast<double>();
+  GaeOutput g = gae(in, config_.gamma, config_.gae_lambda, config_.bootstrap_truncation);
+  // Step-major T x N matrices flattened to rows t * N + env (transpose, then column-major order).
+  auto flatten = [](const Eigen::MatrixXd& tn) {
+    Eigen::MatrixXd nt = tn.transpose();
+    return Eigen::Map<const Eigen::VectorXd>(nt.data(), nt.size()).cast<float>().eval();
+  };
+  buf_advantages_ = flatten(g.advantages);
+  buf_returns_ = flatten(g.returns);
+  buf_old_values_ = flatten(buf_values_);
+
+  std::vector<Index> order(static_cast<std::size_t>(batch));
+  std::iota(order.begin(), order.end(), Index{0});
+  Eigen::MatrixXf mb_obs(mb_size, n), mb_next(mb_size, n), mb_act(mb_size, m), mb_clipped(mb_size, m);
+  Eigen::MatrixXf mb_logprob(mb_size, 1), mb_adv(mb_size, 1), mb_ret(mb_size, 1), mb_oldv(mb_size, 1);
+  koopman::KoopmanLqr<float>* kp = policy_.koopman();
+  const float clip = static_cast<float>(config_.clip_coef);
+  const std::uint64_t guard_before = tape_.guard_stats().events();
+  int updates = 0;
+  bool stop = false;
+
+  for (int epoch = 0; epoch < config_.update_epochs && !stop; ++epoch) {
+    for (Index i = batch - 1; i > 0; --i) std::swap(order[static_cast<std::size_t>(i)], order[rng_.below(i + 1)]);
+    for (Index start = 0; start < batch; start += mb_size) {
+      for (Index r = 0; r < mb_size; ++r) {
+        const Index k = order[static_cast<std::size_t>(start + r)];
+        mb_obs.row(r) = buf_obs_.row(k);
+        mb_next.row(r) = buf_next_obs_.row(k);
+        mb_act.row(r) = buf_actions_.row(k);
+        mb_clipped.row(r) = buf_clipped_.row(k);
+        mb_logprob(r, 0) = buf_logprob_(k);
+        mb_adv(r, 0) = buf_advantages_(k);
+        mb_ret(r, 0) = buf_returns_(k);
+        mb_oldv(r, 0) = buf_old_values_(k);
+      }
+      // detail: advantages standardised per minibatch.
+      if (config_.norm_adv) {
+        const float mu = mb_adv.mean();
+        const float sd = std::sqrt((mb_adv.array() - mu).square().sum() / static_cast<float>(std::max<Index>(1, mb_size - 1)));
+        mb_adv = ((mb_adv.array() - mu) / (sd + 1e-8f)).matrix();
+      }
+
+      Tape<float>& t = tape_;
+      t.reset();
+      optimizer_.zero_grad();
+      Var<float> obs = t.constant(mb_obs);
+      typename ActorCritic<float>::ActorOut actor = policy_.actor(t, obs);
+      Var<float> log_std = policy_.log_std(t);
+      Var<float> new_logprob = gaussian_log_prob(t.constant(mb_act), actor.mean, log_std);
+      Var<float> log_ratio = sub(new_logprob, t.constant(mb_logprob));
+      Var<float> ratio = exp(log_ratio);
+      // detail: the clipped surrogate, as a loss: max(-A r, -A clip(r, 1 - eps, 1 + eps)).
+      Var<float> adv = t.constant(mb_adv);
+      Var<float> pg_loss = mean(maximum(neg(mul(adv, ratio)), neg(mul(adv, clamp(ratio, 1 - clip, 1 + clip)))));
+      // detail: the value loss clipped around the rollout's values, 0.5 max(unclipped, clipped).
+      Var<float> v = policy_.value(t, obs);
+      Var<float> ret = t.constant(mb_ret);
+      Var<float> v_loss;
+      if (config_.clip_vloss) {
+        Var<float> old_v = t.constant(mb_oldv);
+        Var<float> v_clipped = add(old_v, clamp(sub(v, old_v), -clip, clip));
+        v_loss = scale(mean(maximum(square(sub(v, ret)), square(sub(v_clipped, ret)))), 0.5f);
+      } else {
+        v_loss = scale(mean(square(sub(v, ret))), 0.5f);
+      }
+      Var<float> entropy = mean(gaussian_entropy(log_std));
+      Var<float> loss = add(sub(pg_loss, scale(entropy, static_cast<float>(config_.ent_coef))),
+                            scale(v_loss, static_cast<float>(config_.vf_coef)));
+      // The Koopman auxiliary losses (paper Eq. 20) on this minibatch's transitions (x, clipped u, x').
+      Var<float> fit, recons, norm;
+      if (kp) {
+        koopman::Transitions<float> tr{obs, t.constant(mb_clipped), t.constant(mb_next)};
+        fit = kp->fit_loss(t, tr, &actor.koopman);
+        loss = add(loss, scale(fit, static_cast<float>(config_.fit_coef)));
+        if (kp->def().decoder && config_.recons_coef != 0) {
+          recons = kp->recons_loss(t, obs);
+          loss = add(loss, scale(recons, static_cast<float>(config_.recons_coef)));
+        }
+        if (config_.matrix_norm_coef != 0) {
+          norm = kp->matrix_norm_loss(t);
+          loss = add(loss, scale(norm, static_cast<float>(config_.matrix_norm_coef)));
+        }
+      }
+      t.backward(loss);
+      // detail: one global gradient-norm clip over every parameter; a non-finite loss or gradient skips the step.
+      nn::GradNorm gn = nn::clip_grad_norm(params_, config_.max_grad_norm);
+      if (!gn.finite || !std::isfinite(loss.item())) {
+        ++s.skipped_updates;
+        optimizer_.zero_grad();
+        continue;
+      }
+      optimizer_.step();
+
+      const Eigen::ArrayXf r = ratio.value().col(0).array(), lr = log_ratio.value().col(0).array();
+      const double kl = ((r - 1) - lr).mean();
+      ++updates;
+      s.policy_loss += pg_loss.item();
+      s.value_loss += v_loss.item();
+      s.entropy += entropy.item();
+      s.approx_kl += kl;
+      s.clip_fraction += ((r - 1).abs() > clip).cast<float>().mean();
+      s.grad_norm += gn.norm;
+      if (fit.valid()) s.fit_loss += fit.item();
+      if (recons.valid()) s.recons_loss += recons.item();
+      if (norm.valid()) s.matrix_norm_loss += norm.item();
+      // detail: optional early stop once the policy moved too far from the rollout's.
+      if (config_.target_kl > 0 && kl > config_.target_kl) {
+        stop = true;
+        break;
+      }
+    }
+  }
+  if (updates > 0) {
+    for (double* x : {&s.policy_loss, &s.value_loss, &s.entropy, &s.approx_kl, &s.clip_fraction, &s.grad_norm,
+                      &s.fit_loss, &s.recons_loss, &s.matrix_norm_loss})
+      *x /= updates;
+  }
+  s.guard_events = tape_.guard_stats().events() - guard_before;
+  const Eigen::ArrayXf y = buf_returns_.array(), pred = buf_old_values_.array();
+  const float var_y = (y - y.mean()).square().mean();
+  s.explained_variance = var_y > 0 ? 1.0 - ((y - pred) - (y - pred).mean()).square().mean() / var_y : 0.0;
+}
+
+// ----- state -----
+
+void Ppo::save(nn::Archive& a) const {
+  optimizer_.save_state(a, "optim/");
+  obs_norm_.save(a, "obs_norm/");
+  reward_scaler_.save(a, "reward_scale/");
+  const std::array<std::uint64_t, 6> st = rng_.state();
+  for (std::size_t i = 0; i < st.size(); ++i) a.put_int(fmt::format("ppo/rng/{}", i), static_cast<std::int64_t>(st[i]));
+  a.put_int("ppo/iteration", iteration_);
+  a.put<double>("ppo/obs_raw", obs_raw_);
+}
+
+void Ppo::load(const nn::Archive& a) {
+  const Eigen::MatrixXd& obs = a.get<double>("ppo/obs_raw");
+  if (obs.rows() != obs_raw_.rows() || obs.cols() != obs_raw_.cols())
+    throw Error(fmt::format("checkpoint holds {} envs x {} observations, this run has {} x {}", obs.rows(), obs.cols(),
+                            obs_raw_.rows(), obs_raw_.cols()));
+  optimizer_.load_state(a, "optim/");
+  obs_norm_.load(a, "obs_norm/");
+  reward_scaler_.load(a, "reward_scale/");
+  std::array<std::uint64_t, 6> st{};
+  for (std::size_t i = 0; i < st.size(); ++i) st[i] = static_cast<std::uint64_t>(a.get_int(fmt::format("ppo/rng/{}", i)));
+  rng_.set_state(st);
+  iteration_ = static_cast<int>(a.get_int("ppo/iteration"));
+  obs_raw_ = obs;
+  obs_norm_.normalize(obs_raw_, obs_);
+}
+
+}  // namespace koop::rl

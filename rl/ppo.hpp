@@ -1,0 +1,106 @@
+#pragma once
+// Proximal policy optimisation for continuous actions, with the Koopman auxiliary losses (paper Eq. 20) in the
+// objective. Read ppo.cpp top to bottom: rollout, advantages, update, with every detail in view.
+
+#include <cstdint>
+#include <vector>
+
+#include "envs/vec_env.hpp"
+#include "nn/optim.hpp"
+#include "rl/actor_critic.hpp"
+#include "rl/normalize.hpp"
+
+namespace koop::rl {
+
+/// Every PPO setting; the defaults are the CleanRL continuous-action ones (specs/rl.md section 1a).
+struct PpoConfig {
+  int num_envs = 1;
+  int num_steps = 2048;            ///< rollout length per env
+  std::int64_t total_steps = 1000000;
+  double learning_rate = 3e-4;     ///< networks and log-std
+  double koopman_lr = 0.01;        ///< A, B, Q, R and the goal (the paper's koopman_nonnn_lr)
+  double residual_weight_decay = 0.05;
+  double adam_eps = 1e-5;
+  bool anneal_lr = true;           ///< linear to 0 over the run
+  double gamma = 0.99;
+  double gae_lambda = 0.95;
+  int num_minibatches = 32;
+  int update_epochs = 10;
+  bool norm_adv = true;            ///< per minibatch
+  double clip_coef = 0.2;
+  bool clip_vloss = true;
+  double ent_coef = 0.0;
+  double vf_coef = 0.5;
+  double max_grad_norm = 0.5;      ///< <= 0 turns clipping off
+  double target_kl = 0.0;          ///< > 0 stops the epochs of an iteration once approx KL exceeds it
+  bool normalize_obs = true;
+  double obs_clip = 10.0;
+  bool scale_reward = true;
+  double reward_clip = 10.0;
+  bool bootstrap_truncation = true;  ///< V(final obs) after a time-limit end, instead of treating it as terminal
+  double fit_coef = 1.0;           ///< Koopman kinds only
+  double recons_coef = 1.0;
+  double matrix_norm_coef = 0.01;
+};
+
+/// What one iteration did, for the metrics file.
+struct IterationStats {
+  int iteration = 0;
+  std::int64_t env_steps = 0;  ///< total so far
+  double lr_scale = 1;
+  std::vector<double> episode_returns;  ///< episodes finished during this iteration's rollout (raw rewards)
+  std::vector<double> episode_lengths;
+  double policy_loss = 0, value_loss = 0, entropy = 0, approx_kl = 0, clip_fraction = 0, explained_variance = 0;
+  double fit_loss = 0, recons_loss = 0, matrix_norm_loss = 0;
+  double grad_norm = 0;
+  std::uint64_t guard_events = 0;
+  int skipped_updates = 0;  ///< minibatches whose loss or gradient was not finite (parameters left untouched)
+  int physics_errors = 0;   ///< episodes ended by a physics blow-up
+  double rollout_seconds = 0, update_seconds = 0;
+};
+
+class Ppo {
+ public:
+  /// Resets the envs with `seed` and sets up the optimiser over the policy's parameter groups.
+  Ppo(envs::VecEnv& env, ActorCritic<float>& policy, const PpoConfig& config, std::uint64_t seed);
+
+  /// One iteration: num_steps of every env, advantages, then the update epochs.
+  IterationStats iterate();
+  /// Iterations done so far.
+  int iteration() const { return iteration_; }
+  /// Iterations the whole run takes: total_steps / (num_envs * num_steps), at least 1.
+  int num_iterations() const;
+  /// Env steps per iteration.
+  std::int64_t steps_per_iteration() const { return std::int64_t{config_.num_envs} * config_.num_steps; }
+  const ObsNormalizer& obs_normalizer() const { return obs_norm_; }
+
+  /// Writes the learner state (optimiser, normalisers, random stream, counters, current observations).
+  void save(nn::Archive& a) const;
+  /// Reads what save() wrote.
+  void load(const nn::Archive& a);
+
+ private:
+  void rollout(IterationStats& s);
+  void update(IterationStats& s);
+
+  envs::VecEnv& env_;
+  ActorCritic<float>& policy_;
+  PpoConfig config_;
+  nn::Adam<float> optimizer_;
+  nn::ParamList<float> params_;
+  ObsNormalizer obs_norm_;
+  RewardScaler reward_scaler_;
+  Rng rng_;
+  Tape<float> tape_;
+  int iteration_ = 0;
+
+  // The current observations (raw and normalised) and the rollout buffers, row t * num_envs + env.
+  Eigen::MatrixXd obs_raw_;
+  Eigen::MatrixXf obs_;
+  Eigen::MatrixXf buf_obs_, buf_next_obs_, buf_actions_, buf_clipped_;
+  Eigen::VectorXf buf_logprob_;
+  Eigen::MatrixXd buf_rewards_, buf_values_, buf_terminated_, buf_truncated_, buf_truncated_values_;
+  Eigen::VectorXf buf_advantages_, buf_returns_, buf_old_values_;
+};
+
+}  // namespace koop::rl

@@ -1,0 +1,48 @@
+#pragma once
+// A training run's objects built from its config, and its checkpoints: one archive with the config, the policy,
+// the learner state and the envs' state, so a resumed run continues exactly where it stopped.
+
+#include <memory>
+#include <string>
+
+#include "rl/config.hpp"
+#include "rl/ppo.hpp"
+
+namespace koop::rl {
+
+/// Everything a run is made of.
+struct Run {
+  TrainConfig config;
+  std::unique_ptr<envs::VecEnv> env;
+  std::unique_ptr<ActorCritic<float>> policy;
+  std::unique_ptr<Ppo> ppo;
+};
+
+/// Builds the envs, the policy and PPO for a config. Throws koop::Error (or envs::EnvError) on bad settings.
+std::unique_ptr<Run> make_run(const TrainConfig& config);
+
+/// Bookkeeping of the trainer stored alongside the learner.
+struct TrainerState {
+  double elapsed_seconds = 0;
+  double best_return = -INFINITY;
+  std::vector<double> recent_returns;  ///< the window the progress display and "best" use
+};
+
+/// Writes a checkpoint atomically.
+void save_checkpoint(const std::string& path, Run& run, const TrainerState& state);
+/// Restores a checkpoint into a run built from the same config; throws koop::Error if it belongs to another env
+/// or policy shape (nothing is changed then).
+TrainerState load_checkpoint(const std::string& path, Run& run);
+
+/// A trained policy for evaluation or rendering: its config, the policy and the frozen observation statistics.
+struct LoadedPolicy {
+  TrainConfig config;
+  envs::EnvSpec spec;
+  std::unique_ptr<ActorCritic<float>> policy;
+  std::unique_ptr<ObsNormalizer> obs_norm;
+};
+
+/// Reads a checkpoint's policy; throws koop::Error naming the file if it is not a koop checkpoint.
+LoadedPolicy load_policy(const std::string& path);
+
+}  // namespace koop::rl

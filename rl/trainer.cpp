@@ -1,0 +1,217 @@
+#include "rl/trainer.hpp"
+
+#include <chrono>
+#include <cmath>
+#include <filesystem>
+#include <fstream>
+#include <sstream>
+
+#include <fmt/format.h>
+
+#include "rl/run.hpp"
+
+namespace koop::rl {
+
+namespace fs = std::filesystem;
+
+namespace {
+
+constexpr std::size_t kRecentWindow = 20;  // episodes in the rolling mean for progress and "best"
+
+const std::vector<std::string> kColumns = {
+    "iteration",   "env_steps",     "wall_seconds",  "steps_per_second", "episodes",      "return_mean",
+    "return_min",  "return_max",    "length_mean",   "policy_loss",      "value_loss",    "entropy",
+    "approx_kl",   "clip_fraction", "explained_variance", "fit_loss",    "recons_loss",   "matrix_norm_loss",
+    "guard_events", "grad_norm",    "skipped_updates", "physics_errors", "lr_scale"};
+
+std::string cell(double v) { return std::isfinite(v) ? fmt::format("{:.6g}", v) : ""; }
+
+std::string metrics_row(const IterationStats& s, double wall, double sps) {
+  double mean = NAN, lo = NAN, hi = NAN, len = NAN;
+  if (!s.episode_returns.empty()) {
+    mean = lo = hi = s.episode_returns[0];
+    double total = 0, total_len = 0;
+    for (std::size_t i = 0; i < s.episode_returns.size(); ++i) {
+      total += s.episode_returns[i];
+      total_len += s.episode_lengths[i];
+      lo = std::min(lo, s.episode_returns[i]);
+      hi = std::max(hi, s.episode_returns[i]);
+    }
+    mean = total / static_cast<double>(s.episode_returns.size());
+    len = total_len / static_cast<double>(s.episode_returns.size());
+  }
+  const double values[] = {static_cast<double>(s.iteration), static_cast<double>(s.env_steps), wall, sps,
+                           static_cast<double>(s.episode_returns.size()), mean, lo, hi, len, s.policy_loss,
+                           s.value_loss, s.entropy, s.approx_kl, s.clip_fraction, s.explained_variance, s.fit_loss,
+                           s.recons_loss, s.matrix_norm_loss, static_cast<double>(s.guard_events), s.grad_norm,
+                           static_cast<double>(s.skipped_updates), static_cast<double>(s.physics_errors), s.lr_scale};
+  std::string row;
+  for (std::size_t i = 0; i < std::size(values); ++i) {
+    if (i) row += ',';
+    row += cell(values[i]);
+  }
+  return row + "\n";
+}
+
+/// Keeps the header and the first `rows` data rows of metrics.csv (a resumed run continues after them).
+void truncate_metrics(const fs::path& path, int rows) {
+  std::ifstream in(path);
+  std::string line, kept;
+  for (int i = 0; i <= rows && std::getline(in, line); ++i) kept += line + "\n";
+  in.close();
+  const fs::path tmp = path.string() + ".tmp";
+  std::ofstream(tmp) << kept;
+  fs::rename(tmp, path);
+}
+
+void write_text_atomically(const fs::path& path, const std::string& text) {
+  const fs::path tmp = path.string() + ".tmp";
+  {
+    std::ofstream f(tmp);
+    f << text;
+    if (!f.flush()) throw Error(fmt::format("cannot write {}", path.string()));
+  }
+  fs::rename(tmp, path);
+}
+
+/// Checks the run directory before anything is written: an existing run needs --resume or --force.
+void prepare_dir(const TrainerOptions& o) {
+  const fs::path dir(o.out_dir);
+  std::error_code ec;
+  if (fs::exists(dir, ec) && !fs::is_directory(dir, ec))
+    throw Error(fmt::format("--out {}: exists and is not a directory", o.out_dir));
+  const bool holds_run = fs::exists(dir / "config.toml") || fs::exists(dir / "metrics.csv");
+  if (o.resume) {
+    if (!fs::exists(dir / "checkpoints" / "latest.koop"))
+      throw Error(fmt::format("--resume {}: no checkpoint there (checkpoints/latest.koop is missing)", o.out_dir));
+    return;
+  }
+  if (holds_run && !o.force)
+    throw Error(fmt::format("--out {}: holds another run; use --resume {} to continue it or --force to replace it",
+                            o.out_dir, o.out_dir));
+  fs::create_directories(dir / "checkpoints", ec);
+  if (ec) throw Error(fmt::format("--out {}: cannot create the directory ({})", o.out_dir, ec.message()));
+  const fs::path probe = dir / ".koop-write-test";
+  if (!std::ofstream(probe)) throw Error(fmt::format("--out {}: the directory is not writable", o.out_dir));
+  fs::remove(probe, ec);
+}
+
+std::string summary_json(const TrainSummary& s) {
+  auto num = [](double v) { return std::isfinite(v) ? fmt::format("{:.6g}", v) : std::string("null"); };
+  return fmt::format(
+      "{{\n  \"iterations\": {},\n  \"env_steps\": {},\n  \"wall_seconds\": {},\n  \"steps_per_second\": {},\n"
+      "  \"best_return\": {},\n  \"final_return\": {},\n  \"interrupted\": {},\n  \"skipped_updates\": {},\n"
+      "  \"eval_episodes\": {},\n  \"eval_mean_return\": {},\n  \"eval_std_return\": {},\n  \"eval_mean_length\": {}\n}}\n",
+      s.iterations, s.env_steps, num(s.wall_seconds), num(s.steps_per_second), num(s.best_return), num(s.final_return),
+      s.interrupted ? "true" : "false", s.skipped_updates, s.eval.returns.size(), num(s.eval.mean_return),
+      num(s.eval.std_return), num(s.eval.mean_length));
+}
+
+bool params_finite(Run& run) {
+  for (const Param<float>* p : run.policy->params())
+    if (!p->value.allFinite()) return false;
+  return true;
+}
+
+}  // namespace
+
+const std::vector<std::string>& metric_columns() { return kColumns; }
+
+TrainConfig load_run_config(const std::string& dir) {
+  TrainConfig c;
+  apply_toml_file(c, (fs::path(dir) / "config.toml").string());
+  return c;
+}
+
+TrainSummary train(const TrainConfig& config, const TrainerOptions& options, const IterationCallback& on_iteration) {
+  prepare_dir(options);
+  const fs::path dir(options.out_dir), latest = dir / "checkpoints" / "latest.koop",
+                 best = dir / "checkpoints" / "best.koop", metrics = dir / "metrics.csv";
+  std::unique_ptr<Run> run = make_run(config);
+  TrainerState state;
+  if (options.resume) {
+    state = load_checkpoint(latest.string(), *run);
+    truncate_metrics(metrics, run->ppo->iteration());
+  } else {
+    for (const char* stale : {"metrics.csv", "summary.json"}) fs::remove(dir / stale);
+    fs::remove(best);
+    fs::remove(latest);
+    write_text_atomically(dir / "config.toml", to_toml(config));
+    write_text_atomically(metrics, [] {
+      std::string h;
+      for (std::size_t i = 0; i < kColumns.size(); ++i) {
+        if (i) h += ',';
+        h += kColumns[i];
+      }
+      return h + "\n";
+    }());
+  }
+  std::ofstream csv(metrics, std::ios::app);
+  if (!csv) throw Error(fmt::format("cannot append to {}", metrics.string()));
+
+  TrainSummary summary;
+  summary.out_dir = options.out_dir;
+  const auto session_start = std::chrono::steady_clock::now();
+  const double elapsed_before = state.elapsed_seconds;
+  const std::int64_t steps_before = run->ppo->iteration() * run->ppo->steps_per_iteration();
+  Ppo& ppo = *run->ppo;
+  while (ppo.iteration() < ppo.num_iterations()) {
+    if (options.stop && options.stop->load()) {
+      summary.interrupted = true;
+      break;
+    }
+    IterationStats s = ppo.iterate();
+    const double session = std::chrono::duration<double>(std::chrono::steady_clock::now() - session_start).count();
+    state.elapsed_seconds = elapsed_before + session;
+    for (double r : s.episode_returns) {
+      state.recent_returns.push_back(r);
+      if (state.recent_returns.size() > kRecentWindow) state.recent_returns.erase(state.recent_returns.begin());
+    }
+    TrainProgress p;
+    p.iteration = ppo.iteration();
+    p.num_iterations = ppo.num_iterations();
+    p.env_steps = s.env_steps;
+    p.total_steps = std::int64_t{ppo.num_iterations()} * ppo.steps_per_iteration();
+    p.elapsed_seconds = state.elapsed_seconds;
+    p.steps_per_second = static_cast<double>(s.env_steps - steps_before) / std::max(session, 1e-9);
+    if (!state.recent_returns.empty()) {
+      double total = 0;
+      for (double r : state.recent_returns) total += r;
+      p.recent_return = total / static_cast<double>(state.recent_returns.size());
+    }
+    summary.skipped_updates += s.skipped_updates;
+    csv << metrics_row(s, state.elapsed_seconds, p.steps_per_second) << std::flush;
+    if (!csv) throw Error(fmt::format("cannot append to {}", metrics.string()));
+
+    // Checkpoints: never from non-finite parameters; "best" by the rolling mean return.
+    const bool last = ppo.iteration() == ppo.num_iterations();
+    const bool improved = state.recent_returns.size() >= std::min<std::size_t>(kRecentWindow, 5) &&
+                          p.recent_return > state.best_return;
+    if (params_finite(*run)) {
+      if (improved) {
+        state.best_return = p.recent_return;
+        save_checkpoint(best.string(), *run, state);
+      }
+      const bool stopping = options.stop && options.stop->load();
+      if (last || stopping || ppo.iteration() % config.checkpoint_every == 0)
+        save_checkpoint(latest.string(), *run, state);
+    }
+    summary.final_return = p.recent_return;
+    if (on_iteration) on_iteration(s, p);
+  }
+  summary.iterations = ppo.iteration();
+  summary.env_steps = std::int64_t{ppo.iteration()} * ppo.steps_per_iteration();
+  summary.wall_seconds = state.elapsed_seconds;
+  const double session = std::chrono::duration<double>(std::chrono::steady_clock::now() - session_start).count();
+  summary.steps_per_second = static_cast<double>(summary.env_steps - steps_before) / std::max(session, 1e-9);
+  summary.best_return = std::isfinite(state.best_return) ? state.best_return : NAN;
+  if (!summary.interrupted && config.eval_episodes > 0) {
+    std::unique_ptr<envs::Env> eval_env = envs::make_env(config.env, config.env_options);
+    summary.eval = evaluate(*eval_env, *run->policy, ppo.obs_normalizer(), config.eval_episodes, true,
+                            config.seed + 1000003);
+  }
+  write_text_atomically(dir / "summary.json", summary_json(summary));
+  return summary;
+}
+
+}  // namespace koop::rl

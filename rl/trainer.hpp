@@ -1,0 +1,57 @@
+#pragma once
+// The outer training loop behind `koop train`: a run directory with the resolved config, one metrics row per
+// iteration, atomic checkpoints (latest and best), a summary, exact resume and a clean stop on request.
+
+#include <atomic>
+#include <functional>
+#include <string>
+
+#include "rl/config.hpp"
+#include "rl/evaluate.hpp"
+#include "rl/ppo.hpp"
+
+namespace koop::rl {
+
+struct TrainerOptions {
+  std::string out_dir;
+  bool force = false;   ///< replace a run already in out_dir
+  bool resume = false;  ///< continue the run in out_dir from its latest checkpoint
+  const std::atomic<bool>* stop = nullptr;  ///< set (e.g. by SIGINT) to stop after the current iteration
+};
+
+/// Where the run is, for progress displays.
+struct TrainProgress {
+  int iteration = 0, num_iterations = 0;
+  std::int64_t env_steps = 0, total_steps = 0;
+  double elapsed_seconds = 0;
+  double steps_per_second = 0;  ///< over this session
+  double recent_return = NAN;   ///< mean of the last finished episodes (NaN before the first)
+};
+
+struct TrainSummary {
+  int iterations = 0;
+  std::int64_t env_steps = 0;
+  double wall_seconds = 0;
+  double steps_per_second = 0;
+  double best_return = NAN;
+  double final_return = NAN;
+  bool interrupted = false;
+  int skipped_updates = 0;
+  EvalResult eval;  ///< deterministic episodes after training (empty if eval_episodes is 0 or interrupted)
+  std::string out_dir;
+};
+
+/// Called after every iteration.
+using IterationCallback = std::function<void(const IterationStats&, const TrainProgress&)>;
+
+/// Trains according to `config` into options.out_dir. Throws koop::Error for bad input (an existing run without
+/// --force or --resume, an unwritable directory, a checkpoint that does not fit) before touching any file.
+TrainSummary train(const TrainConfig& config, const TrainerOptions& options, const IterationCallback& on_iteration);
+
+/// The resolved config of the run in `dir` (for --resume).
+TrainConfig load_run_config(const std::string& dir);
+
+/// The metrics.csv columns, in order.
+const std::vector<std::string>& metric_columns();
+
+}  // namespace koop::rl

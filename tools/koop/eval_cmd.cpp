@@ -1,0 +1,59 @@
+// `koop eval`: runs a checkpoint's policy for whole episodes and prints mean +- std return and length.
+
+#include <iostream>
+#include <memory>
+
+#include <fmt/format.h>
+
+#include "envs/registry.hpp"
+#include "rl/evaluate.hpp"
+#include "rl/run.hpp"
+#include "tools/bench/harness.hpp"
+#include "tools/koop/commands.hpp"
+
+namespace koop::cli {
+
+namespace {
+
+struct EvalArgs {
+  std::string checkpoint, json;
+  int episodes = 10;
+  std::int64_t seed = 1;
+  bool deterministic = false;
+};
+
+int run_eval(const EvalArgs& a) {
+  rl::LoadedPolicy p = rl::load_policy(a.checkpoint);
+  std::unique_ptr<envs::Env> env = envs::make_env(p.config.env, p.config.env_options);
+  rl::EvalResult r = rl::evaluate(*env, *p.policy, *p.obs_norm, a.episodes, a.deterministic,
+                                  static_cast<std::uint64_t>(a.seed));
+  double len_sq = 0;
+  for (double l : r.lengths) len_sq += (l - r.mean_length) * (l - r.mean_length);
+  std::cout << fmt::format("{} {} ({}): return {:.1f} +- {:.1f}, length {:.1f} +- {:.1f} over {} episodes\n",
+                           p.config.env, rl::policy_kind_name(p.config.policy.kind),
+                           a.deterministic ? "deterministic" : "stochastic", r.mean_return, r.std_return,
+                           r.mean_length, std::sqrt(len_sq / std::max<std::size_t>(1, r.lengths.size())), a.episodes);
+  if (!a.json.empty())
+    bench::write_json(a.json, {{bench::num("mean_return", r.mean_return), bench::num("std_return", r.std_return),
+                                bench::num("mean_length", r.mean_length),
+                                bench::num("episodes", static_cast<double>(a.episodes)),
+                                bench::str("env", p.config.env),
+                                bench::str("policy", rl::policy_kind_name(p.config.policy.kind)),
+                                {"deterministic", a.deterministic ? "true" : "false"}}});
+  return 0;
+}
+
+}  // namespace
+
+void add_eval(CLI::App& app, Runner& run) {
+  auto a = std::make_shared<EvalArgs>();
+  CLI::App* sub = app.add_subcommand("eval", "evaluate a trained policy");
+  sub->add_option("--checkpoint", a->checkpoint, "checkpoint file (RUN_DIR/checkpoints/best.koop)")->required();
+  sub->add_option("--episodes", a->episodes, "episodes to run")->check(CLI::PositiveNumber);
+  sub->add_flag("--deterministic", a->deterministic, "use the mean action instead of sampling");
+  sub->add_option("--seed", a->seed, "seed of the episodes")->check(CLI::NonNegativeNumber);
+  sub->add_option("--json", a->json, "also write the result to FILE");
+  sub->callback([a, &run] { run = [a] { return run_eval(*a); }; });
+}
+
+}  // namespace koop::cli

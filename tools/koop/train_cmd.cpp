@@ -1,0 +1,183 @@
+// `koop train`: trains a policy from the command line, with a progress bar on a terminal and plain lines
+// otherwise; Ctrl-C stops after the current iteration and saves a checkpoint.
+
+#include <unistd.h>
+
+#include <atomic>
+#include <csignal>
+#include <cstdio>
+#include <filesystem>
+#include <iostream>
+#include <memory>
+
+#include <fmt/format.h>
+
+#include "envs/registry.hpp"
+#include "rl/trainer.hpp"
+#include "tools/koop/commands.hpp"
+#include "tools/koop/format.hpp"
+
+namespace koop::cli {
+
+namespace {
+
+struct TrainArgs {
+  std::string env, policy, algo, config, out, resume;
+  std::vector<std::string> sets;
+  std::int64_t steps = -1;
+  std::int64_t seed = -1;
+  int envs = -1, threads = -1;
+  bool force = false, list_keys = false, quiet = false;
+};
+
+std::atomic<bool> g_stop{false};
+
+extern "C" void on_sigint(int) {
+  if (g_stop.exchange(true)) std::_Exit(130);  // a second Ctrl-C aborts at once
+  const char msg[] = "\nkoop: stopping after this iteration and saving a checkpoint (Ctrl-C again to abort)\n";
+  [[maybe_unused]] auto n = ::write(STDERR_FILENO, msg, sizeof msg - 1);
+}
+
+/// The env a config file names, so that the env's own defaults can go underneath the file.
+std::string env_named_in(const std::string& path) {
+  rl::TrainConfig probe;
+  probe.env.clear();
+  rl::apply_toml_file(probe, path);
+  return probe.env;
+}
+
+rl::TrainConfig build_config(const TrainArgs& a) {
+  if (!a.resume.empty()) {
+    if (!a.env.empty() || !a.policy.empty() || !a.config.empty() || !a.sets.empty() || a.seed >= 0 || a.envs > 0)
+      throw Error("train: --resume continues a run with its own settings; only --steps and --threads may change");
+    rl::TrainConfig c = rl::load_run_config(a.resume);
+    if (a.steps > 0) c.ppo.total_steps = a.steps;
+    if (a.threads > 0) c.threads = a.threads;
+    return c;
+  }
+  rl::TrainConfig c;
+  std::string env = a.env;
+  if (env.empty() && !a.config.empty()) env = env_named_in(a.config);
+  if (env.empty()) env = c.env;
+  const std::vector<std::string> known = envs::env_names();
+  if (std::find(known.begin(), known.end(), env) == known.end())
+    throw Error(fmt::format("train: unknown env '{}' (known: {})", env, join(known)));
+  const std::string builtin = rl::builtin_config(env);
+  if (!builtin.empty()) rl::apply_toml(c, builtin, fmt::format("<built-in configs/{}.toml>", env));
+  c.env = env;
+  if (!a.config.empty()) rl::apply_toml_file(c, a.config);
+  if (!a.env.empty()) c.env = a.env;
+  if (!a.policy.empty()) c.policy.kind = rl::policy_kind_from_name(a.policy);
+  if (!a.algo.empty() && a.algo != "ppo") throw Error(fmt::format("train: unknown algo '{}' (known: ppo)", a.algo));
+  if (a.steps > 0) c.ppo.total_steps = a.steps;
+  if (a.seed >= 0) c.seed = static_cast<std::uint64_t>(a.seed);
+  if (a.envs > 0) c.ppo.num_envs = a.envs;
+  if (a.threads > 0) c.threads = a.threads;
+  for (const std::string& s : a.sets) rl::apply_override(c, s);
+  envs::make_env(c.env, c.env_options);  // unknown options fail here, before any file is written
+  return c;
+}
+
+/// One progress line: a redrawn bar on a terminal, a plain line otherwise.
+class Progress {
+ public:
+  explicit Progress(bool quiet) : tty_(::isatty(STDERR_FILENO) != 0), quiet_(quiet) {}
+  void update(const rl::TrainProgress& p) {
+    if (quiet_) return;
+    const double frac = p.total_steps > 0 ? static_cast<double>(p.env_steps) / static_cast<double>(p.total_steps) : 1;
+    const double eta = p.steps_per_second > 0 ? static_cast<double>(p.total_steps - p.env_steps) / p.steps_per_second : 0;
+    const std::string ret = std::isfinite(p.recent_return) ? fmt::format("{:8.1f}", p.recent_return) : "       -";
+    if (tty_) {
+      const int width = 28, filled = static_cast<int>(frac * width);
+      std::string bar(static_cast<std::size_t>(filled), '=');
+      if (filled < width) bar += '>' + std::string(static_cast<std::size_t>(width - filled - 1), ' ');
+      std::fprintf(stderr, "\r%3.0f%% [%s] %s/%s steps | return %s | %s steps/s | ETA %s   ", 100 * frac,
+                   bar.c_str(), si(static_cast<double>(p.env_steps)).c_str(),
+                   si(static_cast<double>(p.total_steps)).c_str(), ret.c_str(), si(p.steps_per_second).c_str(),
+                   duration(eta).c_str());
+      std::fflush(stderr);
+      drawn_ = true;
+      return;
+    }
+    const bool due = p.elapsed_seconds - last_line_ >= 10 || p.iteration == p.num_iterations || p.iteration == 1;
+    if (!due) return;
+    last_line_ = p.elapsed_seconds;
+    std::cout << fmt::format("iter {}/{}  steps {} ({:.0f}%)  return {}  {} steps/s  elapsed {}  eta {}\n", p.iteration,
+                             p.num_iterations, p.env_steps, 100 * frac, ret, si(p.steps_per_second),
+                             duration(p.elapsed_seconds), duration(eta))
+              << std::flush;
+  }
+  void finish() {
+    if (drawn_) std::fprintf(stderr, "\n");
+  }
+
+ private:
+  bool tty_, quiet_, drawn_ = false;
+  double last_line_ = -1e9;
+};
+
+int run_train(const TrainArgs& a) {
+  if (a.list_keys) {
+    for (const std::string& k : rl::config_keys()) std::cout << k << "\n";
+    std::cout << "env.options.NAME\n";
+    return 0;
+  }
+  const rl::TrainConfig config = build_config(a);
+  rl::TrainerOptions o;
+  o.resume = !a.resume.empty();
+  o.out_dir = o.resume ? a.resume
+                       : (a.out.empty() ? fmt::format("runs/{}-{}-s{}", config.env,
+                                                      rl::policy_kind_name(config.policy.kind), config.seed)
+                                        : a.out);
+  o.force = a.force;
+  o.stop = &g_stop;
+  std::signal(SIGINT, on_sigint);
+  if (!a.quiet)
+    std::cout << fmt::format("koop train: {} with a {} policy, {} steps, {} envs, seed {} -> {}\n", config.env,
+                             rl::policy_kind_name(config.policy.kind), config.ppo.total_steps, config.ppo.num_envs,
+                             config.seed, o.out_dir)
+              << std::flush;
+  Progress progress(a.quiet);
+  rl::TrainSummary s = rl::train(config, o, [&](const rl::IterationStats&, const rl::TrainProgress& p) {
+    progress.update(p);
+  });
+  progress.finish();
+  std::signal(SIGINT, SIG_DFL);
+  auto ret = [](double v) { return std::isfinite(v) ? fmt::format("{:.1f}", v) : std::string("-"); };
+  std::cout << fmt::format("{} {} steps in {} ({} steps/s){}\n", s.interrupted ? "stopped after" : "trained",
+                           s.env_steps, duration(s.wall_seconds), si(s.steps_per_second),
+                           s.skipped_updates ? fmt::format(", {} non-finite updates skipped", s.skipped_updates) : "");
+  std::cout << fmt::format("  return over the last episodes {}, best {}\n", ret(s.final_return), ret(s.best_return));
+  if (!s.eval.returns.empty())
+    std::cout << fmt::format("  evaluation, {} deterministic episodes: {} +- {:.1f}, length {:.0f}\n",
+                             s.eval.returns.size(), ret(s.eval.mean_return), s.eval.std_return, s.eval.mean_length);
+  std::cout << fmt::format("  results in {}: config.toml, metrics.csv, checkpoints/latest.koop, checkpoints/best.koop, "
+                           "summary.json\n",
+                           o.out_dir);
+  if (s.interrupted) std::cout << fmt::format("  continue with: koop train --resume {}\n", o.out_dir);
+  return s.interrupted ? 130 : 0;
+}
+
+}  // namespace
+
+void add_train(CLI::App& app, Runner& run) {
+  auto a = std::make_shared<TrainArgs>();
+  CLI::App* sub = app.add_subcommand("train", "train a policy (default: BipedalWalker, koopman, PPO)");
+  sub->add_option("--env", a->env, "environment (default BipedalWalker)");
+  sub->add_option("--policy", a->policy, "mlp, koopman or koopman-residual (default koopman)");
+  sub->add_option("--algo", a->algo, "ppo");
+  sub->add_option("--steps", a->steps, "total env steps")->check(CLI::PositiveNumber);
+  sub->add_option("--seed", a->seed, "random seed")->check(CLI::NonNegativeNumber);
+  sub->add_option("--envs", a->envs, "parallel env copies")->check(CLI::PositiveNumber);
+  sub->add_option("--threads", a->threads, "env-stepping threads")->check(CLI::PositiveNumber);
+  sub->add_option("--config", a->config, "TOML file of settings (over the env's defaults)");
+  sub->add_option("--set", a->sets, "key=value override (repeatable; --list-keys shows the keys)");
+  sub->add_option("--out", a->out, "run directory (default runs/ENV-POLICY-sSEED)");
+  sub->add_option("--resume", a->resume, "continue the run in this directory");
+  sub->add_flag("--force", a->force, "replace a run already in --out");
+  sub->add_flag("--list-keys", a->list_keys, "list the configuration keys and exit");
+  sub->add_flag("--quiet", a->quiet, "print only errors");
+  sub->callback([a, &run] { run = [a] { return run_train(*a); }; });
+}
+
+}  // namespace koop::cli
