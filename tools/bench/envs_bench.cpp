@@ -5,13 +5,16 @@
 // - single: one env runs Env::step (validation, clipping, physics, observation, reward, limits) with the resets
 //   its episodes need, timed with those resets; a twin env replays the very same actions calling only
 //   step_physics_only (the world step) and resets at the same steps with the resets left off its clock. Both follow
-//   identical trajectories, so raw/full - 1 is what our code adds to the physics.
+//   identical trajectories, so raw/full - 1 is what our code adds to the physics. Single-thread figures use the
+//   thread's CPU time, so a busy machine (other processes on the same cores) does not distort them.
 // - vec: a VecEnv of kVecEnvs copies on 1 thread and one on 2 threads step the same action batches, automatic
-//   resets included.
+//   resets included, in wall-clock time (the point is what a second thread buys).
 
 #include <benchmark/benchmark.h>
 
-#include <array>
+#include <time.h>
+
+#include <algorithm>
 #include <chrono>
 #include <cmath>
 #include <iostream>
@@ -32,8 +35,8 @@ namespace {
 using Clock = std::chrono::steady_clock;
 
 constexpr std::uint64_t kSeed = 2024;
-constexpr int kChunk = 64;        // steps per half-iteration of the single case
-constexpr int kActions = 4096;    // distinct random actions, cycled
+constexpr double kChunkSeconds = 2e-3;  // aim for halves this long: the CPU clock costs a system call per read
+constexpr int kActions = 4096;          // distinct random actions, cycled
 constexpr int kVecEnvs = 8;
 constexpr int kVecChunk = 16;     // batches per half-iteration of the vec case
 constexpr int kVecBatches = 64;   // distinct random action batches, cycled
@@ -45,6 +48,13 @@ struct PairTotals {
 };
 
 double seconds_since(Clock::time_point t) { return std::chrono::duration<double>(Clock::now() - t).count(); }
+
+/// CPU seconds used by the calling thread.
+double thread_cpu_seconds() {
+  timespec ts{};
+  clock_gettime(CLOCK_THREAD_CPUTIME_ID, &ts);
+  return static_cast<double>(ts.tv_sec) + 1e-9 * static_cast<double>(ts.tv_nsec);
+}
 
 Eigen::VectorXd random_action(envs::EnvRng& rng, const envs::EnvSpec& s) {
   Eigen::VectorXd a(s.act_dim);
@@ -58,36 +68,49 @@ void single_case(benchmark::State& state, const std::string& name, PairTotals& t
   envs::EnvRng rng(kSeed + 1);
   std::vector<Eigen::VectorXd> actions;
   for (int k = 0; k < kActions; ++k) actions.push_back(random_action(rng, full->spec()));
-  Eigen::VectorXd full_obs = full->reset(kSeed), raw_obs = raw->reset(kSeed);
-  std::array<bool, kChunk> reset_after{};
+  Eigen::VectorXd full_obs = full->reset(kSeed), raw_obs(full->spec().obs_dim);
+
+  // Size the chunks from a trial run of a spare env: a few milliseconds each, at least 64 steps.
+  int chunk = 64;
+  {
+    auto probe = envs::make_env(name);
+    Eigen::VectorXd obs = probe->reset(kSeed);
+    const Clock::time_point start = Clock::now();
+    for (int k = 0; k < 64; ++k)
+      if (probe->step_into(actions[static_cast<std::size_t>(k)], obs).done()) probe->reset_into(obs);
+    chunk = static_cast<int>(std::clamp(64 * kChunkSeconds / std::max(seconds_since(start), 1e-9), 64.0, 1e6));
+  }
+  raw->reset_into(kSeed, raw_obs);
+  std::vector<char> reset_after(static_cast<std::size_t>(chunk));
   std::size_t next = 0;
   double reward = 0;
   for (auto _ : state) {
-    const Clock::time_point full_start = Clock::now();
-    for (int c = 0; c < kChunk; ++c) {
+    const double full_start = thread_cpu_seconds();
+    for (int c = 0; c < chunk; ++c) {
       const envs::StepInfo r = full->step_into(actions[(next + c) % kActions], full_obs);
       reward += r.reward;
-      reset_after[c] = r.done();
+      reset_after[static_cast<std::size_t>(c)] = r.done();
       if (r.done()) full->reset_into(full_obs);
     }
-    const double full_s = seconds_since(full_start);
+    const double full_s = thread_cpu_seconds() - full_start;
 
-    double raw_s = 0;
-    Clock::time_point raw_start = Clock::now();
-    for (int c = 0; c < kChunk; ++c) {
+    // Resets are taken off the raw clock with the cheap wall clock (a CPU-clock read costs more than a reset).
+    double reset_s = 0;
+    const double raw_start = thread_cpu_seconds();
+    for (int c = 0; c < chunk; ++c) {
       raw->step_physics_only(actions[(next + c) % kActions]);
-      if (reset_after[c]) {
-        raw_s += seconds_since(raw_start);
+      if (reset_after[static_cast<std::size_t>(c)]) {
+        const Clock::time_point reset_start = Clock::now();
         raw->reset_into(raw_obs);
-        raw_start = Clock::now();
+        reset_s += seconds_since(reset_start);
       }
     }
-    raw_s += seconds_since(raw_start);
+    const double raw_s = thread_cpu_seconds() - raw_start - reset_s;
 
-    next = (next + kChunk) % kActions;
+    next = (next + static_cast<std::size_t>(chunk)) % kActions;
     totals.first_s += full_s;
     totals.second_s += raw_s;
-    totals.steps += kChunk;
+    totals.steps += chunk;
     state.SetIterationTime(full_s + raw_s);
   }
   benchmark::DoNotOptimize(reward);
@@ -170,8 +193,9 @@ int run_envs(const SuiteOptions& o) {
     records.push_back({str("env", n), str("mode", "vec"), num("threads", 2), num("num_envs", kVecEnvs),
                        num("steps_per_s", vec2), num("raw_steps_per_s", NAN), num("speedup_vs_1_thread", vec2 / vec1)});
   }
-  std::cout << fmt::format("single: resets timed in steps/s, not in raw; vec: {} copies, automatic resets timed\n",
-                           kVecEnvs);
+  std::cout << fmt::format(
+      "single: thread CPU time, resets timed in steps/s, not in raw; vec: wall time, {} copies, automatic resets\n",
+      kVecEnvs);
   if (!o.json_path.empty()) write_json(o.json_path, records);
   return 0;
 }
