@@ -80,7 +80,7 @@ void register_koopman_cases(GradcheckRegistry& r) {
   }));
   r.add(koopman_case("koopman.total_loss", d, [](K& p, Tape<double>& t, const Transitions<double>& b) {
     KoopmanForward<double> f = p.forward(t, b.x);
-    return add(add(mean(square(f.u)), p.fit_loss(t, b, &f)), add(p.recons_loss(t, b.x), p.matrix_norm_loss(t)));
+    return add(add(mean(square(f.u)), p.fit_loss(t, b, &f)), add(p.recons_loss(t, b.x, &f), p.matrix_norm_loss(t)));
   }));
 
   K::Def state_goal = d, origin = d, full_q = d, learn_r = d, ls = d;

@@ -159,12 +159,17 @@ KoopmanForward<S> KoopmanLqr<S>::lqr(Tape<S>& t, Var<S> phi_x, Var<S> av, Var<S>
 template <class S>
 KoopmanForward<S> KoopmanLqr<S>::forward(Tape<S>& t, Var<S> x, const Transitions<S>* fit_batch) {
   Var<S> phi_x = encode(t, x);
-  if (!def_.least_squares) return lqr(t, phi_x, t.param(a), t.param(b), train_solver_);
-  if (fit_batch) {
+  KoopmanForward<S> f;
+  if (!def_.least_squares) {
+    f = lqr(t, phi_x, t.param(a), t.param(b), train_solver_);
+  } else if (fit_batch) {
     auto [av, bv] = least_squares_ab(t, *fit_batch);
-    return lqr(t, phi_x, av, bv, train_solver_);
+    f = lqr(t, phi_x, av, bv, train_solver_);
+  } else {
+    f = lqr(t, phi_x, t.constant(ls_a_), t.constant(ls_b_), train_solver_);
   }
-  return lqr(t, phi_x, t.constant(ls_a_), t.constant(ls_b_), train_solver_);
+  f.x = x;
+  return f;
 }
 
 template <class S>
@@ -205,13 +210,15 @@ Var<S> KoopmanLqr<S>::fit_loss(Tape<S>& t, const Transitions<S>& batch, const Ko
     av = t.param(a);
     bv = t.param(b);
   }
-  Var<S> pred = add(matmul(encode(t, batch.x), transpose(av)), matmul(batch.u, transpose(bv)));
+  Var<S> z = f && f->x.is(batch.x) ? f->phi : encode(t, batch.x);
+  Var<S> pred = add(matmul(z, transpose(av)), matmul(batch.u, transpose(bv)));
   return mean_sq_norm(sub(encode(t, batch.x_next), pred));
 }
 
 template <class S>
-Var<S> KoopmanLqr<S>::recons_loss(Tape<S>& t, Var<S> x) {
-  return mean_sq_norm(sub(decode(t, encode(t, x)), x));
+Var<S> KoopmanLqr<S>::recons_loss(Tape<S>& t, Var<S> x, const KoopmanForward<S>* f) {
+  Var<S> z = f && f->x.is(x) ? f->phi : encode(t, x);
+  return mean_sq_norm(sub(decode(t, z), x));
 }
 
 template <class S>

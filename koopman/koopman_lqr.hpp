@@ -31,6 +31,7 @@ struct Transitions {
 /// Everything one forward pass computes, for the policy loss and the auxiliary losses alike.
 template <class S>
 struct KoopmanForward {
+  Var<S> x;              ///< the states it was computed for
   Var<S> phi;            ///< N x k
   Var<S> u;              ///< N x m: -phi K0^T + k0^T
   Var<S> a, b;           ///< the dynamics used (the parameters, or the least-squares fit)
@@ -77,10 +78,11 @@ class KoopmanLqr {
   /// Cost-to-go J(x) = phi^T S0 phi - 2 phi^T s0 (+ const), one row per state (N x 1).
   Var<S> cost_to_go(const KoopmanForward<S>& f);
 
-  /// mean over the batch of |phi(x') - A phi(x) - B u|^2 (the dynamics of `f`, or the parameters if null).
+  /// mean over the batch of |phi(x') - A phi(x) - B u|^2, with the dynamics of `f` (or the parameters if null);
+  /// phi(x) is taken from `f` when f was computed for batch.x.
   Var<S> fit_loss(Tape<S>& t, const Transitions<S>& batch, const KoopmanForward<S>* f = nullptr);
-  /// mean over the batch of |decode(phi(x)) - x|^2.
-  Var<S> recons_loss(Tape<S>& t, Var<S> x);
+  /// mean over the batch of |decode(phi(x)) - x|^2; phi(x) is taken from `f` when f was computed for x.
+  Var<S> recons_loss(Tape<S>& t, Var<S> x, const KoopmanForward<S>* f = nullptr);
   /// |A|_F + |B|_F.
   Var<S> matrix_norm_loss(Tape<S>& t);
   /// Rolls the latent dynamics from phi(xs[0]) through us and averages |phi(xs[t]) - z_t|^2 over t and the batch.

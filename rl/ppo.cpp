@@ -233,7 +233,7 @@ void Ppo::update(IterationStats& s) {
         fit = kp->fit_loss(t, tr, &actor.koopman);
         loss = add(loss, scale(fit, static_cast<float>(config_.fit_coef)));
         if (kp->def().decoder && config_.recons_coef != 0) {
-          recons = kp->recons_loss(t, obs);
+          recons = kp->recons_loss(t, obs, &actor.koopman);
           loss = add(loss, scale(recons, static_cast<float>(config_.recons_coef)));
         }
         if (config_.matrix_norm_coef != 0) {

@@ -22,7 +22,8 @@ const std::vector<std::string> kColumns = {
     "iteration",   "env_steps",     "wall_seconds",  "steps_per_second", "episodes",      "return_mean",
     "return_min",  "return_max",    "length_mean",   "policy_loss",      "value_loss",    "entropy",
     "approx_kl",   "clip_fraction", "explained_variance", "fit_loss",    "recons_loss",   "matrix_norm_loss",
-    "guard_events", "grad_norm",    "skipped_updates", "physics_errors", "lr_scale"};
+    "guard_events", "grad_norm",    "skipped_updates", "physics_errors", "lr_scale",        "rollout_seconds",
+    "update_seconds"};
 
 std::string cell(double v) { return std::isfinite(v) ? fmt::format("{:.6g}", v) : ""; }
 
@@ -44,7 +45,8 @@ std::string metrics_row(const IterationStats& s, double wall, double sps) {
                            static_cast<double>(s.episode_returns.size()), mean, lo, hi, len, s.policy_loss,
                            s.value_loss, s.entropy, s.approx_kl, s.clip_fraction, s.explained_variance, s.fit_loss,
                            s.recons_loss, s.matrix_norm_loss, static_cast<double>(s.guard_events), s.grad_norm,
-                           static_cast<double>(s.skipped_updates), static_cast<double>(s.physics_errors), s.lr_scale};
+                           static_cast<double>(s.skipped_updates), static_cast<double>(s.physics_errors), s.lr_scale,
+                           s.rollout_seconds, s.update_seconds};
   std::string row;
   for (std::size_t i = 0; i < std::size(values); ++i) {
     if (i) row += ',';

@@ -78,6 +78,8 @@ class Var {
   std::uint32_t id() const { return id_; }
   /// True if the handle refers to a node of the tape's current generation.
   bool valid() const;
+  /// True if both handles refer to the same live node.
+  bool is(const Var& other) const { return valid() && tape_ == other.tape_ && id_ == other.id_ && gen_ == other.gen_; }
 
  private:
   friend class Tape<S>;
