@@ -47,6 +47,16 @@ template <class S> Var<S> solve(Var<S> m, Var<S> y);
 /// M^-1 for a general square M, guarded as solve.
 template <class S> Var<S> inverse(Var<S> m);
 
+// ----- the pieces of solve_spd, for ops that solve many small SPD systems inside one node -----
+/// Factorises sym(M) + lambda I into the lower triangle of l (n x n) as solve_spd does: lambda from t.guard(),
+/// the event counted in t.guard_stats(), temporaries from t.scratch(). Returns lambda.
+template <class S> double guarded_cholesky(Tape<S>& t, ConstMatMap<S> m, MatMap<S> l);
+/// x := (L L^T)^-1 x for the lower-triangular factor L of guarded_cholesky.
+template <class S> void cholesky_solve(ConstMatMap<S> l, MatMap<S> x);
+/// What solve_spd does to each adjoint leaving it: zeroed if not finite, else scaled down to t.guard().clip_norm;
+/// either event is counted in t.guard_stats().
+template <class S> void guard_adjoint(Tape<S>& t, MatMap<S> g);
+
 // ----- elementwise binary, with broadcasting -----
 /// a + b.
 template <class S> Var<S> add(Var<S> a, Var<S> b);

@@ -41,11 +41,31 @@ Shape square_shape(Tape<S>& t, Var<S> m, const char* op) {
   return s;
 }
 
+/// Up to this size plain substitution loops solve with L; Eigen's blocked triangular solves spend more on
+/// packing and blocking than on arithmetic there (the m x m systems of the Riccati recursion are 1..8 wide).
+constexpr Index kSubstitutionMax = 16;
+
 /// x := (L L^T)^-1 x for the lower-triangular factor L.
 template <class S, class X>
 void chol_solve(const Eigen::Ref<const Matrix<S>>& l, X&& x) {
-  l.template triangularView<Eigen::Lower>().solveInPlace(x);
-  l.transpose().template triangularView<Eigen::Upper>().solveInPlace(x);
+  const Index n = l.rows();
+  if (n > kSubstitutionMax) {
+    l.template triangularView<Eigen::Lower>().solveInPlace(x);
+    l.transpose().template triangularView<Eigen::Upper>().solveInPlace(x);
+    return;
+  }
+  for (Index j = 0; j < x.cols(); ++j) {
+    for (Index i = 0; i < n; ++i) {  // L z = x
+      S v = x(i, j);
+      for (Index p = 0; p < i; ++p) v -= l(i, p) * x(p, j);
+      x(i, j) = v / l(i, i);
+    }
+    for (Index i = n - 1; i >= 0; --i) {  // L^T y = z
+      S v = x(i, j);
+      for (Index p = i + 1; p < n; ++p) v -= l(p, i) * x(p, j);
+      x(i, j) = v / l(i, i);
+    }
+  }
 }
 
 /// Condition estimate of L L^T whose 1-norm is `norm`: exact 1-norm condition for small sizes, else from diag(L).
@@ -64,7 +84,8 @@ double condition(Tape<S>& t, const Eigen::Ref<const Matrix<S>>& l, double norm) 
   return r * r;
 }
 
-/// Factorises sym(M) + lambda I into the lower triangle of l, choosing lambda; returns lambda.
+}  // namespace
+
 template <class S>
 double guarded_cholesky(Tape<S>& t, ConstMatMap<S> m, MatMap<S> l) {
   const GuardConfig& g = t.guard();
@@ -97,7 +118,6 @@ double guarded_cholesky(Tape<S>& t, ConstMatMap<S> m, MatMap<S> l) {
   return lambda;
 }
 
-/// Scales an outgoing adjoint down to the clip norm, or zeroes it if it is not finite; counts either event.
 template <class S>
 void guard_adjoint(Tape<S>& t, MatMap<S> g) {
   GuardStats& st = t.guard_stats_mut();
@@ -112,6 +132,13 @@ void guard_adjoint(Tape<S>& t, MatMap<S> g) {
     ++st.clipped;
   }
 }
+
+template <class S>
+void cholesky_solve(ConstMatMap<S> l, MatMap<S> x) {
+  chol_solve<S>(l, x);
+}
+
+namespace {
 
 /// d := -sym(a b^T), the adjoint of M for an output built from sym(M).
 template <class S>
@@ -283,12 +310,15 @@ Var<S> inverse(Var<S> m) {
   });
 }
 
-#define KOOP_SOLVE(S)                              \
-  template Var<S> solve_spd(Var<S>, Var<S>);       \
-  template Var<S> inverse_spd(Var<S>);             \
-  template Var<S> logdet_spd(Var<S>);              \
-  template Var<S> solve(Var<S>, Var<S>);           \
-  template Var<S> inverse(Var<S>);
+#define KOOP_SOLVE(S)                                                    \
+  template Var<S> solve_spd(Var<S>, Var<S>);                             \
+  template Var<S> inverse_spd(Var<S>);                                   \
+  template Var<S> logdet_spd(Var<S>);                                    \
+  template Var<S> solve(Var<S>, Var<S>);                                 \
+  template Var<S> inverse(Var<S>);                                       \
+  template double guarded_cholesky(Tape<S>&, ConstMatMap<S>, MatMap<S>); \
+  template void cholesky_solve(ConstMatMap<S>, MatMap<S>);               \
+  template void guard_adjoint(Tape<S>&, MatMap<S>);
 KOOP_SOLVE(float)
 KOOP_SOLVE(double)
 
