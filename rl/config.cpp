@@ -333,7 +333,7 @@ void apply_toml(TrainConfig& c, const std::string& text, const std::string& sour
         continue;
       }
       Field* f = find_field(fs, full);
-      if (!f) unknown_key(location(source, node), full);
+      if (!f) unknown_key(fmt::format("{}:{}:{}: ", source, key.source().begin.line, key.source().begin.column), full);
       Raw raw;
       if (!to_raw(node, raw)) throw Error(fmt::format("{}'{}' has a value of an unsupported type", location(source, node), full));
       try {

@@ -12,6 +12,7 @@
 
 #include "nn/params.hpp"
 #include "rl/gae.hpp"
+#include "rl/ppo_loss.hpp"
 
 namespace koop::rl {
 
@@ -207,31 +208,20 @@ void Ppo::update(IterationStats& s) {
       typename ActorCritic<float>::ActorOut actor = policy_.actor(t, obs);
       Var<float> log_std = policy_.log_std(t);
       Var<float> new_logprob = gaussian_log_prob(t.constant(mb_act), actor.mean, log_std);
-      Var<float> log_ratio = sub(new_logprob, t.constant(mb_logprob));
-      Var<float> ratio = exp(log_ratio);
-      // detail: the clipped surrogate, as a loss: max(-A r, -A clip(r, 1 - eps, 1 + eps)).
-      Var<float> adv = t.constant(mb_adv);
-      Var<float> pg_loss = mean(maximum(neg(mul(adv, ratio)), neg(mul(adv, clamp(ratio, 1 - clip, 1 + clip)))));
-      // detail: the value loss clipped around the rollout's values, 0.5 max(unclipped, clipped).
-      Var<float> v = policy_.value(t, obs);
-      Var<float> ret = t.constant(mb_ret);
-      Var<float> v_loss;
-      if (config_.clip_vloss) {
-        Var<float> old_v = t.constant(mb_oldv);
-        Var<float> v_clipped = add(old_v, clamp(sub(v, old_v), -clip, clip));
-        v_loss = scale(mean(maximum(square(sub(v, ret)), square(sub(v_clipped, ret)))), 0.5f);
-      } else {
-        v_loss = scale(mean(square(sub(v, ret))), 0.5f);
-      }
-      Var<float> entropy = mean(gaussian_entropy(log_std));
-      Var<float> loss = add(sub(pg_loss, scale(entropy, static_cast<float>(config_.ent_coef))),
-                            scale(v_loss, static_cast<float>(config_.vf_coef)));
+      // detail: the clipped surrogate and the value loss clipped around the rollout's values (ppo_loss.hpp).
+      PpoLossTerms<float> terms =
+          ppo_loss_terms(new_logprob, t.constant(mb_logprob), t.constant(mb_adv), policy_.value(t, obs),
+                         t.constant(mb_oldv), t.constant(mb_ret), log_std, clip, config_.clip_vloss);
+      Var<float> loss = add(sub(terms.policy, scale(terms.entropy, static_cast<float>(config_.ent_coef))),
+                            scale(terms.value, static_cast<float>(config_.vf_coef)));
       // The Koopman auxiliary losses (paper Eq. 20) on this minibatch's transitions (x, clipped u, x').
       Var<float> fit, recons, norm;
       if (kp) {
         koopman::Transitions<float> tr{obs, t.constant(mb_clipped), t.constant(mb_next)};
-        fit = kp->fit_loss(t, tr, &actor.koopman);
-        loss = add(loss, scale(fit, static_cast<float>(config_.fit_coef)));
+        if (config_.fit_coef != 0) {
+          fit = kp->fit_loss(t, tr, &actor.koopman);
+          loss = add(loss, scale(fit, static_cast<float>(config_.fit_coef)));
+        }
         if (kp->def().decoder && config_.recons_coef != 0) {
           recons = kp->recons_loss(t, obs, &actor.koopman);
           loss = add(loss, scale(recons, static_cast<float>(config_.recons_coef)));
@@ -251,12 +241,12 @@ void Ppo::update(IterationStats& s) {
       }
       optimizer_.step();
 
-      const Eigen::ArrayXf r = ratio.value().col(0).array(), lr = log_ratio.value().col(0).array();
+      const Eigen::ArrayXf r = terms.ratio.value().col(0).array(), lr = terms.log_ratio.value().col(0).array();
       const double kl = ((r - 1) - lr).mean();
       ++updates;
-      s.policy_loss += pg_loss.item();
-      s.value_loss += v_loss.item();
-      s.entropy += entropy.item();
+      s.policy_loss += terms.policy.item();
+      s.value_loss += terms.value.item();
+      s.entropy += terms.entropy.item();
       s.approx_kl += kl;
       s.clip_fraction += ((r - 1).abs() > clip).cast<float>().mean();
       s.grad_norm += gn.norm;

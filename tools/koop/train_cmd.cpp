@@ -176,7 +176,7 @@ void add_train(CLI::App& app, Runner& run) {
   sub->add_option("--resume", a->resume, "continue the run in this directory");
   sub->add_flag("--force", a->force, "replace a run already in --out");
   sub->add_flag("--list-keys", a->list_keys, "list the configuration keys and exit");
-  sub->add_flag("--quiet", a->quiet, "print only errors");
+  sub->add_flag("--quiet", a->quiet, "no progress lines (the summary is still printed)");
   sub->callback([a, &run] { run = [a] { return run_train(*a); }; });
 }
 

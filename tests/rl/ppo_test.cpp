@@ -1,0 +1,123 @@
+// PPO end to end on small problems: the Koopman terms take part in the objective, training improves Pendulum by a
+// fixed margin, results are deterministic, and a non-finite loss never reaches the parameters.
+
+#include <doctest/doctest.h>
+
+#include "rl/evaluate.hpp"
+#include "rl/ppo.hpp"
+
+using namespace koop;
+using namespace koop::rl;
+
+namespace {
+
+PpoConfig small_config() {
+  PpoConfig c;
+  c.num_envs = 4;
+  c.num_steps = 256;
+  c.total_steps = 20 * 4 * 256;
+  c.learning_rate = 1e-3;
+  c.gamma = 0.9;
+  c.num_minibatches = 16;
+  c.update_epochs = 4;
+  return c;
+}
+
+struct Setup {
+  explicit Setup(PolicyKind kind, const PpoConfig& c = small_config(), std::uint64_t seed = 1)
+      : env({"Pendulum", {}, c.num_envs, 1}), rng(seed), policy(def(kind), rng), ppo(env, policy, c, seed) {}
+  static ActorCriticDef def(PolicyKind kind) {
+    ActorCriticDef d;
+    d.kind = kind;
+    d.obs_dim = 3;
+    d.act_dim = 1;
+    d.koopman.phi_hidden = {16, 16};
+    d.koopman.decoder_hidden = {16, 16};
+    return d;
+  }
+  envs::VecEnv env;
+  Rng rng;
+  ActorCritic<float> policy;
+  Ppo ppo;
+};
+
+double deterministic_return(Setup& s) {
+  std::unique_ptr<envs::Env> env = envs::make_env("Pendulum");
+  return evaluate(*env, s.policy, s.ppo.obs_normalizer(), 10, true, 99).mean_return;
+}
+
+}  // namespace
+
+TEST_CASE("the Koopman auxiliary losses are part of the PPO objective") {
+  PpoConfig with = small_config(), without = small_config();
+  without.fit_coef = 0;
+  without.recons_coef = 0;
+  without.matrix_norm_coef = 0;
+  Setup a(PolicyKind::Koopman, with), b(PolicyKind::Koopman, without);
+  koopman::KoopmanLqr<float>& ka = *a.policy.koopman();
+  koopman::KoopmanLqr<float>& kb = *b.policy.koopman();
+  REQUIRE(ka.a.value == kb.a.value);
+  const Matrix<float> decoder_before = kb.decoder.layers[0].weight.value;
+  REQUIRE(ka.decoder.layers[0].weight.value == decoder_before);
+  IterationStats sa = a.ppo.iterate(), sb = b.ppo.iterate();
+  CHECK(sa.fit_loss > 0);
+  CHECK(sa.recons_loss > 0);
+  CHECK(sa.matrix_norm_loss > 0);
+  CHECK(sb.fit_loss == 0);
+  // Only the reconstruction loss reaches the decoder; only the objective with it moves the decoder.
+  CHECK_FALSE(ka.decoder.layers[0].weight.value == kb.decoder.layers[0].weight.value);
+  CHECK(kb.decoder.layers[0].weight.value == decoder_before);
+  CHECK_FALSE(ka.a.value == kb.a.value);
+}
+
+
+TEST_CASE("a short deterministic Pendulum run improves its return by at least 300, for mlp and koopman") {
+  PpoConfig c;  // the shipped Pendulum settings, for 24 iterations (98k steps)
+  c.num_envs = 4;
+  c.num_steps = 1024;
+  c.total_steps = 24 * 4 * 1024;
+  c.learning_rate = 1e-3;
+  c.gamma = 0.9;
+  c.num_minibatches = 64;
+  for (PolicyKind kind : {PolicyKind::Mlp, PolicyKind::Koopman}) {
+    CAPTURE(policy_kind_name(kind));
+    Setup s(kind, c);
+    const double before = deterministic_return(s);
+    for (int i = 0; i < s.ppo.num_iterations(); ++i) s.ppo.iterate();
+    const double after = deterministic_return(s);
+    INFO("before " << before << ", after " << after);
+    CHECK(after - before >= 300);
+  }
+}
+
+TEST_CASE("the same seed gives the same run") {
+  Setup a(PolicyKind::Koopman), b(PolicyKind::Koopman);
+  for (int i = 0; i < 2; ++i) {
+    IterationStats sa = a.ppo.iterate(), sb = b.ppo.iterate();
+    CHECK(sa.policy_loss == sb.policy_loss);
+    CHECK(sa.value_loss == sb.value_loss);
+    CHECK(sa.episode_returns == sb.episode_returns);
+  }
+  CHECK(a.policy.params()[0]->value == b.policy.params()[0]->value);
+}
+
+TEST_CASE("a non-finite loss skips the update and leaves the parameters intact") {
+  Setup s(PolicyKind::Mlp);
+  s.ppo.iterate();
+  // Poison the critic's output layer: every value, loss and gradient becomes NaN.
+  ParamGroups<float> g = s.policy.groups();
+  Param<float>* critic_bias = nullptr;
+  for (Param<float>* p : g.networks)
+    if (p->name == "critic.2.bias") critic_bias = p;
+  REQUIRE(critic_bias);
+  critic_bias->value(0, 0) = std::numeric_limits<float>::quiet_NaN();
+  std::vector<Matrix<float>> before;
+  for (Param<float>* p : s.policy.params()) before.push_back(p->value);
+  IterationStats st = s.ppo.iterate();
+  CHECK(st.skipped_updates > 0);
+  std::size_t i = 0;
+  for (Param<float>* p : s.policy.params()) {
+    if (p != critic_bias) CHECK(p->value == before[i]);
+    ++i;
+  }
+}
