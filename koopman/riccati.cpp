@@ -1,19 +1,29 @@
 #include "koopman/riccati.hpp"
 
-#include <fmt/format.h>
+#include <cstdint>
 
-#include "tape/custom_op.hpp"
+#include <fmt/format.h>
 
 namespace koop::koopman {
 
+namespace {
+
+void check_shapes(Index ar, Index ac, Index br, Index bc, Index qr, Index qc, Index rr, Index rc, Index gr, Index gc,
+                  int horizon) {
+  if (horizon < 1) throw Error(fmt::format("riccati: horizon {} must be at least 1", horizon));
+  const Index k = ar, m = bc;
+  if (ac != k || br != k || qr != k || qc != k || rr != m || rc != m || gr != k || gc != 1)
+    throw Error(fmt::format("riccati: A {}x{}, B {}x{}, Q {}x{}, R {}x{}, Qg {}x{} do not fit together", ar, ac, br, bc,
+                            qr, qc, rr, rc, gr, gc));
+}
+
+}  // namespace
+
 template <class S>
 RiccatiTerms<S> riccati(Var<S> a, Var<S> b, Var<S> q, Var<S> r, Var<S> qg, int horizon) {
+  check_shapes(a.rows(), a.cols(), b.rows(), b.cols(), q.rows(), q.cols(), r.rows(), r.cols(), qg.rows(), qg.cols(),
+               horizon);
   const Index k = a.rows(), m = b.cols();
-  if (horizon < 1) throw Error(fmt::format("riccati: horizon {} must be at least 1", horizon));
-  if (a.cols() != k || b.rows() != k || q.rows() != k || q.cols() != k || r.rows() != m || r.cols() != m ||
-      qg.rows() != k || qg.cols() != 1)
-    throw Error(fmt::format("riccati: A {}x{}, B {}x{}, Q {}x{}, R {}x{}, Qg {}x{} do not fit together", a.rows(),
-                            a.cols(), b.rows(), b.cols(), q.rows(), q.cols(), r.rows(), r.cols(), qg.rows(), qg.cols()));
   const Var<S> at = transpose(a), bt = transpose(b);
   Var<S> s_mat = q, s_vec = qg;
   RiccatiTerms<S> out;
@@ -34,29 +44,171 @@ RiccatiTerms<S> riccati(Var<S> a, Var<S> b, Var<S> q, Var<S> r, Var<S> qg, int h
   return out;
 }
 
+// ----- RiccatiSolver: the same recursion as one node with a hand-written adjoint -----
+//
+// Recording ~20 inner nodes per step made the recursion cost far more than its arithmetic at the sizes that
+// matter (k 4..16, m 1..4). The solver instead evaluates the exact expression graph of riccati() above in plain
+// Eigen, keeps what the adjoint needs in the caller's arena, and differentiates it by hand in reverse. Each guarded
+// solve goes through the same guarded_cholesky / guard_adjoint as solve_spd, and a step's solve only guards the
+// adjoints riccati() would have computed (those of M and Y when they need gradients), so values, gradients and
+// guard counters are those of the composed ops.
+
+namespace {
+
+/// Bump-carves 64-byte-aligned double arrays out of one arena allocation of the caller's tape.
+template <class S>
+class DoubleCarver {
+ public:
+  DoubleCarver(Tape<S>& t, Index doubles) {
+    static_assert(sizeof(double) % sizeof(S) == 0);
+    next_ = static_cast<double*>(static_cast<void*>(t.scratch(doubles * Index(sizeof(double) / sizeof(S)))));
+  }
+  /// n doubles, 64-byte aligned.
+  double* take(Index n) {
+    double* p = next_;
+    next_ += round(n);
+    return p;
+  }
+  /// n rounded up to whole cache lines of doubles.
+  static Index round(Index n) { return (n + 7) / 8 * 8; }
+
+ private:
+  double* next_;
+};
+
+using Map = MatMap<double>;
+using CMap = ConstMatMap<double>;
+
+/// What one call recorded: sizes, which inputs need gradients, and every intermediate the adjoint reads.
+struct Recursion {
+  Index k = 0, m = 0;
+  int horizon = 0;
+  bool need_a = false, need_b = false, need_q = false, need_r = false, need_qg = false;
+  double *a = nullptr, *b = nullptr;
+  double *s_mat = nullptr, *s_vec = nullptr;  // S_t and s_t for t = 0..T (k x k and k x 1 each); S_T = Q, s_T = Qg
+  double *sa = nullptr, *bts = nullptr, *btsa = nullptr, *v = nullptr, *l = nullptr, *x = nullptr;  // per step
+  std::uint8_t* need_s_mat = nullptr;  // per t = 0..T: whether S_t needs a gradient
+  std::uint8_t* need_s_vec = nullptr;
+  std::uint8_t* need_m = nullptr;  // per step: whether M = B^T S B + R needs a gradient
+  std::uint8_t* need_y = nullptr;  // per step: whether Y = [B^T S A, B^T s] needs a gradient
+
+  // Step t reads S_{t+1}, s_{t+1} and writes S_t, s_t; every array starts on a cache line.
+  static Index round(Index n) { return DoubleCarver<double>::round(n); }
+  CMap S(int t) const { return CMap(s_mat + t * round(k * k), k, k); }
+  CMap s(int t) const { return CMap(s_vec + t * round(k), k, 1); }
+  CMap SA(int t) const { return CMap(sa + t * round(k * k), k, k); }
+  CMap BtS(int t) const { return CMap(bts + t * round(m * k), m, k); }
+  CMap BtSA(int t) const { return CMap(btsa + t * round(m * k), m, k); }
+  CMap V(int t) const { return CMap(v + t * round(m), m, 1); }
+  CMap L(int t) const { return CMap(l + t * round(m * m), m, m); }
+  CMap X(int t) const { return CMap(x + t * round(m * (k + 1)), m, k + 1); }
+};
+
+/// A writable view of a recorded array, for the forward pass that fills it.
+Map writable(CMap c) { return Map(const_cast<double*>(c.data()), c.rows(), c.cols()); }
+
+template <class S>
+void riccati_backward(const Recursion& rec, Var<S> y, Tape<double>& inner, Tape<S>& t);
+
+}  // namespace
+
 template <class S>
 RiccatiTerms<S> RiccatiSolver<S>::operator()(Var<S> a, Var<S> b, Var<S> q, Var<S> r, Var<S> qg, int horizon) {
   Tape<S>& t = a.tape();
-  const Index k = a.rows(), m = b.cols();
-  const GuardStats before = inner_.guard_stats();
-  // The inner tape lives as long as the caller's: reset it only when the caller's tape moved on.
-  if (t.uid() != outer_uid_ || t.generation() != outer_generation_) {
-    inner_.reset();
-    outer_uid_ = t.uid();
-    outer_generation_ = t.generation();
-  }
-  // Inner leaves hold the inputs in double; only those the caller differentiates take gradients.
   const Var<S> outer_in[5] = {a, b, q, r, qg};
-  Var<double> inner_in[5];
-  for (int i = 0; i < 5; ++i) {
-    t.check(outer_in[i], "riccati");
-    inner_in[i] = inner_.leaf(outer_in[i].rows(), outer_in[i].cols(), t.needs(outer_in[i]));
-    inner_.out(inner_in[i]) = t.val(outer_in[i]).template cast<double>();
+  for (const Var<S>& v : outer_in) t.check(v, "riccati");
+  check_shapes(a.rows(), a.cols(), b.rows(), b.cols(), q.rows(), q.cols(), r.rows(), r.cols(), qg.rows(), qg.cols(),
+               horizon);
+  const Index k = a.rows(), m = b.cols();
+  const int T = horizon;
+  // The inner tape only lends its guard settings, its counters and scratch for the factorisations.
+  inner_.reset();
+  const GuardStats before = inner_.guard_stats();
+
+  Recursion rec;
+  rec.k = k;
+  rec.m = m;
+  rec.horizon = T;
+  rec.need_a = t.needs(a);
+  rec.need_b = t.needs(b);
+  rec.need_q = t.needs(q);
+  rec.need_r = t.needs(r);
+  rec.need_qg = t.needs(qg);
+  using C = DoubleCarver<S>;
+  const Index kk = C::round(k * k), km = C::round(k * m), rk = C::round(k), mk = C::round(m * k), rm = C::round(m),
+              mm = C::round(m * m), mx = C::round(m * (k + 1));
+  const Index total = kk + km + (T + 1) * (kk + rk) + T * (kk + 2 * mk + rm + mm + mx) + 4 * C::round(T + 1);
+  C carve(t, total);
+  rec.a = carve.take(k * k);
+  rec.b = carve.take(k * m);
+  rec.s_mat = carve.take((T + 1) * kk);
+  rec.s_vec = carve.take((T + 1) * rk);
+  rec.sa = carve.take(T * kk);
+  rec.bts = carve.take(T * mk);
+  rec.btsa = carve.take(T * mk);
+  rec.v = carve.take(T * rm);
+  rec.l = carve.take(T * mm);
+  rec.x = carve.take(T * mx);
+  auto flags = [&] { return static_cast<std::uint8_t*>(static_cast<void*>(carve.take((T + 1 + 7) / 8))); };
+  rec.need_s_mat = flags();
+  rec.need_s_vec = flags();
+  rec.need_m = flags();
+  rec.need_y = flags();
+
+  Map av(rec.a, k, k), bv(rec.b, k, m), atv(inner_.scratch(k * k), k, k), btv(inner_.scratch(m * k), m, k);
+  av = t.val(a).template cast<double>();
+  bv = t.val(b).template cast<double>();
+  atv = av.transpose();
+  btv = bv.transpose();
+  writable(rec.S(T)) = t.val(q).template cast<double>();
+  writable(rec.s(T)) = t.val(qg).template cast<double>();
+  const CMap Q = rec.S(T), QG = rec.s(T);
+  Map R(inner_.scratch(m * m), m, m), M(inner_.scratch(m * m), m, m);
+  R = t.val(r).template cast<double>();
+  Map KT(inner_.scratch(k * m), k, m), BTSA_T(inner_.scratch(k * m), k, m);
+  Map P1(inner_.scratch(k * k), k, k), P2(inner_.scratch(k * k), k, k), v1(inner_.scratch(k), k, 1),
+      v2(inner_.scratch(k), k, 1);
+
+  rec.need_s_mat[T] = rec.need_q;
+  rec.need_s_vec[T] = rec.need_qg;
+  GuardStats& ist = inner_.guard_stats_mut();
+  for (int s = T - 1; s >= 0; --s) {
+    const CMap Snext = rec.S(s + 1), snext = rec.s(s + 1);
+    Map sa = writable(rec.SA(s)), bts = writable(rec.BtS(s)), btsa = writable(rec.BtSA(s)), v = writable(rec.V(s));
+    Map l = writable(rec.L(s)), x = writable(rec.X(s));
+    sa.noalias() = Snext * av;
+    bts.noalias() = btv * Snext;
+    btsa.noalias() = btv * sa;
+    v.noalias() = btv * snext;
+    M.noalias() = bts * bv;
+    M += R;
+    guarded_cholesky<double>(inner_, CMap(M.data(), m, m), l);
+    x.leftCols(k) = btsa;
+    x.col(k) = v;
+    cholesky_solve<double>(CMap(l.data(), m, m), x);
+    if (M.allFinite() && !x.allFinite()) ++ist.non_finite;
+    const CMap gain(x.data(), m, k);
+    // S_s = sym(Q + (A^T SA - (B^T S A)^T K)), s_s = (A^T s - K^T B^T s) + Qg, in the order riccati() adds them.
+    BTSA_T = btsa.transpose();
+    P1.noalias() = atv * sa;
+    P2.noalias() = BTSA_T * gain;
+    P1 = Q + (P1 - P2);
+    writable(rec.S(s)) = 0.5 * (P1 + P1.transpose());
+    KT = gain.transpose();
+    v1.noalias() = atv * snext;
+    v2.noalias() = KT * v;
+    writable(rec.s(s)) = (v1 - v2) + QG;
+    // Which nodes of riccati()'s graph would need gradients (only the guard counters depend on it).
+    const bool ns = rec.need_s_mat[s + 1], nv = rec.need_s_vec[s + 1];
+    const bool n_sa = ns || rec.need_a, n_bts = rec.need_b || ns, n_btsa = rec.need_b || n_sa,
+               n_v = rec.need_b || nv;
+    rec.need_m[s] = n_bts || rec.need_b || rec.need_r;
+    rec.need_y[s] = n_btsa || n_v;
+    const bool n_x = rec.need_m[s] || rec.need_y[s];
+    rec.need_s_mat[s] = rec.need_q || rec.need_a || n_sa || n_btsa || n_x;
+    rec.need_s_vec[s] = rec.need_a || nv || n_x || n_v || rec.need_qg;
   }
-  RiccatiTerms<double> d = riccati<double>(inner_in[0], inner_in[1], inner_in[2], inner_in[3], inner_in[4], horizon);
-  // Pack [K0 k0; S0 s0] into one (m + k) x (k + 1) node.
-  Var<double> packed = concat<double>({concat<double>({d.K0, d.k0}, Dim::Cols), concat<double>({d.S0, d.s0}, Dim::Cols)},
-                                      Dim::Rows);
+
   GuardStats& st = t.guard_stats_mut();
   const GuardStats& now = inner_.guard_stats();
   st.solves += now.solves - before.solves;
@@ -65,30 +217,126 @@ RiccatiTerms<S> RiccatiSolver<S>::operator()(Var<S> a, Var<S> b, Var<S> q, Var<S
   st.max_lambda = std::max(st.max_lambda, now.max_lambda);
   if (now.regularized > before.regularized) st.last_lambda = now.last_lambda;
 
-  Tape<double>* inner = &inner_;
+  // [K0 k0; S0 s0] as one (m + k) x (k + 1) node.
   Var<S> y = t.make("riccati", m + k, k + 1, {a, b, q, r, qg});
-  t.out(y) = inner_.val(packed).template cast<S>();
-  t.rule(y, [inner, packed, inner_in, y](Tape<S>& t) {
-    const GuardStats before = inner->guard_stats();
-    MatMap<double> seed(inner->scratch(y.rows() * y.cols()), y.rows(), y.cols());
-    seed = t.adj(y).template cast<double>();
-    inner->backward(packed, seed);
-    GuardStats& st = t.guard_stats_mut();
-    st.clipped += inner->guard_stats().clipped - before.clipped;
-    st.non_finite += inner->guard_stats().non_finite - before.non_finite;
-    for (std::uint32_t i = 0; i < 5; ++i) {
-      Var<S> x = t.input(y, i);
-      if (!t.needs(x)) continue;
-      ConstMatMap<double> g = inner_in[i].grad();
-      if (!g.allFinite()) {  // never pass a non-finite adjoint on to the parameters
-        ++st.non_finite;
-        continue;
-      }
-      t.adj(x) += g.template cast<S>();
-    }
-  });
+  MatMap<S> out = t.out(y);
+  out.topRows(m) = rec.X(0).template cast<S>();
+  out.block(m, 0, k, k) = rec.S(0).template cast<S>();
+  out.block(m, k, k, 1) = rec.s(0).template cast<S>();
+  Tape<double>* inner = &inner_;
+  t.rule(y, [rec, y, inner](Tape<S>& t) { riccati_backward(rec, y, *inner, t); });
   return {slice(y, 0, 0, m, k), slice(y, 0, k, m, 1), slice(y, m, 0, k, k), slice(y, m, k, k, 1)};
 }
+
+namespace {
+
+template <class S>
+void riccati_backward(const Recursion& rec, Var<S> y, Tape<double>& inner, Tape<S>& t) {
+  const Index k = rec.k, m = rec.m;
+  const int T = rec.horizon;
+  const GuardStats before = inner.guard_stats();
+  using C = DoubleCarver<S>;
+  C carve(t, 7 * C::round(k * k) + 5 * C::round(k * m) + 2 * C::round(m * (k + 1)) + 2 * C::round(m * m) +
+                 5 * C::round(k) + C::round(m));
+  auto mat = [&](Index r, Index c) {
+    Map x(carve.take(r * c), r, c);
+    x.setZero();
+    return x;
+  };
+  // Adjoints of the inputs (A reached directly and through A^T, B likewise), and of the running S, s.
+  Map a_bar = mat(k, k), at_bar = mat(k, k), b_bar = mat(k, m), bt_bar = mat(m, k), q_bar = mat(k, k), r_bar = mat(m, m),
+      qg_bar = mat(k, 1);
+  Map s_mat_bar = mat(k, k), s_vec_bar = mat(k, 1), next_s_mat_bar = mat(k, k), next_s_vec_bar = mat(k, 1);
+  Map p_bar = mat(k, k), sa_bar = mat(k, k), bts_bar = mat(m, k), btsa_bar = mat(m, k), v_bar = mat(m, 1);
+  Map x_bar = mat(m, k + 1), g = mat(m, k + 1), dm = mat(m, m);
+  const CMap A(rec.a, k, k), B(rec.b, k, m);
+
+  {
+    const MatMap<S> seed = t.adj(y);
+    x_bar = seed.topRows(m).template cast<double>();
+    s_mat_bar = seed.block(m, 0, k, k).template cast<double>();
+    s_vec_bar = seed.block(m, k, k, 1).template cast<double>();
+  }
+  for (int s = 0; s < T; ++s) {
+    const CMap Snext = rec.S(s + 1), snext = rec.s(s + 1), sa = rec.SA(s), bts = rec.BtS(s), btsa = rec.BtSA(s),
+               v = rec.V(s), x = rec.X(s);
+    const CMap gain(x.data(), m, k);
+    if (s > 0) x_bar.setZero();
+    next_s_mat_bar.setZero();
+    next_s_vec_bar.setZero();
+    sa_bar.setZero();
+    bts_bar.setZero();
+    btsa_bar.setZero();
+    v_bar.setZero();
+    // s_s = (A^T s - K^T v) + Qg
+    if (rec.need_s_vec[s]) {
+      if (rec.need_qg) qg_bar += s_vec_bar;
+      at_bar.noalias() += s_vec_bar * snext.transpose();
+      next_s_vec_bar.noalias() += A * s_vec_bar;
+      x_bar.leftCols(k).noalias() -= v * s_vec_bar.transpose();
+      v_bar.noalias() -= gain * s_vec_bar;
+    }
+    // S_s = sym(Q + (A^T SA - (B^T S A)^T K))
+    if (rec.need_s_mat[s]) {
+      p_bar = 0.5 * (s_mat_bar + s_mat_bar.transpose());
+      if (rec.need_q) q_bar += p_bar;
+      at_bar.noalias() += p_bar * sa.transpose();
+      sa_bar.noalias() += A * p_bar;
+      btsa_bar.noalias() -= gain * p_bar.transpose();
+      x_bar.leftCols(k).noalias() -= btsa * p_bar;
+    }
+    // [K k] = sym(M)^-1 [B^T S A, B^T s], M = B^T S B + R
+    if (rec.need_m[s] || rec.need_y[s]) {
+      g = x_bar;
+      cholesky_solve<double>(rec.L(s), g);
+      if (rec.need_m[s]) {
+        dm.noalias() = g * x.transpose();
+        dm = -0.5 * (dm + dm.transpose()).eval();
+        guard_adjoint<double>(inner, dm);
+        if (rec.need_r) r_bar += dm;
+        bts_bar.noalias() += dm * B.transpose();
+        b_bar.noalias() += bts.transpose() * dm;
+      }
+      if (rec.need_y[s]) {
+        guard_adjoint<double>(inner, g);
+        btsa_bar += g.leftCols(k);
+        v_bar += g.col(k);
+      }
+    }
+    // v = B^T s, B^T S A = B^T SA, B^T S, SA = S A
+    bt_bar.noalias() += v_bar * snext.transpose();
+    next_s_vec_bar.noalias() += B * v_bar;
+    bt_bar.noalias() += btsa_bar * sa.transpose();
+    sa_bar.noalias() += B * btsa_bar;
+    bt_bar.noalias() += bts_bar * Snext.transpose();
+    next_s_mat_bar.noalias() += B * bts_bar;
+    next_s_mat_bar.noalias() += sa_bar * A.transpose();
+    a_bar.noalias() += Snext.transpose() * sa_bar;
+    s_mat_bar = next_s_mat_bar;
+    s_vec_bar = next_s_vec_bar;
+  }
+  // S_T = Q, s_T = Qg; A^T and B^T were taken once.
+  if (rec.need_q) q_bar += s_mat_bar;
+  if (rec.need_qg) qg_bar += s_vec_bar;
+  a_bar += at_bar.transpose();
+  b_bar += bt_bar.transpose();
+
+  GuardStats& st = t.guard_stats_mut();
+  st.clipped += inner.guard_stats().clipped - before.clipped;
+  st.non_finite += inner.guard_stats().non_finite - before.non_finite;
+  const Map* grads[5] = {&a_bar, &b_bar, &q_bar, &r_bar, &qg_bar};
+  for (std::uint32_t i = 0; i < 5; ++i) {
+    Var<S> in = t.input(y, i);
+    if (!t.needs(in)) continue;
+    if (!grads[i]->allFinite()) {  // never pass a non-finite adjoint on to the parameters
+      ++st.non_finite;
+      continue;
+    }
+    t.adj(in) += grads[i]->template cast<S>();
+  }
+}
+
+}  // namespace
 
 template RiccatiTerms<float> riccati<float>(Var<float>, Var<float>, Var<float>, Var<float>, Var<float>, int);
 template RiccatiTerms<double> riccati<double>(Var<double>, Var<double>, Var<double>, Var<double>, Var<double>, int);

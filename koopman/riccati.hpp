@@ -7,8 +7,9 @@
 //   S_t = sym(Q + A^T S A - (B^T S A)^T K_t)  (= sym(A^T S (A - B K_t) + Q), with one k^3 product fewer)
 //   s_t = (A - B K_t)^T s + Q g
 //
-// RiccatiSolver runs it in double on a tape of its own, whatever the caller's scalar type, and appears on the
-// caller's tape as one node: the k x k recursion is tiny, and float overflows where double does not.
+// RiccatiSolver computes the same graph in double, whatever the caller's scalar type, as one node on the caller's
+// tape with a hand-written adjoint: the k x k recursion is tiny, float overflows where double does not, and a node
+// per step costs more than the arithmetic at these sizes.
 
 #include "tape/ops.hpp"
 
@@ -27,10 +28,10 @@ struct RiccatiTerms {
 template <class S>
 RiccatiTerms<S> riccati(Var<S> a, Var<S> b, Var<S> q, Var<S> r, Var<S> qg, int horizon);
 
-/// Runs the recursion in double on its own tape and records it on the caller's tape as a single node.
-/// Guard events of the inner solves are added to the caller's tape counters. Several calls may share one
-/// caller tape; using a second caller tape before the first one's backward makes the first one's nodes stale
-/// (an error, never a wrong gradient). Not thread-safe.
+/// Runs the recursion in double and records it on the caller's tape as a single node whose values, gradients and
+/// guard events are those of riccati() on a double tape. Guard events of the inner solves are added to the
+/// caller's tape counters. What the backward pass needs lives in the caller's tape, so calls on several tapes may
+/// interleave. Not thread-safe.
 template <class S>
 class RiccatiSolver {
  public:
@@ -40,9 +41,7 @@ class RiccatiSolver {
   GuardConfig& guard() { return inner_.guard(); }
 
  private:
-  Tape<double> inner_;
-  std::uint64_t outer_uid_ = 0;
-  std::uint32_t outer_generation_ = 0;
+  Tape<double> inner_;  // lends its guard settings and counters, and scratch for the factorisations
 };
 
 }  // namespace koop::koopman
