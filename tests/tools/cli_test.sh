@@ -47,6 +47,58 @@ for r in rows:
     assert r["pass"] is True and r["max_abs_err"] < 1e-5 and "max_rel_err" in r, r
 PY
 
+# ----- koop train / koop eval: bad input is one line and exit 2, with nothing written -----
+run="$tmp/run"
+expect_error 2 "unknown env" -- train --env NoSuchEnv --out "$run"
+grep -q "BipedalWalker" "$tmp/err" || fail "unknown env: the message does not list the known envs"
+expect_error 2 "unknown policy" -- train --env Pendulum --policy transformer --out "$run"
+grep -q "koopman-residual" "$tmp/err" || fail "unknown policy: the message does not list the policies"
+expect_error 2 "unknown algo" -- train --env Pendulum --algo sac --out "$run"
+grep -q "ppo" "$tmp/err" || fail "unknown algo: the message does not list the algos"
+expect_error 2 "non-numeric steps" -- train --env Pendulum --steps lots --out "$run"
+expect_error 2 "negative steps" -- train --env Pendulum --steps -5 --out "$run"
+expect_error 2 "unknown --set key" -- train --env Pendulum --set ppo.bogus=1 --out "$run"
+grep -q "ppo.num_envs" "$tmp/err" || fail "unknown --set key: the message does not list the known keys"
+expect_error 2 "unknown env option" -- train --env Pendulum --set env.options.gravity=3 --out "$run"
+printf '[ppo]\nnum_envs = 4\nnum_steps = "many"\n' >"$tmp/bad.toml"
+expect_error 2 "malformed config value" -- train --env Pendulum --config "$tmp/bad.toml" --out "$run"
+grep -q "bad.toml:3:" "$tmp/err" || fail "malformed config: the message does not name file and line: $(cat "$tmp/err")"
+printf '[ppo\n' >"$tmp/broken.toml"
+expect_error 2 "unparsable config" -- train --env Pendulum --config "$tmp/broken.toml" --out "$run"
+grep -q "broken.toml:" "$tmp/err" || fail "unparsable config: the message does not name the file"
+expect_error 2 "unreadable config" -- train --env Pendulum --config "$tmp/missing.toml" --out "$run"
+[ -e "$run" ] && fail "a failed train left $run behind"
+
+# A tiny real run, then the cases that need one.
+"$koop" train --env Pendulum --policy mlp --steps 2048 --set ppo.num_steps=256 --set ppo.num_minibatches=8 \
+  --set train.eval_episodes=1 --out "$run" >"$tmp/train.out" 2>&1 || fail "a tiny training run failed: $(cat "$tmp/train.out")"
+for f in config.toml metrics.csv summary.json checkpoints/latest.koop checkpoints/best.koop; do
+  [ -s "$run/$f" ] || fail "the run did not write $f"
+done
+[ "$(wc -l <"$run/metrics.csv")" -eq 3 ] || fail "metrics.csv should hold a header and 2 iterations"
+grep -q "results in $run" "$tmp/train.out" || fail "train does not say where the results are"
+before=$(cksum <"$run/metrics.csv")
+expect_error 2 "existing run without --force" -- train --env Pendulum --policy mlp --steps 2048 --out "$run"
+grep -q -- "--resume" "$tmp/err" || fail "existing run: the message does not mention --resume"
+[ "$(cksum <"$run/metrics.csv")" = "$before" ] || fail "a refused train changed metrics.csv"
+expect_error 2 "resume without a checkpoint" -- train --resume "$tmp/nothing-here"
+expect_error 2 "resume with other settings" -- train --resume "$run" --policy koopman
+
+"$koop" eval --checkpoint "$run/checkpoints/latest.koop" --episodes 2 --deterministic --json "$tmp/eval.json" \
+  >"$tmp/eval.out" || fail "eval failed: $(cat "$tmp/eval.out")"
+grep -q "Pendulum mlp (deterministic): return" "$tmp/eval.out" || fail "eval output: $(cat "$tmp/eval.out")"
+python3 - "$tmp/eval.json" <<'PY' || fail "eval JSON lacks the documented fields"
+import json, sys
+r = json.load(open(sys.argv[1]))[0]
+assert r["episodes"] == 2 and r["mean_length"] == 200 and "mean_return" in r and "std_return" in r, r
+PY
+expect_error 2 "eval of a missing file" -- eval --checkpoint "$tmp/none.koop"
+printf 'not a checkpoint' >"$tmp/junk.koop"
+expect_error 2 "eval of a junk file" -- eval --checkpoint "$tmp/junk.koop"
+head -c 100 "$run/checkpoints/latest.koop" >"$tmp/truncated.koop"
+expect_error 2 "eval of a truncated checkpoint" -- eval --checkpoint "$tmp/truncated.koop"
+expect_error 2 "eval without --checkpoint" -- eval --episodes 3
+
 if [ "$failures" -ne 0 ]; then
   echo "$failures CLI check(s) failed"
   exit 1
