@@ -6,12 +6,10 @@ namespace koop::envs {
 
 namespace {
 
-// Waiting for a batch to start or finish goes through three stages. A short busy spin catches the common case of
-// the next batch arriving within a microsecond or two; then yielding lets the thread we wait for run when the
-// machine has fewer free cores than threads (spinning would only take its time slice); then a futex sleep, so an
-// idle pool costs nothing.
-constexpr int kSpinRounds = 256;
-constexpr int kYieldRounds = 64;
+// Waiting for a batch to start or finish: a busy spin first, long enough (2000 rounds, about 45 µs on the 2-core EPYC machines) to catch the next batch of a
+// training loop without the futex wake-up latency, then a futex sleep so that an idle pool costs nothing. No
+// sched_yield in between: on a machine shared with other processes it hands the core away for a whole time slice.
+constexpr int kSpinRounds = 2000;
 
 template <class T, class Pred>
 void spin_then_wait(std::atomic<T>& a, Pred done) {
@@ -20,10 +18,6 @@ void spin_then_wait(std::atomic<T>& a, Pred done) {
 #if defined(__x86_64__) || defined(__i386__)
     __builtin_ia32_pause();
 #endif
-  }
-  for (int i = 0; i < kYieldRounds; ++i) {
-    if (done(a.load(std::memory_order_acquire))) return;
-    std::this_thread::yield();
   }
   for (T v = a.load(std::memory_order_acquire); !done(v); v = a.load(std::memory_order_acquire)) a.wait(v);
 }
