@@ -213,7 +213,8 @@ Scene InvertedPendulum::scene() const {
   const State s = state();
   Scene sc;
   sc.camera = {-1.6, 1.6, -0.9, 0.9};
-  sc.shapes.push_back(Line{{{-kSliderRange - kCartRadius, 0}, {kSliderRange + kCartRadius, 0}}, {0.3, 0.3, 0.7, 1}, 0.04});
+  const double rail = kSliderRange + kCartRadius;
+  sc.shapes.push_back(Line{{{-rail, 0}, {rail, 0}}, {0.3, 0.3, 0.7, 1}, 0.04});
   const Colour cart_colour{0.7, 0.7, 0, 1}, pole_colour{0, 0.7, 0.7, 1}, edge{0.2, 0.2, 0.2, 1};
   // The cart capsule seen from the side: a box with round ends.
   const double x = s.x, r = kCartRadius, h = kCartHalfLength;

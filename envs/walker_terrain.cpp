@@ -12,7 +12,9 @@ constexpr int kFeatureCount = 4;
 double sign(double v) { return v > 0 ? 1.0 : (v < 0 ? -1.0 : 0.0); }
 
 /// The box [x0, x1] × [y0, y1] as a polygon.
-std::array<Point, 4> box(double x0, double x1, double y0, double y1) { return {{{x0, y0}, {x1, y0}, {x1, y1}, {x0, y1}}}; }
+std::array<Point, 4> box(double x0, double x1, double y0, double y1) {
+  return {{{x0, y0}, {x1, y0}, {x1, y1}, {x0, y1}}};
+}
 
 }  // namespace
 

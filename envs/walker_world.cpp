@@ -90,7 +90,8 @@ void WalkerWorld::build_walker(EnvRng& rng) {
   bd.position = vec(kStartX, kStartY);
   hull_ = world_->CreateBody(&bd);
   b2Vec2 hull_points[5];
-  for (int k = 0; k < 5; ++k) hull_points[k] = vec(kHullPolygonPixels[k][0] / kScale, kHullPolygonPixels[k][1] / kScale);
+  for (int k = 0; k < 5; ++k)
+    hull_points[k] = vec(kHullPolygonPixels[k][0] / kScale, kHullPolygonPixels[k][1] / kScale);
   b2PolygonShape hull_shape;
   hull_shape.Set(hull_points, 5);
   const b2FixtureDef hull_fd = walker_fixture(&hull_shape, kHullDensity, kHullFriction);
@@ -140,12 +141,13 @@ void WalkerWorld::move_walker(double dx, double dy) {
 }
 
 bool WalkerWorld::finite() const {
-  if (!finite_vec(hull_->GetPosition()) || !finite_vec(hull_->GetLinearVelocity()) || !std::isfinite(hull_->GetAngle()) ||
-      !std::isfinite(hull_->GetAngularVelocity()))
-    return false;
+  auto body_finite = [](const b2Body* b) {
+    return finite_vec(b->GetPosition()) && finite_vec(b->GetLinearVelocity()) && std::isfinite(b->GetAngle()) &&
+           std::isfinite(b->GetAngularVelocity());
+  };
+  if (!body_finite(hull_)) return false;
   for (const b2Body* leg : legs_)
-    if (!finite_vec(leg->GetPosition()) || !finite_vec(leg->GetLinearVelocity()) || !std::isfinite(leg->GetAngularVelocity()))
-      return false;
+    if (!body_finite(leg)) return false;
   return true;
 }
 

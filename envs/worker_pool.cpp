@@ -6,9 +6,10 @@ namespace koop::envs {
 
 namespace {
 
-// Waiting for a batch to start or finish: a busy spin first, long enough (2000 rounds, about 45 µs on the 2-core EPYC machines) to catch the next batch of a
-// training loop without the futex wake-up latency, then a futex sleep so that an idle pool costs nothing. No
-// sched_yield in between: on a machine shared with other processes it hands the core away for a whole time slice.
+// Waiting for a batch to start or finish: a busy spin first, long enough (2000 rounds, about 45 µs on the 2-core
+// EPYC machines) to catch the next batch of a training loop without the futex wake-up latency, then a futex sleep
+// so that an idle pool costs nothing. No sched_yield in between: on a machine shared with other processes it hands
+// the core away for a whole time slice.
 constexpr int kSpinRounds = 2000;
 
 template <class T, class Pred>

@@ -131,10 +131,12 @@ void vec_case(benchmark::State& state, const std::string& name, PairTotals& tota
   std::size_t next = 0;
   for (auto _ : state) {
     const Clock::time_point one_start = Clock::now();
-    for (int c = 0; c < kVecChunk; ++c) benchmark::DoNotOptimize(one.step(batches[(next + c) % kVecBatches]).rewards.data());
+    for (int c = 0; c < kVecChunk; ++c)
+      benchmark::DoNotOptimize(one.step(batches[(next + c) % kVecBatches]).rewards.data());
     const double one_s = seconds_since(one_start);
     const Clock::time_point two_start = Clock::now();
-    for (int c = 0; c < kVecChunk; ++c) benchmark::DoNotOptimize(two.step(batches[(next + c) % kVecBatches]).rewards.data());
+    for (int c = 0; c < kVecChunk; ++c)
+      benchmark::DoNotOptimize(two.step(batches[(next + c) % kVecBatches]).rewards.data());
     const double two_s = seconds_since(two_start);
     next = (next + kVecChunk) % kVecBatches;
     totals.first_s += one_s;
@@ -163,7 +165,8 @@ int run_envs(const SuiteOptions& o) {
     benchmark::RegisterBenchmark(("envs/" + n + "/single").c_str(),
                                  [n, &single](benchmark::State& st) { single_case(st, n, single); })
         ->UseManualTime();
-    benchmark::RegisterBenchmark(("envs/" + n + "/vec").c_str(), [n, &vec](benchmark::State& st) { vec_case(st, n, vec); })
+    benchmark::RegisterBenchmark(("envs/" + n + "/vec").c_str(),
+                                 [n, &vec](benchmark::State& st) { vec_case(st, n, vec); })
         ->UseManualTime();
   }
   if (totals.empty()) {
