@@ -1,0 +1,239 @@
+// `koop bench koopman`: the Koopman LQR policy (x_dim 8, u_dim 2, float) next to the same cases written in
+// PyTorch from the paper's equations (tools/bench/koopman_torch.py, run with --torch). Case names are the same on
+// both sides; the ratio is torch time / koop time from the same run.
+
+#include <benchmark/benchmark.h>
+
+#include <array>
+#include <cstdio>
+#include <cstdlib>
+#include <filesystem>
+#include <iostream>
+#include <limits>
+#include <map>
+#include <optional>
+#include <sstream>
+
+#include <fmt/format.h>
+
+#include "koopman/koopman_lqr.hpp"
+#include "nn/optim.hpp"
+#include "tools/bench/harness.hpp"
+
+#ifndef KOOP_TORCH_SCRIPT
+#define KOOP_TORCH_SCRIPT "tools/bench/koopman_torch.py"
+#endif
+
+namespace koop::bench {
+
+namespace {
+
+using koopman::KoopmanLqr;
+using Mf = Matrix<float>;
+
+constexpr Index kStateDim = 8, kActionDim = 2;
+
+KoopmanLqr<float>::Def policy_def(Index latent, int horizon, Index hidden) {
+  KoopmanLqr<float>::Def d;
+  d.state_dim = kStateDim;
+  d.action_dim = kActionDim;
+  d.latent_dim = latent;
+  d.horizon = horizon;
+  d.phi_hidden = {hidden, hidden};
+  d.decoder_hidden = {hidden, hidden};
+  return d;
+}
+
+// ----- the cases -----
+
+/// The differentiable policy forward with nothing cached: phi, the Riccati recursion and the output, on a tape.
+void forward_case(benchmark::State& state, Index latent, int horizon, Index hidden, Index batch) {
+  Rng rng(11);
+  KoopmanLqr<float> policy("policy", policy_def(latent, horizon, hidden), rng);
+  const Mf x = rng.normal_matrix<float>(batch, kStateDim);
+  Tape<float> t;
+  for (auto _ : state) {
+    Var<float> u = policy.policy(t, t.constant(x));
+    benchmark::DoNotOptimize(u.value().data());
+    t.reset();
+  }
+}
+
+/// The real-time path: K0 and k0 cached, then phi and one matvec per call.
+void act_case(benchmark::State& state, Index hidden) {
+  Rng rng(12);
+  KoopmanLqr<float> policy("policy", policy_def(4, 5, hidden), rng);
+  policy.refresh();
+  const Mf x = rng.normal_matrix<float>(1, kStateDim);
+  std::array<float, kActionDim> u{};
+  for (auto _ : state) {
+    policy.act(std::span<const float>(x.data(), kStateDim), u);
+    benchmark::DoNotOptimize(u.data());
+  }
+}
+
+/// One training step: zero_grad, forward, loss = mean(u^2) + fit loss + reconstruction loss, backward, Adam.
+void train_case(benchmark::State& state, Index batch) {
+  Rng rng(13);
+  KoopmanLqr<float> policy("policy", policy_def(4, 5, 64), rng);
+  nn::Adam<float> opt({{"networks", policy.network_params(), 2.5e-4}, {"koopman", policy.koopman_params(), 1e-2}}, {});
+  const Mf x = rng.normal_matrix<float>(batch, kStateDim), u = rng.normal_matrix<float>(batch, kActionDim),
+           x_next = rng.normal_matrix<float>(batch, kStateDim);
+  Tape<float> t;
+  for (auto _ : state) {
+    opt.zero_grad();
+    koopman::Transitions<float> batch_vars{t.constant(x), t.constant(u), t.constant(x_next)};
+    koopman::KoopmanForward<float> f = policy.forward(t, batch_vars.x);
+    Var<float> loss = add(add(mean(square(f.u)), policy.fit_loss(t, batch_vars, &f)),
+                          policy.recons_loss(t, batch_vars.x, &f));
+    t.backward(loss);
+    opt.step();
+    t.reset();
+  }
+}
+
+struct Case {
+  std::string name;
+  double goal;  ///< the ratio torch/koop to reach
+};
+
+std::vector<Case> register_all() {
+  std::vector<Case> cases;
+  auto reg = [&](const std::string& name, double goal, auto fn) {
+    benchmark::RegisterBenchmark(("koopman/" + name).c_str(), fn)->Unit(benchmark::kMicrosecond);
+    cases.push_back({name, goal});
+  };
+  for (Index k : {4, 16, 64})
+    for (int horizon : {5, 20, 50})
+      reg(fmt::format("forward_k{}_T{}_h32_b1", k, horizon), 100,
+          [k, horizon](benchmark::State& s) { forward_case(s, k, horizon, 32, 1); });
+  for (Index batch : {1, 1000})
+    reg(fmt::format("forward_k4_T5_h256_b{}", batch), batch == 1 ? 100 : 0,
+        [batch](benchmark::State& s) { forward_case(s, 4, 5, 256, batch); });
+  for (Index hidden : {32, 256})
+    reg(fmt::format("act_h{}", hidden), 50, [hidden](benchmark::State& s) { act_case(s, hidden); });
+  for (Index batch : {64, 4096})
+    reg(fmt::format("train_b{}", batch), batch == 64 ? 20 : 2, [batch](benchmark::State& s) { train_case(s, batch); });
+  return cases;
+}
+
+// ----- the PyTorch side -----
+
+std::string shell_quote(const std::string& s) {
+  std::string out = "'";
+  for (char c : s) out += c == '\'' ? std::string("'\\''") : std::string(1, c);
+  return out + "'";
+}
+
+/// The first interpreter that imports torch: $KOOP_PYTHON if set, else python3 on PATH, else Debian's own.
+std::optional<std::string> find_torch_python() {
+  std::vector<std::string> candidates;
+  if (const char* env = std::getenv("KOOP_PYTHON"); env && *env) candidates.push_back(env);
+  else candidates = {"python3", "/usr/bin/python3"};
+  for (const std::string& py : candidates) {
+    const std::string cmd = shell_quote(py) + " -c 'import torch' >/dev/null 2>&1";
+    if (std::system(cmd.c_str()) == 0) return py;
+  }
+  return std::nullopt;
+}
+
+std::string torch_script() {
+  if (const char* env = std::getenv("KOOP_TORCH_SCRIPT"); env && *env) return env;
+  return KOOP_TORCH_SCRIPT;
+}
+
+struct TorchResult {
+  std::string blas;
+  std::map<std::string, double> us;
+};
+
+/// Runs the torch script and parses its `blas TEXT` and `case NAME US` lines; throws koop::Error on failure.
+TorchResult run_torch(const std::string& python, const std::string& script, const SuiteOptions& o) {
+  const std::string cmd = fmt::format("{} {} --min-time {} --filter {}", shell_quote(python), shell_quote(script),
+                                      o.min_time, shell_quote(o.filter));
+  std::FILE* pipe = popen(cmd.c_str(), "r");
+  if (!pipe) throw Error("koop bench koopman: cannot start the torch script");
+  TorchResult r;
+  std::string line;
+  std::array<char, 512> buf{};
+  while (std::fgets(buf.data(), static_cast<int>(buf.size()), pipe)) {
+    line += buf.data();
+    if (line.empty() || line.back() != '\n') continue;
+    line.pop_back();
+    if (line.rfind("blas ", 0) == 0) {
+      r.blas = line.substr(5);
+    } else if (line.rfind("case ", 0) == 0) {
+      std::istringstream in(line.substr(5));
+      std::string name;
+      double us = 0;
+      if (in >> name >> us) r.us[name] = us;
+    }
+    line.clear();
+  }
+  const int status = pclose(pipe);
+  if (status != 0) throw Error(fmt::format("koop bench koopman: the torch script failed ({})", cmd));
+  return r;
+}
+
+}  // namespace
+
+int run_koopman(const SuiteOptions& o) {
+  std::string python;
+  const std::string script = torch_script();
+  if (o.torch) {
+    std::optional<std::string> found = find_torch_python();
+    if (!found) {
+      std::cerr << "koop bench koopman --torch: python3 cannot import torch; install it with "
+                   "`apt-get install -y python3-torch libopenblas0-pthread`\n";
+      return 2;
+    }
+    if (!std::filesystem::exists(script)) {
+      std::cerr << "koop bench koopman --torch: the torch script " << script
+                << " is missing (set KOOP_TORCH_SCRIPT to its path)\n";
+      return 2;
+    }
+    python = *found;
+  }
+
+  const std::vector<Case> cases = register_all();
+  const std::string filter = o.filter.empty() ? "koopman/" : "koopman/.*(" + o.filter + ")";
+  const std::map<std::string, Measurement> res = run_registered(filter, o.min_time);
+  std::optional<TorchResult> torch;
+  if (o.torch) torch = run_torch(python, script, o);
+
+  std::vector<std::vector<JsonField>> records;
+  if (torch) std::cout << "torch side: " << torch->blas << ", float32, 1 thread\n";
+  std::cout << fmt::format("{:<26} {:>12} {:>12} {:>9} {:>7}\n", "case", "koop us", "torch us", "ratio", "goal");
+  int met = 0, with_goal = 0;
+  for (const Case& c : cases) {
+    auto k = res.find("koopman/" + c.name);
+    if (k == res.end()) continue;
+    const double koop_us = k->second.ns / 1e3;
+    double torch_us = std::numeric_limits<double>::quiet_NaN(), ratio = torch_us;
+    std::string mark;
+    if (torch) {
+      if (auto p = torch->us.find(c.name); p != torch->us.end()) {
+        torch_us = p->second;
+        ratio = torch_us / koop_us;
+      }
+      if (c.goal > 0) {
+        ++with_goal;
+        met += ratio >= c.goal;
+        mark = ratio >= c.goal ? "  met" : "  MISSED";
+      }
+    }
+    std::cout << fmt::format("{:<26} {:>12.2f} {:>12.2f} {:>9.1f} {:>7}{}\n", c.name, koop_us, torch_us, ratio,
+                             c.goal > 0 ? fmt::format(">={}", c.goal) : "-", mark);
+    records.push_back({str("case", c.name), num("koop_us", koop_us), num("torch_us", torch_us), num("ratio", ratio),
+                       num("goal", c.goal > 0 ? c.goal : std::numeric_limits<double>::quiet_NaN())});
+  }
+  if (records.empty()) {
+    std::cerr << "koop bench koopman: no case matches '" << o.filter << "'\n";
+    return 2;
+  }
+  if (torch) std::cout << fmt::format("goals met: {} of {} (ratio = torch us / koop us)\n", met, with_goal);
+  if (!o.json_path.empty()) write_json(o.json_path, records);
+  return 0;
+}
+
+}  // namespace koop::bench
