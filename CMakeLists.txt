@@ -15,6 +15,9 @@ option(KOOP_NATIVE "Tune for the build machine (-march=native)" OFF)
 option(KOOP_BUILD_TESTS "Build the doctest suites" ON)
 
 include(cmake/KoopTarget.cmake)
+if(KOOP_BUILD_TESTS)
+  enable_testing()  # before any add_subdirectory: tools/examples registers its programs as tests too
+endif()
 
 find_package(Eigen3 3.4 REQUIRED NO_MODULE)
 find_package(fmt REQUIRED)
@@ -29,6 +32,5 @@ endforeach()
 add_subdirectory(tools)
 
 if(KOOP_BUILD_TESTS)
-  enable_testing()
   add_subdirectory(tests)
 endif()
