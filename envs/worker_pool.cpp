@@ -1,25 +1,34 @@
 #include "envs/worker_pool.hpp"
 
+#include <algorithm>
+
 #include "envs/env.hpp"
 
 namespace koop::envs {
 
 namespace {
 
-// Waiting for a batch to start or finish: a busy spin first, long enough (2000 rounds, about 45 µs on the 2-core
-// EPYC machines) to catch the next batch of a training loop without the futex wake-up latency, then a futex sleep
-// so that an idle pool costs nothing. No sched_yield in between: on a machine shared with other processes it hands
-// the core away for a whole time slice.
-constexpr int kSpinRounds = 2000;
+// Waiting for a batch to start or finish: a busy spin first, which catches a partner that is about to be done
+// without the futex wake-up latency, then a futex sleep so that an idle pool costs nothing. The spin adapts: it
+// doubles after a wait it caught and halves after one it did not. When the cores are shared (other processes, or
+// more threads than cores) spins keep failing and shrink, so a waiter soon sleeps and leaves the core to the thread
+// it waits for; busy spinning there cost several times the work itself. No sched_yield: it would hand the core to
+// another process for a whole time slice.
+constexpr int kMaxSpin = 2000;  // pause rounds, about 45 µs on the 2-core EPYC machines
+constexpr int kMinSpin = 32;
 
 template <class T, class Pred>
-void spin_then_wait(std::atomic<T>& a, Pred done) {
-  for (int i = 0; i < kSpinRounds; ++i) {
-    if (done(a.load(std::memory_order_acquire))) return;
+void spin_then_wait(std::atomic<T>& a, Pred done, int& spin) {
+  for (int i = 0; i < spin; ++i) {
+    if (done(a.load(std::memory_order_acquire))) {
+      spin = std::min(kMaxSpin, 2 * spin);
+      return;
+    }
 #if defined(__x86_64__) || defined(__i386__)
     __builtin_ia32_pause();
 #endif
   }
+  spin = std::max(kMinSpin, spin / 2);
   for (T v = a.load(std::memory_order_acquire); !done(v); v = a.load(std::memory_order_acquire)) a.wait(v);
 }
 
@@ -57,15 +66,16 @@ void WorkerPool::run_erased(void* job, Trampoline call) {
     generation_.notify_all();
   }
   call_job(0);
-  if (!threads_.empty()) spin_then_wait(pending_, [](int p) { return p == 0; });
+  if (!threads_.empty()) spin_then_wait(pending_, [](int p) { return p == 0; }, caller_spin_);
   for (auto& e : errors_)
     if (e) std::rethrow_exception(e);
 }
 
 void WorkerPool::worker_loop(int index) {
   int seen = 0;
+  int spin = kMaxSpin;
   for (;;) {
-    spin_then_wait(generation_, [seen](int g) { return g != seen; });
+    spin_then_wait(generation_, [seen](int g) { return g != seen; }, spin);
     seen = generation_.load(std::memory_order_acquire);
     if (stop_.load(std::memory_order_acquire)) return;
     call_job(index);

@@ -40,6 +40,7 @@ class WorkerPool {
   std::atomic<int> generation_{0};  // bumped to start a batch
   std::atomic<int> pending_{0};     // helper workers still busy with the batch
   std::atomic<bool> stop_{false};
+  int caller_spin_ = 2000;  // the caller's adaptive spin length (see worker_pool.cpp)
 };
 
 }  // namespace koop::envs
