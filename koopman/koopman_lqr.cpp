@@ -15,16 +15,6 @@ GoalMode goal_mode_from_name(const std::string& name) {
 
 namespace {
 
-template <class S>
-typename nn::Mlp<S>::Def mlp_def(Index in, const std::vector<Index>& hidden, Index out, nn::Activation act) {
-  typename nn::Mlp<S>::Def d;
-  d.widths.push_back(in);
-  d.widths.insert(d.widths.end(), hidden.begin(), hidden.end());
-  d.widths.push_back(out);
-  d.hidden = act;
-  return d;
-}
-
 template <class Def>
 void validate(const std::string& name, const Def& d) {
   if (d.state_dim <= 0 || d.action_dim <= 0 || d.latent_dim <= 0)
@@ -41,8 +31,8 @@ template <class S>
 KoopmanLqr<S>::KoopmanLqr(const std::string& name, const Def& def, Rng& rng) : def_(def), name_(name) {
   validate(name, def);
   const Index n = def.state_dim, m = def.action_dim, k = def.latent_dim;
-  phi = nn::Mlp<S>(name + ".phi", mlp_def<S>(n, def.phi_hidden, k, def.activation), rng);
-  if (def.decoder) decoder = nn::Mlp<S>(name + ".decoder", mlp_def<S>(k, def.decoder_hidden, n, def.activation), rng);
+  phi = nn::Mlp<S>(name + ".phi", nn::Mlp<S>::Def::layers(n, def.phi_hidden, k, def.activation), rng);
+  if (def.decoder) decoder = nn::Mlp<S>(name + ".decoder", nn::Mlp<S>::Def::layers(k, def.decoder_hidden, n, def.activation), rng);
   const double a_std = def.a_init_std < 0 ? 1.0 / std::sqrt(static_cast<double>(k)) : def.a_init_std;
   const double b_std = def.b_init_std < 0 ? 1.0 / std::sqrt(static_cast<double>(k)) : def.b_init_std;
   a = Param<S>(name + ".A", rng.normal_matrix<S>(k, k, a_std));

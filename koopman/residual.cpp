@@ -2,22 +2,12 @@
 
 namespace koop::koopman {
 
-namespace {
-template <class S>
-typename nn::Mlp<S>::Def residual_def(const typename KoopmanResidual<S>::Def& d) {
-  typename nn::Mlp<S>::Def m;
-  m.widths.push_back(d.koopman.state_dim);
-  m.widths.insert(m.widths.end(), d.hidden.begin(), d.hidden.end());
-  m.widths.push_back(d.koopman.action_dim);
-  m.hidden = d.activation;
-  m.output_gain = d.output_gain;
-  return m;
-}
-}  // namespace
-
 template <class S>
 KoopmanResidual<S>::KoopmanResidual(const std::string& name, const Def& def, Rng& rng)
-    : koopman(name + ".koopman", def.koopman, rng), residual(name + ".residual", residual_def<S>(def), rng) {}
+    : koopman(name + ".koopman", def.koopman, rng), residual(name + ".residual",
+               nn::Mlp<S>::Def::layers(def.koopman.state_dim, def.hidden, def.koopman.action_dim, def.activation,
+                                       def.output_gain),
+               rng) {}
 
 template <class S>
 KoopmanForward<S> KoopmanResidual<S>::forward(Tape<S>& t, Var<S> x, const Transitions<S>* fit_batch) {

@@ -54,6 +54,18 @@ class Mlp {
     Init init = Init::Orthogonal;
     double hidden_gain = 1.4142135623730951;  ///< sqrt(2), as for tanh/relu nets in PPO practice
     double output_gain = 1.0;
+
+    /// widths = {in, hidden..., out}, with the given hidden activation and output-layer gain.
+    static Def layers(Index in, const std::vector<Index>& hidden, Index out, Activation act = Activation::Tanh,
+                      double out_gain = 1.0) {
+      Def d;
+      d.widths.push_back(in);
+      d.widths.insert(d.widths.end(), hidden.begin(), hidden.end());
+      d.widths.push_back(out);
+      d.hidden = act;
+      d.output_gain = out_gain;
+      return d;
+    }
   };
 
   /// Reusable buffers for infer(); sized on first use for a batch size, then allocation-free.

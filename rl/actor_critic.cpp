@@ -23,18 +23,6 @@ std::string policy_kind_name(PolicyKind k) {
 namespace {
 
 template <class S>
-typename nn::Mlp<S>::Def mlp_def(Index in, const std::vector<Index>& hidden, Index out, nn::Activation act,
-                                 double output_gain) {
-  typename nn::Mlp<S>::Def d;
-  d.widths.push_back(in);
-  d.widths.insert(d.widths.end(), hidden.begin(), hidden.end());
-  d.widths.push_back(out);
-  d.hidden = act;
-  d.output_gain = output_gain;
-  return d;
-}
-
-template <class S>
 typename koopman::KoopmanLqr<S>::Def koopman_def(const ActorCriticDef& d) {
   const auto& f = d.koopman;
   typename koopman::KoopmanLqr<S>::Def k;
@@ -66,7 +54,7 @@ ActorCritic<S>::ActorCritic(const ActorCriticDef& def, Rng& rng) : def_(def) {
                             def.act_dim));
   switch (def.kind) {
     case PolicyKind::Mlp:
-      actor_mlp_ = nn::Mlp<S>("actor", mlp_def<S>(def.obs_dim, def.actor_hidden, def.act_dim, def.activation,
+      actor_mlp_ = nn::Mlp<S>("actor", nn::Mlp<S>::Def::layers(def.obs_dim, def.actor_hidden, def.act_dim, def.activation,
                                                   def.actor_output_gain),
                               rng);
       break;
@@ -83,7 +71,7 @@ ActorCritic<S>::ActorCritic(const ActorCriticDef& def, Rng& rng) : def_(def) {
       break;
     }
   }
-  critic_ = nn::Mlp<S>("critic", mlp_def<S>(def.obs_dim, def.critic_hidden, 1, def.activation, 1.0), rng);
+  critic_ = nn::Mlp<S>("critic", nn::Mlp<S>::Def::layers(def.obs_dim, def.critic_hidden, 1, def.activation), rng);
   log_std_ = Param<S>("log_std", Matrix<S>::Constant(1, def.shared_log_std ? 1 : def.act_dim,
                                                       static_cast<S>(def.log_std_init)));
 }
