@@ -12,6 +12,7 @@
 #include <limits>
 #include <map>
 #include <optional>
+#include <regex>
 #include <sstream>
 
 #include <fmt/format.h>
@@ -178,12 +179,26 @@ TorchResult run_torch(const std::string& python, const std::string& script, cons
 }  // namespace
 
 int run_koopman(const SuiteOptions& o) {
+  const std::vector<Case> cases = register_all();
+  std::vector<const Case*> selected;
+  try {
+    const std::regex re(o.filter);
+    for (const Case& c : cases)
+      if (std::regex_search(c.name, re)) selected.push_back(&c);
+  } catch (const std::regex_error&) {
+    std::cerr << "koop bench koopman: --filter '" << o.filter << "' is not a valid regular expression\n";
+    return 2;
+  }
+  if (selected.empty()) {
+    std::cerr << "koop bench koopman: no case matches '" << o.filter << "'\n";
+    return 2;
+  }
   std::string python;
   const std::string script = torch_script();
   if (o.torch) {
     std::optional<std::string> found = find_torch_python();
     if (!found) {
-      std::cerr << "koop bench koopman --torch: python3 cannot import torch; install it with "
+      std::cerr << "koop bench koopman --torch: no python3 here can import torch; install it with "
                    "`apt-get install -y python3-torch libopenblas0-pthread`\n";
       return 2;
     }
@@ -195,43 +210,45 @@ int run_koopman(const SuiteOptions& o) {
     python = *found;
   }
 
-  const std::vector<Case> cases = register_all();
   const std::string filter = o.filter.empty() ? "koopman/" : "koopman/.*(" + o.filter + ")";
   const std::map<std::string, Measurement> res = run_registered(filter, o.min_time);
   std::optional<TorchResult> torch;
   if (o.torch) torch = run_torch(python, script, o);
 
+  constexpr double nan = std::numeric_limits<double>::quiet_NaN();
   std::vector<std::vector<JsonField>> records;
-  if (torch) std::cout << "torch side: " << torch->blas << ", float32, 1 thread\n";
-  std::cout << fmt::format("{:<26} {:>12} {:>12} {:>9} {:>7}\n", "case", "koop us", "torch us", "ratio", "goal");
+  if (torch) {
+    std::cout << "torch side: " << torch->blas << "; float32, 1 thread\n";
+    std::cout << fmt::format("{:<26} {:>12} {:>12} {:>9} {:>7}\n", "case", "koop us", "torch us", "ratio", "goal");
+  } else {
+    std::cout << fmt::format("{:<26} {:>12}\n", "case", "koop us");
+  }
   int met = 0, with_goal = 0;
-  for (const Case& c : cases) {
-    auto k = res.find("koopman/" + c.name);
+  for (const Case* c : selected) {
+    auto k = res.find("koopman/" + c->name);
     if (k == res.end()) continue;
     const double koop_us = k->second.ns / 1e3;
-    double torch_us = std::numeric_limits<double>::quiet_NaN(), ratio = torch_us;
-    std::string mark;
+    double torch_us = nan, ratio = nan;
     if (torch) {
-      if (auto p = torch->us.find(c.name); p != torch->us.end()) {
+      if (auto p = torch->us.find(c->name); p != torch->us.end()) {
         torch_us = p->second;
         ratio = torch_us / koop_us;
       }
-      if (c.goal > 0) {
+      std::string mark;
+      if (c->goal > 0) {
         ++with_goal;
-        met += ratio >= c.goal;
-        mark = ratio >= c.goal ? "  met" : "  MISSED";
+        met += ratio >= c->goal;
+        mark = ratio >= c->goal ? "  met" : "  MISSED";
       }
+      std::cout << fmt::format("{:<26} {:>12.2f} {:>12.2f} {:>9.1f} {:>7}{}\n", c->name, koop_us, torch_us, ratio,
+                               c->goal > 0 ? fmt::format(">={}", c->goal) : "-", mark);
+    } else {
+      std::cout << fmt::format("{:<26} {:>12.2f}\n", c->name, koop_us);
     }
-    std::cout << fmt::format("{:<26} {:>12.2f} {:>12.2f} {:>9.1f} {:>7}{}\n", c.name, koop_us, torch_us, ratio,
-                             c.goal > 0 ? fmt::format(">={}", c.goal) : "-", mark);
-    records.push_back({str("case", c.name), num("koop_us", koop_us), num("torch_us", torch_us), num("ratio", ratio),
-                       num("goal", c.goal > 0 ? c.goal : std::numeric_limits<double>::quiet_NaN())});
+    records.push_back({str("case", c->name), num("koop_us", koop_us), num("torch_us", torch_us), num("ratio", ratio),
+                       num("goal", c->goal > 0 ? c->goal : nan)});
   }
-  if (records.empty()) {
-    std::cerr << "koop bench koopman: no case matches '" << o.filter << "'\n";
-    return 2;
-  }
-  if (torch) std::cout << fmt::format("goals met: {} of {} (ratio = torch us / koop us)\n", met, with_goal);
+  if (torch) std::cout << fmt::format("goals met: {} of {} (ratio = torch us / koop us, same run)\n", met, with_goal);
   if (!o.json_path.empty()) write_json(o.json_path, records);
   return 0;
 }
