@@ -1,3 +1,9 @@
 # The koop binary end to end, driven the way a user drives it.
 add_test(NAME cli_tests COMMAND ${CMAKE_CURRENT_SOURCE_DIR}/cli_test.sh $<TARGET_FILE:koop>)
 set_tests_properties(cli_tests PROPERTIES LABELS tools)
+
+# koop plot and koop render end to end: pictures and videos from tiny runs, and their one-line errors.
+add_test(NAME plot_render_tests COMMAND ${CMAKE_CURRENT_SOURCE_DIR}/plot_render_test.sh $<TARGET_FILE:koop>)
+set_tests_properties(plot_render_tests PROPERTIES LABELS tools)
+
+koop_test(draw_tests LABEL tools SOURCES draw_test.cpp LIBS koop_draw)

@@ -18,5 +18,9 @@ void add_train(CLI::App& app, Runner& run);
 void add_eval(CLI::App& app, Runner& run);
 /// `koop bench SUITE`: runs a benchmark suite.
 void add_bench(CLI::App& app, Runner& run);
+/// `koop plot RUN_DIR...`: draws learning curves to PNG or SVG.
+void add_plot(CLI::App& app, Runner& run);
+/// `koop render`: draws a policy's rollout to PNG frames, a GIF or an MP4.
+void add_render(CLI::App& app, Runner& run);
 
 }  // namespace koop::cli

@@ -15,6 +15,8 @@ int main(int argc, char** argv) {
   koop::cli::add_eval(app, run);
   koop::cli::add_gradcheck(app, run);
   koop::cli::add_bench(app, run);
+  koop::cli::add_plot(app, run);
+  koop::cli::add_render(app, run);
   try {
     app.parse(argc, argv);
   } catch (const CLI::ParseError& e) {

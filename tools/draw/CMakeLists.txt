@@ -1,0 +1,16 @@
+# koop_draw: cairo drawing for koop plot and koop render (charts, env scenes, PNG/SVG files, ffmpeg videos).
+find_package(PkgConfig REQUIRED)
+pkg_check_modules(CAIRO REQUIRED IMPORTED_TARGET cairo)
+
+add_library(koop_draw STATIC
+  atomic_file.cpp
+  curves.cpp
+  figure.cpp
+  picture.cpp
+  scene_painter.cpp
+  subprocess.cpp
+  ticks.cpp
+  video.cpp
+)
+target_link_libraries(koop_draw PUBLIC PkgConfig::CAIRO fmt::fmt)
+koop_target(koop_draw)
