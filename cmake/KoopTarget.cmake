@@ -6,7 +6,9 @@ if(KOOP_SANITIZE)
 endif()
 
 if(KOOP_NATIVE)
-  add_compile_options(-march=native)
+  # AVX2/FMA where the machine has them. AVX-512 is left out: GCC 12 reports false maybe-uninitialized warnings
+  # inside its AVX-512 intrinsics as Eigen uses them, and 256-bit vectors already take most of the gain.
+  add_compile_options(-march=native -mno-avx512f)
 endif()
 
 # koop_target(<target>): warnings as errors and the repository root on the include path.
