@@ -4,7 +4,11 @@
 
 #include <benchmark/benchmark.h>
 
+#include <sys/wait.h>
+#include <unistd.h>
+
 #include <array>
+#include <csignal>
 #include <cstdio>
 #include <cstdlib>
 #include <filesystem>
@@ -143,38 +147,81 @@ std::string torch_script() {
   return KOOP_TORCH_SCRIPT;
 }
 
-struct TorchResult {
-  std::string blas;
-  std::map<std::string, double> us;
-};
-
-/// Runs the torch script and parses its `blas TEXT` and `case NAME US` lines; throws koop::Error on failure.
-TorchResult run_torch(const std::string& python, const std::string& script, const SuiteOptions& o) {
-  const std::string cmd = fmt::format("{} {} --min-time {} --filter {}", shell_quote(python), shell_quote(script),
-                                      o.min_time, shell_quote(o.filter));
-  std::FILE* pipe = popen(cmd.c_str(), "r");
-  if (!pipe) throw Error("koop bench koopman: cannot start the torch script");
-  TorchResult r;
-  std::string line;
-  std::array<char, 512> buf{};
-  while (std::fgets(buf.data(), static_cast<int>(buf.size()), pipe)) {
-    line += buf.data();
-    if (line.empty() || line.back() != '\n') continue;
-    line.pop_back();
-    if (line.rfind("blas ", 0) == 0) {
-      r.blas = line.substr(5);
-    } else if (line.rfind("case ", 0) == 0) {
-      std::istringstream in(line.substr(5));
-      std::string name;
-      double us = 0;
-      if (in >> name >> us) r.us[name] = us;
+/// The torch script kept running in --serve mode: a case name written to it comes back as `case NAME US`, so each
+/// torch case is timed right after its koop twin and both see the same machine load.
+class TorchServer {
+ public:
+  /// Starts `python script --serve --min-time T` and reads its `blas TEXT` line; throws koop::Error on failure.
+  TorchServer(const std::string& python, const std::string& script, double min_time) : script_(script) {
+    int to_child[2], from_child[2];
+    if (pipe(to_child) != 0 || pipe(from_child) != 0) throw Error("bench koopman: cannot make pipes");
+    const std::string min_time_arg = fmt::format("{}", min_time);
+    pid_ = fork();
+    if (pid_ < 0) throw Error("bench koopman: cannot start the torch script");
+    if (pid_ == 0) {
+      dup2(to_child[0], STDIN_FILENO);
+      dup2(from_child[1], STDOUT_FILENO);
+      for (int fd : {to_child[0], to_child[1], from_child[0], from_child[1]}) close(fd);
+      execlp(python.c_str(), python.c_str(), script.c_str(), "--serve", "--min-time", min_time_arg.c_str(),
+             static_cast<char*>(nullptr));
+      _exit(127);
     }
-    line.clear();
+    close(to_child[0]);
+    close(from_child[1]);
+    // A script that died must surface as an error from the next write, not as SIGPIPE.
+    std::signal(SIGPIPE, SIG_IGN);
+    to_ = fdopen(to_child[1], "w");
+    from_ = fdopen(from_child[0], "r");
+    const std::string first = read_line();
+    if (first.rfind("blas ", 0) != 0) fail("did not start (no `blas` line)");
+    blas_ = first.substr(5);
   }
-  const int status = pclose(pipe);
-  if (status != 0) throw Error(fmt::format("koop bench koopman: the torch script failed ({})", cmd));
-  return r;
-}
+  ~TorchServer() {
+    if (to_) std::fclose(to_);  // end of input: the script exits
+    if (from_) std::fclose(from_);
+    if (pid_ > 0) waitpid(pid_, nullptr, 0);
+  }
+  TorchServer(const TorchServer&) = delete;
+  TorchServer& operator=(const TorchServer&) = delete;
+
+  /// Which BLAS torch loaded, as the script describes it.
+  const std::string& blas() const { return blas_; }
+
+  /// Microseconds per call of the named case.
+  double time(const std::string& name) {
+    if (std::fprintf(to_, "%s\n", name.c_str()) < 0 || std::fflush(to_) != 0) fail("has exited");
+    const std::string line = read_line();
+    std::istringstream in(line);
+    std::string tag, got;
+    double us = 0;
+    if (!(in >> tag >> got >> us) || tag != "case" || got != name)
+      fail(fmt::format("answered '{}' for {}", line, name));
+    return us;
+  }
+
+ private:
+  std::string read_line() {
+    std::string line;
+    std::array<char, 512> buf{};
+    while (std::fgets(buf.data(), static_cast<int>(buf.size()), from_)) {
+      line += buf.data();
+      if (!line.empty() && line.back() == '\n') {
+        line.pop_back();
+        return line;
+      }
+    }
+    fail("stopped answering (its messages, if any, are above)");
+  }
+  [[noreturn]] void fail(const std::string& what) {
+    throw Error(fmt::format("bench koopman: the torch script {} {}", script_, what));
+  }
+
+  std::string script_;
+  pid_t pid_ = -1;
+  std::FILE* to_ = nullptr;
+  std::FILE* from_ = nullptr;
+  std::string blas_;
+};
 
 }  // namespace
 
@@ -210,30 +257,28 @@ int run_koopman(const SuiteOptions& o) {
     python = *found;
   }
 
-  const std::string filter = o.filter.empty() ? "koopman/" : "koopman/.*(" + o.filter + ")";
-  const std::map<std::string, Measurement> res = run_registered(filter, o.min_time);
-  std::optional<TorchResult> torch;
-  if (o.torch) torch = run_torch(python, script, o);
+  std::optional<TorchServer> torch;
+  if (o.torch) torch.emplace(python, script, o.min_time);
 
   constexpr double nan = std::numeric_limits<double>::quiet_NaN();
   std::vector<std::vector<JsonField>> records;
   if (torch) {
-    std::cout << "torch side: " << torch->blas << "; float32, 1 thread\n";
+    std::cout << "torch side: " << torch->blas() << "; float32, 1 thread; each case timed right after its koop twin\n";
     std::cout << fmt::format("{:<26} {:>12} {:>12} {:>9} {:>7}\n", "case", "koop us", "torch us", "ratio", "goal");
   } else {
     std::cout << fmt::format("{:<26} {:>12}\n", "case", "koop us");
   }
+  std::cout << std::flush;
   int met = 0, with_goal = 0;
   for (const Case* c : selected) {
+    const std::map<std::string, Measurement> res = run_registered("^koopman/" + c->name + "$", o.min_time);
     auto k = res.find("koopman/" + c->name);
     if (k == res.end()) continue;
     const double koop_us = k->second.ns / 1e3;
     double torch_us = nan, ratio = nan;
     if (torch) {
-      if (auto p = torch->us.find(c->name); p != torch->us.end()) {
-        torch_us = p->second;
-        ratio = torch_us / koop_us;
-      }
+      torch_us = torch->time(c->name);
+      ratio = torch_us / koop_us;
       std::string mark;
       if (c->goal > 0) {
         ++with_goal;
@@ -245,6 +290,7 @@ int run_koopman(const SuiteOptions& o) {
     } else {
       std::cout << fmt::format("{:<26} {:>12.2f}\n", c->name, koop_us);
     }
+    std::cout << std::flush;
     records.push_back({str("case", c->name), num("koop_us", koop_us), num("torch_us", torch_us), num("ratio", ratio),
                        num("goal", c->goal > 0 ? c->goal : nan)});
   }

@@ -2,8 +2,9 @@
 """The PyTorch side of `koop bench koopman`: the same Koopman LQR cases, written from the paper's equations
 (Yin, Welle, Kragic, IROS 2022, Eq. 14-20, with the consistent Riccati forms of DESIGN.md section 6).
 
-float32, one thread. Prints `case NAME MICROSECONDS` lines on stdout (plus one `blas TEXT` line) for the C++ side
-to parse, and the BLAS in use on stderr. Run it alone with `python3 tools/bench/koopman_torch.py [--filter RE]`.
+float32, one thread. Prints `case NAME MICROSECONDS` lines on stdout (after one `blas TEXT` line) for the C++ side
+to parse, and the BLAS in use on stderr. Run it alone with `python3 tools/bench/koopman_torch.py [--filter RE]`;
+`koop bench koopman --torch` runs it with --serve and asks for one case at a time.
 """
 
 import argparse
@@ -179,7 +180,8 @@ def blas_description():
             lib.openblas_get_config.restype = ctypes.c_char_p
             config = lib.openblas_get_config().decode().strip()
             threads = lib.openblas_get_num_threads()
-            return f"{config} ({os.path.basename(os.path.dirname(path))}, {threads} thread{'s' if threads != 1 else ''})"
+            plural = "s" if threads != 1 else ""
+            return f"{config} ({os.path.basename(os.path.dirname(path))}, {threads} thread{plural})"
     if paths:
         return ", ".join(sorted(os.path.basename(p) for p in paths))
     return "none found (" + " ".join(l.strip() for l in torch.__config__.show().splitlines() if "BLAS" in l) + ")"
@@ -189,17 +191,28 @@ def main():
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--filter", default="", help="regular expression on case names")
     parser.add_argument("--min-time", type=float, default=0.3, help="seconds spent on each case at least")
+    parser.add_argument("--serve", action="store_true",
+                        help="read case names on stdin, one a line, and answer each with its `case` line")
     args = parser.parse_args()
     torch.set_num_threads(1)
     torch.manual_seed(0)
     blas = blas_description()
-    print(f"torch {torch.__version__}, BLAS: {blas}", file=sys.stderr)
+    if not args.serve:  # served, the C++ side prints it in its table header
+        print(f"torch {torch.__version__}, BLAS: {blas}", file=sys.stderr)
     print(f"blas torch {torch.__version__}, {blas}", flush=True)
+    factories = dict(cases())
+    if args.serve:
+        for line in sys.stdin:
+            name = line.strip()
+            if name in factories:
+                print(f"case {name} {measure(factories[name](), args.min_time):.4f}", flush=True)
+            else:
+                print(f"unknown {name}", flush=True)
+        return
     pattern = re.compile(args.filter)
     for name, factory in cases():
-        if not pattern.search(name):
-            continue
-        print(f"case {name} {measure(factory(), args.min_time):.4f}", flush=True)
+        if pattern.search(name):
+            print(f"case {name} {measure(factory(), args.min_time):.4f}", flush=True)
 
 
 if __name__ == "__main__":
