@@ -32,7 +32,7 @@ w, h = struct.unpack(">II", data[16:24])
 assert (w, h) == (int(sys.argv[2]), int(sys.argv[3])), (w, h)
 PY
 }
-is_svg() { head -c 200 "$1" | grep -q "<svg"; }
+is_svg() { python3 -c 'import sys, xml.dom.minidom as m; assert m.parse(sys.argv[1]).documentElement.tagName == "svg"' "$1"; }
 is_gif() { [ "$(head -c 6 "$1")" = "GIF89a" ] && [ "$(stat -c %s "$1")" -gt 1000 ]; }
 is_mp4() { [ "$(head -c 8 "$1" | tail -c 4)" = "ftyp" ] && [ "$(stat -c %s "$1")" -gt 1000 ]; }
 no_temp_files() { ! ls "$tmp"/*.tmp-* >/dev/null 2>&1 || fail "$1: a temporary file was left: $(ls "$tmp"/*.tmp-*)"; }

@@ -57,9 +57,15 @@ ChildProcess::ChildProcess(const std::vector<std::string>& argv) {
   posix_spawn_file_actions_adddup2(&fa.actions, fds[0], STDIN_FILENO);
   posix_spawn_file_actions_adddup2(&fa.actions, ::fileno(log_), STDOUT_FILENO);
   posix_spawn_file_actions_adddup2(&fa.actions, ::fileno(log_), STDERR_FILENO);
+  // Its own process group: Ctrl-C reaches koop alone, which then stops the program and removes its output.
+  posix_spawnattr_t attr;
+  posix_spawnattr_init(&attr);
+  posix_spawnattr_setflags(&attr, POSIX_SPAWN_SETPGROUP);
+  posix_spawnattr_setpgroup(&attr, 0);
   std::vector<char*> args = c_argv(argv);
   pid_t pid = -1;
-  const int err = ::posix_spawnp(&pid, args[0], &fa.actions, nullptr, args.data(), environ);
+  const int err = ::posix_spawnp(&pid, args[0], &fa.actions, &attr, args.data(), environ);
+  posix_spawnattr_destroy(&attr);
   ::close(fds[0]);
   if (err != 0) {
     ::close(fds[1]);

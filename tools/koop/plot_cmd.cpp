@@ -131,8 +131,8 @@ std::string common_name(const std::vector<const RunCurve*>& runs) {
 }
 
 /// Legend labels: the policy kind, with the env when the figure mixes envs, and directory names where two
-/// groups would otherwise read the same.
-void label_groups(std::vector<Group>& groups) {
+/// groups would otherwise read the same; a group of seeds says how many and what its band shows.
+void label_groups(std::vector<Group>& groups, const std::string& band) {
   std::vector<std::string> envs;
   for (const Group& g : groups)
     if (g.runs.front()->config) envs.push_back(g.runs.front()->config->env);
@@ -148,7 +148,9 @@ void label_groups(std::vector<Group>& groups) {
   for (const Group& g : groups) ++uses[g.label];
   for (Group& g : groups) {
     if (uses[g.label] > 1) g.label = common_name(g.runs);
-    if (g.runs.size() > 1) g.label += fmt::format(" ({} seeds)", g.runs.size());
+    if (g.runs.size() == 1) continue;
+    const char* spread = band == "minmax" ? ", min\u2013max" : band == "std" ? ", \u00b1 std" : "";
+    g.label += fmt::format(" ({} seeds{})", g.runs.size(), spread);
   }
 }
 
@@ -203,7 +205,7 @@ int plot(const PlotArgs& a) {
     if (fresh) groups.emplace_back();
     groups[it->second].runs.push_back(&r);
   }
-  label_groups(groups);
+  label_groups(groups, a.band);
   const std::vector<draw::Rgb> colours = group_colours(groups);
 
   double x_scale = 1;

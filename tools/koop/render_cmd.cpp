@@ -205,6 +205,10 @@ int run_render(const RenderArgs& a) {
     std::cerr << "koop: render: interrupted; nothing written\n";
     return 130;
   } catch (const Error& e) {
+    if (g_interrupted) {  // the encoder saw the Ctrl-C first
+      std::cerr << "koop: render: interrupted; nothing written\n";
+      return 130;
+    }
     const std::string msg = e.what();
     throw Error(msg.rfind("render: ", 0) == 0 ? msg : "render: " + msg);
   } catch (const envs::EnvError& e) {
