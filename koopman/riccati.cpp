@@ -244,8 +244,8 @@ void riccati_backward(const Recursion& rec, Var<S> y, Tape<double>& inner, Tape<
     return x;
   };
   // Adjoints of the inputs (A reached directly and through A^T, B likewise), and of the running S, s.
-  Map a_bar = mat(k, k), at_bar = mat(k, k), b_bar = mat(k, m), bt_bar = mat(m, k), q_bar = mat(k, k), r_bar = mat(m, m),
-      qg_bar = mat(k, 1);
+  Map a_bar = mat(k, k), at_bar = mat(k, k), b_bar = mat(k, m), bt_bar = mat(m, k), q_bar = mat(k, k),
+      r_bar = mat(m, m), qg_bar = mat(k, 1);
   Map s_mat_bar = mat(k, k), s_vec_bar = mat(k, 1), next_s_mat_bar = mat(k, k), next_s_vec_bar = mat(k, 1);
   Map p_bar = mat(k, k), sa_bar = mat(k, k), bts_bar = mat(m, k), btsa_bar = mat(m, k), v_bar = mat(m, 1);
   Map x_bar = mat(m, k + 1), g = mat(m, k + 1), dm = mat(m, m);
