@@ -3,4 +3,4 @@ koop_test(envs_tests LABEL envs
           bipedal_walker_test.cpp vec_env_test.cpp vec_env_state_test.cpp random_actions_test.cpp
   LIBS koop::envs)
 # Counts heap allocations by interposing malloc, which AddressSanitizer also does: run only in normal builds.
-koop_test(envs_alloc_tests LABEL "envs;alloc" SOURCES alloc_test.cpp LIBS koop::envs)
+koop_test(envs_alloc_tests LABEL "envs;alloc" SOURCES alloc_test.cpp ${KOOP_TESTS_DIR}/alloc_counter.cpp LIBS koop::envs)

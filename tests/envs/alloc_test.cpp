@@ -1,5 +1,5 @@
 // Steady-state stepping allocates nothing: env steps, VecEnv batches on the worker pool, and the automatic resets
-// of the pendulums. malloc and friends are interposed to count every heap allocation on every thread.
+// of the pendulums. Every heap allocation on every thread is counted (tests/alloc_counter.cpp).
 
 #include <doctest/doctest.h>
 
@@ -7,43 +7,10 @@
 #include <atomic>
 #include <cstdlib>
 
+#include "alloc_counter.hpp"
 #include "envs/bipedal_walker.hpp"
 #include "envs/vec_env.hpp"
 
-extern "C" {
-void* __libc_malloc(size_t);
-void* __libc_calloc(size_t, size_t);
-void* __libc_realloc(void*, size_t);
-void* __libc_memalign(size_t, size_t);
-}
-
-namespace {
-std::atomic<long> g_heap_calls{0};
-}
-
-extern "C" {
-void* malloc(size_t n) {
-  g_heap_calls.fetch_add(1, std::memory_order_relaxed);
-  return __libc_malloc(n);
-}
-void* calloc(size_t n, size_t s) {
-  g_heap_calls.fetch_add(1, std::memory_order_relaxed);
-  return __libc_calloc(n, s);
-}
-void* realloc(void* p, size_t n) {
-  g_heap_calls.fetch_add(1, std::memory_order_relaxed);
-  return __libc_realloc(p, n);
-}
-void* aligned_alloc(size_t a, size_t n) {
-  g_heap_calls.fetch_add(1, std::memory_order_relaxed);
-  return __libc_memalign(a, n);
-}
-int posix_memalign(void** out, size_t a, size_t n) {
-  g_heap_calls.fetch_add(1, std::memory_order_relaxed);
-  *out = __libc_memalign(a, n);
-  return *out ? 0 : 12;
-}
-}
 
 using namespace koop::envs;
 
@@ -52,9 +19,9 @@ namespace {
 /// Heap calls made by f().
 template <class F>
 long heap_calls(F&& f) {
-  const long before = g_heap_calls.load();
+  const long before = static_cast<long>(koop::test::heap_allocations());
   f();
-  return g_heap_calls.load() - before;
+  return static_cast<long>(koop::test::heap_allocations()) - before;
 }
 
 /// A wide stance for both walker legs (the test in bipedal_walker_test.cpp explains it): no falls, so no resets.
