@@ -4,13 +4,10 @@
 #include <doctest/doctest.h>
 
 #include <algorithm>
-#include <atomic>
-#include <cstdlib>
 
 #include "alloc_counter.hpp"
 #include "envs/bipedal_walker.hpp"
 #include "envs/vec_env.hpp"
-
 
 using namespace koop::envs;
 
