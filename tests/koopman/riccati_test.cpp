@@ -187,3 +187,48 @@ TEST_CASE("the recursion rejects a zero horizon and mismatched matrices") {
   Rng rng(5);
   CHECK_THROWS_WITH_AS(KoopmanLqr<double>("k", def, rng), doctest::Contains("horizon"), Error);
 }
+
+TEST_CASE("the one-node solver equals the recursion composed of tape ops: values, gradients, guard events") {
+  Rng rng(6);
+  for (int trial = 0; trial < 12; ++trial) {
+    const Index k = 2 + trial % 4, m = 1 + trial % 3;
+    const int horizon = 1 + 3 * (trial % 4);
+    const bool guarded = trial % 3 == 2;  // B with a zero column and a tiny R: every solve is regularised
+    CAPTURE(trial);
+    Lqr p = random_lqr(rng, k, m, true);
+    if (guarded) {
+      p.b.col(0).setZero();
+      p.r(0, 0) = 1e-14;
+    }
+    Param<double> a("a", p.a), b("b", p.b), q("q", p.q), r("r", p.r), qg("qg", Md(p.q * p.g));
+    const std::vector<Param<double>*> params{&a, &b, &q, &r, &qg};
+    const Md seed_k = rng.normal_matrix<double>(m, k), seed_kff = rng.normal_matrix<double>(m, 1);
+    const Md seed_s = rng.normal_matrix<double>(k, k), seed_sv = rng.normal_matrix<double>(k, 1);
+    auto run = [&](bool fused, std::vector<Md>& values, std::vector<Md>& grads, GuardStats& stats) {
+      for (Param<double>* x : params) x->zero_grad();
+      Tape<double> t;
+      RiccatiSolver<double> solver;
+      Var<double> in[5] = {t.param(a), t.param(b), t.param(q), t.param(r), t.param(qg)};
+      RiccatiTerms<double> out = fused ? solver(in[0], in[1], in[2], in[3], in[4], horizon)
+                                       : riccati<double>(in[0], in[1], in[2], in[3], in[4], horizon);
+      values = {out.K0.value(), out.k0.value(), out.S0.value(), out.s0.value()};
+      Var<double> loss = add(add(sum(mul(out.K0, t.constant(seed_k))), sum(mul(out.k0, t.constant(seed_kff)))),
+                             add(sum(mul(out.S0, t.constant(seed_s))), sum(mul(out.s0, t.constant(seed_sv)))));
+      t.backward(loss);
+      grads.clear();
+      for (Param<double>* x : params) grads.push_back(x->grad);
+      stats = t.guard_stats();
+    };
+    std::vector<Md> v1, g1, v2, g2;
+    GuardStats s1, s2;
+    run(false, v1, g1, s1);
+    run(true, v2, g2, s2);
+    for (std::size_t i = 0; i < v1.size(); ++i) CHECK_MAT_NEAR(v1[i], v2[i], 1e-12 * (1 + v1[i].cwiseAbs().maxCoeff()));
+    for (std::size_t i = 0; i < g1.size(); ++i) CHECK_MAT_NEAR(g1[i], g2[i], 1e-9 * (1 + g1[i].cwiseAbs().maxCoeff()));
+    CHECK(s1.solves == s2.solves);
+    CHECK(s1.regularized == s2.regularized);
+    CHECK(s1.clipped == s2.clipped);
+    CHECK(s1.non_finite == s2.non_finite);
+    if (guarded) CHECK(s2.regularized > 0);
+  }
+}
