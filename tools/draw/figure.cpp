@@ -5,6 +5,7 @@
 #include <cmath>
 #include <limits>
 #include <numbers>
+#include <optional>
 
 namespace koop::draw {
 
@@ -145,60 +146,122 @@ void draw_axis_labels(cairo_t* cr, const Box& plot, const Figure& f, const Style
   }
 }
 
-/// How many drawn points of the figure fall inside `box`: the legend goes where this is smallest.
-std::size_t points_inside(const Mapping& m, const Figure& f, const Box& box) {
+/// y of series values `ys` at x (linear between points; x within the series' range, xs sorted).
+double value_at(const std::vector<double>& xs, const std::vector<double>& ys, double x) {
+  const auto it = std::lower_bound(xs.begin(), xs.end(), x);
+  const auto i = static_cast<std::size_t>(std::clamp<std::ptrdiff_t>(it - xs.begin(), 1, std::ssize(xs) - 1));
+  const double t = xs[i] == xs[i - 1] ? 1 : (x - xs[i - 1]) / (xs[i] - xs[i - 1]);
+  return ys[i - 1] + t * (ys[i] - ys[i - 1]);
+}
+
+/// How much of the drawn data (lines and bands, sampled across the plot) falls inside `box`.
+std::size_t data_inside(const Mapping& m, const Figure& f, const Box& box) {
+  constexpr int kSamples = 300;
   std::size_t n = 0;
-  for (const Series& s : f.series)
-    for (std::size_t i = 0; i < s.x.size(); ++i) {
-      for (const std::vector<double>* ys : {&s.y, &s.low, &s.high})
-        if (i < ys->size() && box.contains(m.px(s.x[i]), m.py((*ys)[i]))) ++n;
+  for (const Series& s : f.series) {
+    if (s.x.size() < 2 || s.y.size() != s.x.size()) continue;
+    const bool band = s.low.size() == s.x.size() && s.high.size() == s.x.size();
+    for (int k = 0; k < kSamples; ++k) {
+      const double x = m.xt.lo + (k + 0.5) / kSamples * (m.xt.hi - m.xt.lo);
+      if (x < s.x.front() || x > s.x.back()) continue;
+      const double px = m.px(x);
+      if (px < box.x || px > box.x + box.w) continue;
+      const double py = m.py(value_at(s.x, s.y, x));
+      if (py >= box.y && py <= box.y + box.h) ++n;
+      if (!band) continue;
+      const double top = m.py(value_at(s.x, s.high, x)), bottom = m.py(value_at(s.x, s.low, x));
+      if (std::min(top, bottom) <= box.y + box.h && std::max(top, bottom) >= box.y) ++n;
     }
+  }
   return n;
 }
 
-void draw_legend(cairo_t* cr, const Mapping& m, const Figure& f, const Style& st) {
-  if (f.series.empty()) return;
+/// Sizes shared by the legend's entries.
+struct LegendMetrics {
+  double swatch = 0, row = 0, pad = 0, ascent = 0, descent = 0;
+  std::vector<double> label_widths;
+};
+
+LegendMetrics legend_metrics(cairo_t* cr, const Figure& f, const Style& st) {
   set_font(cr, st.legend_font());
   cairo_font_extents_t fe;
   cairo_font_extents(cr, &fe);
-  const double swatch = 26 * st.scale, row = fe.height * 1.25, pad = st.pad();
-  double label_w = 0;
-  for (const Series& s : f.series) label_w = std::max(label_w, text_width(cr, s.label));
-  const double w = pad + swatch + pad + label_w + pad, h = pad + row * static_cast<double>(f.series.size()) + pad / 2;
-  const Box& b = m.box;
-  const double inset = pad * 1.5;
-  // Lower right first (rising curves leave it empty), then the other corners.
-  const std::array<Box, 4> corners{Box{b.x + b.w - inset - w, b.y + b.h - inset - h, w, h},
-                                   Box{b.x + inset, b.y + inset, w, h},
-                                   Box{b.x + b.w - inset - w, b.y + inset, w, h},
-                                   Box{b.x + inset, b.y + b.h - inset - h, w, h}};
-  Box where = corners[0];
-  std::size_t fewest = std::numeric_limits<std::size_t>::max();
-  for (const Box& c : corners) {
-    const std::size_t n = points_inside(m, f, c);
-    if (n < fewest) fewest = n, where = c;
+  LegendMetrics lm{26 * st.scale, fe.height * 1.25, st.pad(), fe.ascent, fe.descent, {}};
+  for (const Series& s : f.series) lm.label_widths.push_back(text_width(cr, s.label));
+  return lm;
+}
+
+/// One entry: a line swatch (over a tinted block when the series has a band) and its label, centred on `mid`.
+void draw_legend_entry(cairo_t* cr, const Series& s, double x0, double mid, const LegendMetrics& lm,
+                       const Style& st) {
+  if (!s.low.empty()) {
+    cairo_rectangle(cr, x0, mid - lm.row * 0.3, lm.swatch, lm.row * 0.6);
+    set_colour(cr, s.colour, kBandAlpha);
+    cairo_fill(cr);
   }
+  cairo_move_to(cr, x0, mid);
+  cairo_line_to(cr, x0 + lm.swatch, mid);
+  set_colour(cr, s.colour);
+  cairo_set_line_width(cr, st.line_width() * 1.2);
+  cairo_stroke(cr);
+  set_colour(cr, kText);
+  show_text(cr, s.label, x0 + lm.swatch + lm.pad, mid + (lm.ascent - lm.descent) / 2, 0);
+}
+
+/// The legend as a framed column of entries inside the plot, in the corner where it hides no data, if any.
+std::optional<Box> free_legend_corner(const Mapping& m, const Figure& f, const LegendMetrics& lm) {
+  double label_w = 0;
+  for (double w : lm.label_widths) label_w = std::max(label_w, w);
+  const double w = lm.pad * 3 + lm.swatch + label_w, h = lm.pad * 1.5 + lm.row * static_cast<double>(f.series.size());
+  const Box& b = m.box;
+  const double inset = lm.pad * 1.5;
+  // Lower right first (rising curves leave it empty), then the other corners.
+  for (const Box& c : {Box{b.x + b.w - inset - w, b.y + b.h - inset - h, w, h}, Box{b.x + inset, b.y + inset, w, h},
+                       Box{b.x + b.w - inset - w, b.y + inset, w, h}, Box{b.x + inset, b.y + b.h - inset - h, w, h}}) {
+    const Box margin{c.x - lm.pad / 2, c.y - lm.pad / 2, c.w + lm.pad, c.h + lm.pad};  // keep clear of lines
+    if (w < b.w && h < b.h && data_inside(m, f, margin) == 0) return c;
+  }
+  return std::nullopt;
+}
+
+void draw_legend_column(cairo_t* cr, const Box& where, const Figure& f, const LegendMetrics& lm, const Style& st) {
+  set_font(cr, st.legend_font());
   cairo_rectangle(cr, where.x, where.y, where.w, where.h);
   cairo_set_source_rgba(cr, 1, 1, 1, 0.9);
   cairo_fill_preserve(cr);
   set_colour(cr, kFrame);
   cairo_set_line_width(cr, 1);
   cairo_stroke(cr);
-  for (std::size_t i = 0; i < f.series.size(); ++i) {
-    const Series& s = f.series[i];
-    const double mid = where.y + pad + row * (static_cast<double>(i) + 0.5), x0 = where.x + pad;
-    if (!s.low.empty()) {
-      cairo_rectangle(cr, x0, mid - row * 0.3, swatch, row * 0.6);
-      set_colour(cr, s.colour, kBandAlpha);
-      cairo_fill(cr);
+  for (std::size_t i = 0; i < f.series.size(); ++i)
+    draw_legend_entry(cr, f.series[i], where.x + lm.pad, where.y + lm.pad + lm.row * (static_cast<double>(i) + 0.5),
+                      lm, st);
+}
+
+/// The entries of each row when the legend runs in rows `width` wide (for a legend above the plot).
+std::vector<std::vector<std::size_t>> legend_rows(const LegendMetrics& lm, double width) {
+  std::vector<std::vector<std::size_t>> rows(1);
+  double used = 0;
+  for (std::size_t i = 0; i < lm.label_widths.size(); ++i) {
+    const double w = lm.swatch + lm.pad + lm.label_widths[i] + lm.pad * 3;
+    if (used > 0 && used + w > width) {
+      rows.emplace_back();
+      used = 0;
     }
-    cairo_move_to(cr, x0, mid);
-    cairo_line_to(cr, x0 + swatch, mid);
-    set_colour(cr, s.colour);
-    cairo_set_line_width(cr, st.line_width() * 1.2);
-    cairo_stroke(cr);
-    set_colour(cr, kText);
-    show_text(cr, s.label, x0 + swatch + pad, mid + (fe.ascent - fe.descent) / 2, 0);
+    rows.back().push_back(i);
+    used += w;
+  }
+  return rows;
+}
+
+void draw_legend_rows(cairo_t* cr, const std::vector<std::vector<std::size_t>>& rows, double x, double y,
+                      const Figure& f, const LegendMetrics& lm, const Style& st) {
+  set_font(cr, st.legend_font());
+  for (std::size_t r = 0; r < rows.size(); ++r) {
+    double at = x;
+    for (std::size_t i : rows[r]) {
+      draw_legend_entry(cr, f.series[i], at, y + lm.row * (static_cast<double>(r) + 0.5), lm, st);
+      at += lm.swatch + lm.pad + lm.label_widths[i] + lm.pad * 3;
+    }
   }
 }
 
@@ -253,6 +316,20 @@ void draw_figure(cairo_t* cr, double width, double height, const Figure& f) {
   const double right = std::max(pad * 3, last_x_tick_w / 2 + pad);
   m.box = {left, top, std::max(10.0, width - left - right), std::max(10.0, height - top - bottom)};
 
+  // The legend goes inside the plot where it hides nothing; failing that, in rows above the plot.
+  const LegendMetrics lm = legend_metrics(cr, f, st);
+  std::optional<Box> corner;
+  std::vector<std::vector<std::size_t>> rows;
+  if (!f.series.empty()) {
+    corner = free_legend_corner(m, f, lm);
+    if (!corner) {
+      rows = legend_rows(lm, m.box.w);
+      const double legend_h = lm.row * static_cast<double>(rows.size()) + pad;
+      m.box.y += legend_h;
+      m.box.h = std::max(10.0, m.box.h - legend_h);
+    }
+  }
+
   draw_grid_and_ticks(cr, m, f, st);
   cairo_save(cr);
   cairo_rectangle(cr, m.box.x, m.box.y, m.box.w, m.box.h);
@@ -273,7 +350,8 @@ void draw_figure(cairo_t* cr, double width, double height, const Figure& f) {
   cairo_set_line_width(cr, 1);
   cairo_stroke(cr);
   draw_axis_labels(cr, m.box, f, st, width, height);
-  draw_legend(cr, m, f, st);
+  if (corner) draw_legend_column(cr, *corner, f, lm, st);
+  else if (!rows.empty()) draw_legend_rows(cr, rows, m.box.x, top, f, lm, st);
   cairo_restore(cr);
 }
 

@@ -1,6 +1,7 @@
 #pragma once
 // A line chart laid out and drawn with cairo: ticks at 1-2-5 steps with a light grid, labelled axes, a title,
-// lines with optional shaded bands (spread over seeds), and a legend in the corner the data leaves free.
+// lines with optional shaded bands (spread over seeds), and a legend in a corner the data leaves free (or in
+// rows above the plot when no corner is free).
 
 #include <cairo.h>
 

@@ -136,7 +136,7 @@ std::string applied_action_text(const Eigen::VectorXd& action, const envs::EnvSp
 struct Interrupted {};
 
 int render(const RenderArgs& a) {
-  draw::video_format(a.out);  // a bad output name fails before the checkpoint is read
+  const draw::VideoFormat format = draw::video_format(a.out);  // a bad name fails before the checkpoint is read
   const draw::PictureSize size = draw::parse_size(a.size);
   Setup s = prepare(a);
   const envs::EnvSpec& spec = s.env->spec();
@@ -187,8 +187,11 @@ int render(const RenderArgs& a) {
   sink->finish();
   std::string list;
   for (double r : returns) list += fmt::format("{}{:.1f}", list.empty() ? "" : ", ", r);
-  std::cout << fmt::format("wrote {}: {} frames, {:.1f} s at {:g} fps; episode return{} {}\n", a.out, frames,
-                           static_cast<double>(held) / s.fps, s.fps, returns.size() == 1 ? "" : "s", list);
+  const std::string length = format == draw::VideoFormat::PngFrames
+                                 ? ""
+                                 : fmt::format(", {:.1f} s at {:.3g} fps", static_cast<double>(held) / s.fps, s.fps);
+  std::cout << fmt::format("wrote {}: {} frames{}; episode return{} {}\n", a.out, frames, length,
+                           returns.size() == 1 ? "" : "s", list);
   if (!sink->note().empty()) std::cout << "note: " << sink->note() << "\n";
   return 0;
 }
