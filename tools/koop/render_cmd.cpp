@@ -146,7 +146,7 @@ int render(const RenderArgs& a) {
             << std::flush;
 
   draw::ImageCanvas canvas(size.width, size.height);
-  const double font = 13.0 * size.height / 400.0;
+  const double font = std::max(11.0, 13.0 * size.height / 400.0);  // legible in small GIFs too
   const int hold_copies = std::max(1, static_cast<int>(std::lround(0.6 * s.fps)));  // pause on each episode's end
   Rng rng(static_cast<std::uint64_t>(a.seed));
   Eigen::VectorXd obs(spec.obs_dim), action = Eigen::VectorXd::Zero(spec.act_dim);
