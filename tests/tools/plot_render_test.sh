@@ -101,6 +101,15 @@ is_gif "$tmp/rollout.gif" || fail "render did not write a GIF"
 grep -q "episode returns" "$tmp/render.out" || fail "render does not report the episode returns"
 "$koop" render --checkpoint "$ckpt" --max-steps 50 -o "$tmp/rollout.mp4" >/dev/null 2>&1 || fail "render to MP4 failed"
 is_mp4 "$tmp/rollout.mp4" || fail "render did not write an MP4"
+# The episodes render draws are those eval scores with the same seed.
+"$koop" eval --checkpoint "$ckpt" --episodes 2 --seed 7 --deterministic --json "$tmp/eval.json" >/dev/null 2>&1
+"$koop" render --checkpoint "$ckpt" --episodes 2 --seed 7 --every 50 -o "$tmp/eval-frames/" >"$tmp/render.out" 2>&1
+python3 - "$tmp/eval.json" "$tmp/render.out" <<'PY' || fail "render's episode returns differ from eval's"
+import json, re, sys
+mean = json.load(open(sys.argv[1]))[0]["mean_return"]
+returns = [float(r) for r in re.search(r"episode returns (.*)", open(sys.argv[2]).read()).group(1).split(", ")]
+assert abs(sum(returns) / len(returns) - mean) < 0.1, (returns, mean)
+PY
 "$koop" render --env BipedalWalker --actions random --max-steps 20 -o "$tmp/walker/" >/dev/null 2>&1 ||
   fail "render of the walker with random actions failed"
 [ "$(ls "$tmp/walker" | wc -l)" -eq 21 ] || fail "20 walker steps should give 21 frames"

@@ -274,7 +274,7 @@ int run_plot(const PlotArgs& a) {
 void add_plot(CLI::App& app, Runner& run) {
   auto a = std::make_shared<PlotArgs>();
   CLI::App* sub = app.add_subcommand("plot", "learning curves of training runs to a PNG or SVG figure");
-  sub->add_option("runs", a->runs, "run directories made by koop train")->required();
+  sub->add_option("RUN_DIR", a->runs, "run directories made by koop train")->required();
   sub->add_option("-o,--out", a->out, "output FILE.png or FILE.svg (default METRIC.png)");
   sub->add_option("--metric", a->metric, "metrics.csv column on the y axis (default return_mean)");
   sub->add_option("--x", a->x, "x axis: steps (env steps) or time (wall time)")
