@@ -18,7 +18,6 @@ constexpr double kBandAlpha = 0.2;
 /// A rectangle in picture coordinates (y down).
 struct Box {
   double x = 0, y = 0, w = 0, h = 0;
-  bool contains(double px, double py) const { return px >= x && px <= x + w && py >= y && py <= y + h; }
 };
 
 /// Smallest and largest finite values seen.
