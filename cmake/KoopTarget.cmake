@@ -7,8 +7,9 @@ endif()
 
 if(KOOP_NATIVE)
   # AVX2/FMA where the machine has them. AVX-512 is left out: GCC 12 reports false maybe-uninitialized warnings
-  # inside its AVX-512 intrinsics as Eigen uses them, and 256-bit vectors already take most of the gain.
-  add_compile_options(-march=native -mno-avx512f)
+  # inside its AVX-512 intrinsics as Eigen uses them, and 256-bit vectors already take most of the gain. GCC 12
+  # also misreads Eigen's 256-bit loads of small fixed-size vectors as out of bounds (-Warray-bounds).
+  add_compile_options(-march=native -mno-avx512f -Wno-array-bounds)
 endif()
 
 # koop_target(<target>): warnings as errors and the repository root on the include path.

@@ -13,7 +13,7 @@ EnvSpec pendulum_spec(const PendulumDef& d) {
   s.name = "Pendulum";
   s.obs_dim = 3;
   s.act_dim = 1;
-  s.obs_high = Eigen::Vector3d(1, 1, d.max_speed);
+  s.obs_high = Eigen::VectorXd{{1.0, 1.0, d.max_speed}};
   s.obs_low = -s.obs_high;
   s.act_low = constant_bounds(1, -d.max_torque);
   s.act_high = constant_bounds(1, d.max_torque);

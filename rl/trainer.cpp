@@ -25,7 +25,12 @@ const std::vector<std::string> kColumns = {
     "guard_events", "grad_norm",    "skipped_updates", "physics_errors", "lr_scale",        "rollout_seconds",
     "update_seconds"};
 
-std::string cell(double v) { return std::isfinite(v) ? fmt::format("{:.6g}", v) : ""; }
+/// A CSV cell: whole numbers (steps, counts) exactly, others to 6 significant digits, nothing for "no value".
+std::string cell(double v) {
+  if (!std::isfinite(v)) return "";
+  if (v == std::floor(v) && std::abs(v) < 1e15) return fmt::format("{:.0f}", v);
+  return fmt::format("{:.6g}", v);
+}
 
 std::string metrics_row(const IterationStats& s, double wall, double sps) {
   double mean = NAN, lo = NAN, hi = NAN, len = NAN;
