@@ -55,7 +55,7 @@ class Reader {
     Matrix<S> m(rows, cols);
     const auto n = static_cast<std::size_t>(rows * cols) * sizeof(S);
     need(n);
-    std::memcpy(m.data(), bytes_.data() + pos_, n);
+    if (n) std::memcpy(m.data(), bytes_.data() + pos_, n);  // an empty matrix has no storage to copy into
     pos_ += n;
     return m;
   }
@@ -148,7 +148,8 @@ std::string Archive::to_bytes() const {
     auto put_matrix = [&](const auto& m) {
       write_pod(out, static_cast<std::int64_t>(m.rows()));
       write_pod(out, static_cast<std::int64_t>(m.cols()));
-      out.append(reinterpret_cast<const char*>(m.data()), sizeof(m(0, 0)) * static_cast<std::size_t>(m.size()));
+      if (m.size())
+        out.append(reinterpret_cast<const char*>(m.data()), sizeof(m(0, 0)) * static_cast<std::size_t>(m.size()));
     };
     switch (e.kind) {
       case Kind::F32: put_matrix(e.f32); break;
