@@ -1,6 +1,6 @@
 #!/usr/bin/env bash
 # Installs the Debian packages koop needs (skipping those already present), then configures and builds.
-#   tools/setup.sh              Release build in build/
+#   tools/setup.sh              Release build in build/, tuned for this machine's CPU (AVX2 where it has it)
 #   tools/setup.sh --sanitize   AddressSanitizer + UBSan build in build-asan/ (optionally: targets to build)
 set -euo pipefail
 cd "$(dirname "$0")/.."
@@ -29,6 +29,6 @@ if [ "${1:-}" = "--sanitize" ]; then
     cmake --build build-asan -j"$jobs"
   fi
 else
-  cmake -S . -B build -DCMAKE_BUILD_TYPE=Release >/dev/null
+  cmake -S . -B build -DCMAKE_BUILD_TYPE=Release -DKOOP_NATIVE=ON >/dev/null
   cmake --build build -j"$jobs"
 fi
