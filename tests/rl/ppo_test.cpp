@@ -72,7 +72,7 @@ TEST_CASE("the Koopman auxiliary losses are part of the PPO objective") {
 
 
 TEST_CASE("a short deterministic Pendulum run improves its return by at least 300, for mlp and koopman") {
-  PpoConfig c;  // the shipped Pendulum settings, for 24 iterations (98k steps)
+  PpoConfig c;  // the rl-zoo Pendulum settings (lr 1e-3, gamma 0.9) with 64-unit networks, 24 iterations (98k steps)
   c.num_envs = 4;
   c.num_steps = 1024;
   c.total_steps = 24 * 4 * 1024;
