@@ -54,17 +54,18 @@ void broadcast2(Tape<S>& t, Var<S> a, Var<S> b, Var<S> y, F&& f) {
   broadcast<S>(t.val(a), r, c, [&](const auto& A) { broadcast<S>(t.val(b), r, c, [&](const auto& B) { f(A, B); }); });
 }
 
-/// dst += e summed over the axes along which dst was broadcast to e's shape.
+/// Adds e to x's adjoint, summed over the axes along which x was broadcast to e's shape.
 template <class S, class E>
-void add_reduced(MatMap<S> dst, const E& e) {
-  if (dst.rows() == e.rows() && dst.cols() == e.cols())
-    dst.array() += e;
-  else if (dst.rows() == 1 && dst.cols() == e.cols())
-    dst.array() += e.colwise().sum();
-  else if (dst.cols() == 1 && dst.rows() == e.rows())
-    dst.array() += e.rowwise().sum();
+void add_reduced(Tape<S>& t, Var<S> x, const E& e) {
+  const Index rows = t.val(x).rows(), cols = t.val(x).cols();
+  if (rows == e.rows() && cols == e.cols())
+    t.add_adj(x, e.matrix());
+  else if (rows == 1 && cols == e.cols())
+    t.add_adj(x, e.colwise().sum().matrix());
+  else if (cols == 1 && rows == e.rows())
+    t.add_adj(x, e.rowwise().sum().matrix());
   else
-    dst(0, 0) += e.sum();
+    t.adj(x)(0, 0) += e.sum();
 }
 
 /// A constant array expression with the shape of x.
@@ -80,7 +81,9 @@ Var<S> unary(const char* op, Var<S> x, F f, D d) {
   Shape s = shape(t, x, op);
   Var<S> y = t.make(op, s.rows, s.cols, {x});
   t.out(y).array() = f(t.val(x).array());
-  return t.rule(y, [x, y, d](Tape<S>& t) { t.adj(x).array() += t.adj(y).array() * d(t.val(x).array(), t.val(y).array()); });
+  return t.rule(y, [x, y, d](Tape<S>& t) {
+    t.add_adj(x, (t.adj(y).array() * d(t.val(x).array(), t.val(y).array())).matrix());
+  });
 }
 
 }  // namespace koop::detail

@@ -31,8 +31,8 @@ Var<S> add(Var<S> a, Var<S> b) {
   Tape<S>& t = y.tape();
   broadcast2(t, a, b, y, [&](const auto& A, const auto& B) { t.out(y).array() = A + B; });
   return t.rule(y, [a, b, y](Tape<S>& t) {
-    if (t.needs(a)) add_reduced(t.adj(a), t.adj(y).array());
-    if (t.needs(b)) add_reduced(t.adj(b), t.adj(y).array());
+    if (t.needs(a)) add_reduced(t, a, t.adj(y).array());
+    if (t.needs(b)) add_reduced(t, b, t.adj(y).array());
   });
 }
 
@@ -42,8 +42,8 @@ Var<S> sub(Var<S> a, Var<S> b) {
   Tape<S>& t = y.tape();
   broadcast2(t, a, b, y, [&](const auto& A, const auto& B) { t.out(y).array() = A - B; });
   return t.rule(y, [a, b, y](Tape<S>& t) {
-    if (t.needs(a)) add_reduced(t.adj(a), t.adj(y).array());
-    if (t.needs(b)) add_reduced(t.adj(b), -t.adj(y).array());
+    if (t.needs(a)) add_reduced(t, a, t.adj(y).array());
+    if (t.needs(b)) add_reduced(t, b, -t.adj(y).array());
   });
 }
 
@@ -54,8 +54,8 @@ Var<S> mul(Var<S> a, Var<S> b) {
   broadcast2(t, a, b, y, [&](const auto& A, const auto& B) { t.out(y).array() = A * B; });
   return t.rule(y, [a, b, y](Tape<S>& t) {
     broadcast2(t, a, b, y, [&](const auto& A, const auto& B) {
-      if (t.needs(a)) add_reduced(t.adj(a), t.adj(y).array() * B);
-      if (t.needs(b)) add_reduced(t.adj(b), t.adj(y).array() * A);
+      if (t.needs(a)) add_reduced(t, a, t.adj(y).array() * B);
+      if (t.needs(b)) add_reduced(t, b, t.adj(y).array() * A);
     });
   });
 }
@@ -67,8 +67,8 @@ Var<S> div(Var<S> a, Var<S> b) {
   broadcast2(t, a, b, y, [&](const auto& A, const auto& B) { t.out(y).array() = A / B; });
   return t.rule(y, [a, b, y](Tape<S>& t) {
     broadcast2(t, a, b, y, [&](const auto&, const auto& B) {
-      if (t.needs(a)) add_reduced(t.adj(a), t.adj(y).array() / B);
-      if (t.needs(b)) add_reduced(t.adj(b), -t.adj(y).array() * t.val(y).array() / B);
+      if (t.needs(a)) add_reduced(t, a, t.adj(y).array() / B);
+      if (t.needs(b)) add_reduced(t, b, -t.adj(y).array() * t.val(y).array() / B);
     });
   });
 }
@@ -80,8 +80,8 @@ Var<S> minimum(Var<S> a, Var<S> b) {
   broadcast2(t, a, b, y, [&](const auto& A, const auto& B) { t.out(y).array() = A.min(B); });
   return t.rule(y, [a, b, y](Tape<S>& t) {
     broadcast2(t, a, b, y, [&](const auto& A, const auto& B) {
-      if (t.needs(a)) add_reduced(t.adj(a), t.adj(y).array() * (A <= B).template cast<S>());
-      if (t.needs(b)) add_reduced(t.adj(b), t.adj(y).array() * (A > B).template cast<S>());
+      if (t.needs(a)) add_reduced(t, a, t.adj(y).array() * (A <= B).template cast<S>());
+      if (t.needs(b)) add_reduced(t, b, t.adj(y).array() * (A > B).template cast<S>());
     });
   });
 }
@@ -93,8 +93,8 @@ Var<S> maximum(Var<S> a, Var<S> b) {
   broadcast2(t, a, b, y, [&](const auto& A, const auto& B) { t.out(y).array() = A.max(B); });
   return t.rule(y, [a, b, y](Tape<S>& t) {
     broadcast2(t, a, b, y, [&](const auto& A, const auto& B) {
-      if (t.needs(a)) add_reduced(t.adj(a), t.adj(y).array() * (A >= B).template cast<S>());
-      if (t.needs(b)) add_reduced(t.adj(b), t.adj(y).array() * (A < B).template cast<S>());
+      if (t.needs(a)) add_reduced(t, a, t.adj(y).array() * (A >= B).template cast<S>());
+      if (t.needs(b)) add_reduced(t, b, t.adj(y).array() * (A < B).template cast<S>());
     });
   });
 }

@@ -17,8 +17,8 @@ Var<S> matmul(Var<S> a, Var<S> b) {
   Var<S> y = t.make("matmul", sa.rows, sb.cols, {a, b});
   t.out(y).noalias() = t.val(a) * t.val(b);
   return t.rule(y, [a, b, y](Tape<S>& t) {
-    if (t.needs(a)) t.adj(a).noalias() += t.adj(y) * t.val(b).transpose();
-    if (t.needs(b)) t.adj(b).noalias() += t.val(a).transpose() * t.adj(y);
+    if (t.needs(a)) t.add_adj(a, t.adj(y) * t.val(b).transpose());
+    if (t.needs(b)) t.add_adj(b, t.val(a).transpose() * t.adj(y));
   });
 }
 
@@ -34,9 +34,9 @@ Var<S> affine(Var<S> x, Var<S> w, Var<S> b) {
   out.noalias() = t.val(x) * t.val(w);
   out.rowwise() += t.val(b).row(0);
   return t.rule(y, [x, w, b, y](Tape<S>& t) {
-    if (t.needs(x)) t.adj(x).noalias() += t.adj(y) * t.val(w).transpose();
-    if (t.needs(w)) t.adj(w).noalias() += t.val(x).transpose() * t.adj(y);
-    if (t.needs(b)) t.adj(b) += t.adj(y).colwise().sum();
+    if (t.needs(x)) t.add_adj(x, t.adj(y) * t.val(w).transpose());
+    if (t.needs(w)) t.add_adj(w, t.val(x).transpose() * t.adj(y));
+    if (t.needs(b)) t.add_adj(b, t.adj(y).colwise().sum());
   });
 }
 
@@ -46,7 +46,7 @@ Var<S> transpose(Var<S> x) {
   Shape s = shape(t, x, "transpose");
   Var<S> y = t.make("transpose", s.cols, s.rows, {x});
   t.out(y) = t.val(x).transpose();
-  return t.rule(y, [x, y](Tape<S>& t) { t.adj(x) += t.adj(y).transpose(); });
+  return t.rule(y, [x, y](Tape<S>& t) { t.add_adj(x, t.adj(y).transpose()); });
 }
 
 namespace {

@@ -30,9 +30,9 @@ Var<S> gaussian_log_prob(Var<S> x, Var<S> mean, Var<S> log_std) {
     broadcast<S>(t.val(log_std), n, m, [&](const auto& L) {
       auto g = t.adj(y).col(0).array().replicate(1, m);
       auto z = (t.val(x).array() - t.val(mean).array()) / L.exp();
-      if (t.needs(x)) t.adj(x).array() -= g * z / L.exp();
-      if (t.needs(mean)) t.adj(mean).array() += g * z / L.exp();
-      if (t.needs(log_std)) add_reduced(t.adj(log_std), g * (z.square() - S(1)));
+      if (t.needs(x)) t.add_adj(x, (-g * z / L.exp()).matrix());
+      if (t.needs(mean)) t.add_adj(mean, (g * z / L.exp()).matrix());
+      if (t.needs(log_std)) add_reduced(t, log_std, g * (z.square() - S(1)));
     });
   });
 }
@@ -60,8 +60,8 @@ Var<S> mse(Var<S> a, Var<S> b) {
     const S g = S(2) * inv * t.adj(y)(0, 0);
     broadcast<S>(t.val(a), s.rows, s.cols, [&](const auto& A) {
       broadcast<S>(t.val(b), s.rows, s.cols, [&](const auto& B) {
-        if (t.needs(a)) add_reduced(t.adj(a), g * (A - B));
-        if (t.needs(b)) add_reduced(t.adj(b), -g * (A - B));
+        if (t.needs(a)) add_reduced(t, a, g * (A - B));
+        if (t.needs(b)) add_reduced(t, b, -g * (A - B));
       });
     });
   });

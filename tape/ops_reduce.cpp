@@ -13,7 +13,7 @@ Var<S> sum(Var<S> x) {
   shape(t, x, "sum");
   Var<S> y = t.make("sum", 1, 1, {x});
   t.out(y)(0, 0) = t.val(x).sum();
-  return t.rule(y, [x, y](Tape<S>& t) { t.adj(x).array() += t.adj(y)(0, 0); });
+  return t.rule(y, [x, y](Tape<S>& t) { t.add_adj(x, Matrix<S>::Constant(t.val(x).rows(), t.val(x).cols(), t.adj(y)(0, 0))); });
 }
 
 template <class S>
@@ -23,11 +23,11 @@ Var<S> sum(Var<S> x, Dim d) {
   if (d == Dim::Rows) {
     Var<S> y = t.make("sum_rows", 1, s.cols, {x});
     t.out(y) = t.val(x).colwise().sum();
-    return t.rule(y, [x, y](Tape<S>& t) { t.adj(x).rowwise() += t.adj(y).row(0); });
+    return t.rule(y, [x, y](Tape<S>& t) { t.add_adj(x, t.adj(y).row(0).replicate(t.val(x).rows(), 1)); });
   }
   Var<S> y = t.make("sum_cols", s.rows, 1, {x});
   t.out(y) = t.val(x).rowwise().sum();
-  return t.rule(y, [x, y](Tape<S>& t) { t.adj(x).colwise() += t.adj(y).col(0); });
+  return t.rule(y, [x, y](Tape<S>& t) { t.add_adj(x, t.adj(y).col(0).replicate(1, t.val(x).cols())); });
 }
 
 template <class S>
@@ -37,7 +37,9 @@ Var<S> mean(Var<S> x) {
   Var<S> y = t.make("mean", 1, 1, {x});
   t.out(y)(0, 0) = t.val(x).mean();
   S inv = S(1) / static_cast<S>(s.rows * s.cols);
-  return t.rule(y, [x, y, inv](Tape<S>& t) { t.adj(x).array() += inv * t.adj(y)(0, 0); });
+  return t.rule(y, [x, y, inv](Tape<S>& t) {
+    t.add_adj(x, Matrix<S>::Constant(t.val(x).rows(), t.val(x).cols(), inv * t.adj(y)(0, 0)));
+  });
 }
 
 template <class S>
@@ -48,12 +50,16 @@ Var<S> mean(Var<S> x, Dim d) {
     Var<S> y = t.make("mean_rows", 1, s.cols, {x});
     t.out(y) = t.val(x).colwise().mean();
     S inv = S(1) / static_cast<S>(s.rows);
-    return t.rule(y, [x, y, inv](Tape<S>& t) { t.adj(x).rowwise() += inv * t.adj(y).row(0); });
+    return t.rule(y, [x, y, inv](Tape<S>& t) {
+      t.add_adj(x, inv * t.adj(y).row(0).replicate(t.val(x).rows(), 1));
+    });
   }
   Var<S> y = t.make("mean_cols", s.rows, 1, {x});
   t.out(y) = t.val(x).rowwise().mean();
   S inv = S(1) / static_cast<S>(s.cols);
-  return t.rule(y, [x, y, inv](Tape<S>& t) { t.adj(x).colwise() += inv * t.adj(y).col(0); });
+  return t.rule(y, [x, y, inv](Tape<S>& t) {
+    t.add_adj(x, inv * t.adj(y).col(0).replicate(1, t.val(x).cols()));
+  });
 }
 
 template <class S>

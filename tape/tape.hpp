@@ -211,6 +211,10 @@ class Tape {
   }
   /// Adjoint of a node, zeroed on first use in a backward pass.
   MatMap<S> adj(Var<S> x);
+  /// Adds the matrix expression e to x's adjoint; the first contribution of a backward pass is assigned instead, which
+  /// spares the zeroing pass adj() makes (most adjoints have one contribution).
+  template <class E>
+  void add_adj(Var<S> x, const Eigen::MatrixBase<E>& e);
   /// Whether an adjoint must be computed for x.
   bool needs(Var<S> x) const { return nodes_[x.id_].needs_grad; }
   /// Registers the backward rule of y (only if y needs a gradient) and finishes it; returns y.
@@ -302,6 +306,20 @@ Var<S> Tape<S>::done(Var<S> y) {
     if (!ConstMatMap<S>(n.value, n.rows, n.cols).allFinite()) anomaly_forward(y.id_);
   }
   return y;
+}
+
+template <class S>
+template <class E>
+void Tape<S>::add_adj(Var<S> x, const Eigen::MatrixBase<E>& e) {
+  Node<S>& n = nodes_[x.id_];
+  if (!n.grad) n.grad = scratch(n.rows * n.cols);
+  MatMap<S> g = map(n.grad, x.id_);
+  if (n.grad_live) {
+    g.noalias() += e;
+  } else {
+    g.noalias() = e;
+    n.grad_live = true;
+  }
 }
 
 extern template class Tape<float>;
