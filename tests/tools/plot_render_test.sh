@@ -52,6 +52,9 @@ train koopman 1 koopman-s1
   fail "plot of three runs failed: $(cat "$tmp/plot.out")"
 is_png "$tmp/curves.png" 800 500 || fail "plot did not write an 800x500 PNG"
 grep -q "3 runs in 2 curves" "$tmp/plot.out" || fail "two seeds of mlp were not grouped: $(cat "$tmp/plot.out")"
+"$koop" plot "$tmp/mlp-s1" "$tmp/mlp-s2" "$tmp/koopman-s1" --each -o "$tmp/each.png" >"$tmp/plot.out" 2>&1 ||
+  fail "plot --each failed: $(cat "$tmp/plot.out")"
+grep -q "3 runs in 3 curves" "$tmp/plot.out" || fail "plot --each grouped the seeds: $(cat "$tmp/plot.out")"
 "$koop" plot "$tmp/mlp-s1" "$tmp/koopman-s1" -o "$tmp/curves.svg" --x time --smooth 3 --size 640x400 \
   >"$tmp/plot.out" 2>&1 || fail "SVG plot failed: $(cat "$tmp/plot.out")"
 is_svg "$tmp/curves.svg" || fail "plot did not write an SVG"

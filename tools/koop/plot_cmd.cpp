@@ -1,6 +1,6 @@
 // `koop plot RUN_DIR...`: learning curves of one or many training runs in one PNG or SVG figure. Runs that differ
-// only in their seed become one mean line with a shaded band; each run or group gets its own colour and a legend
-// entry named after its policy kind (and env, when the figure mixes envs).
+// only in their seed become one mean line with a shaded band (unless --each); each run or group gets its own colour
+// and a legend entry named after its policy kind (and env, when the figure mixes envs).
 
 #include <algorithm>
 #include <filesystem>
@@ -30,7 +30,7 @@ namespace {
 struct PlotArgs {
   std::vector<std::string> runs;
   std::string out, metric = "return_mean", x = "steps", band = "minmax", title, size = "800x500";
-  bool title_given = false;
+  bool title_given = false, each = false;
   int smooth = 1;
 };
 
@@ -201,7 +201,7 @@ int plot(const PlotArgs& a) {
   std::vector<Group> groups;
   std::map<std::string, std::size_t> group_of;
   for (const RunCurve& r : runs) {
-    const auto [it, fresh] = group_of.emplace(setting_key(r), groups.size());
+    const auto [it, fresh] = group_of.emplace(a.each ? r.dir : setting_key(r), groups.size());
     if (fresh) groups.emplace_back();
     groups[it->second].runs.push_back(&r);
   }
@@ -283,6 +283,7 @@ void add_plot(CLI::App& app, Runner& run) {
       ->check(CLI::PositiveNumber);
   sub->add_option("--band", a->band, "spread over seeds: minmax, std or none (default minmax)")
       ->check(CLI::IsMember({"minmax", "std", "none"}));
+  sub->add_flag("--each", a->each, "one curve per run, also for seeds of one setting (no mean, no band)");
   sub->add_option("--title", a->title, "title (default: the env, when all runs share one)");
   sub->add_option("--size", a->size, "picture size WIDTHxHEIGHT in pixels (default 800x500)");
   sub->callback([a, sub, &run] {
