@@ -5,5 +5,9 @@ set_tests_properties(cli_tests PROPERTIES LABELS tools)
 # koop plot and koop render end to end: pictures and videos from tiny runs, and their one-line errors.
 add_test(NAME plot_render_tests COMMAND ${CMAKE_CURRENT_SOURCE_DIR}/plot_render_test.sh $<TARGET_FILE:koop>)
 set_tests_properties(plot_render_tests PROPERTIES LABELS tools)
+if(KOOP_SANITIZE)
+  set_tests_properties(plot_render_tests PROPERTIES
+    ENVIRONMENT "LSAN_OPTIONS=suppressions=${CMAKE_CURRENT_SOURCE_DIR}/lsan.supp:print_suppressions=0")
+endif()
 
 koop_test(draw_tests LABEL tools SOURCES draw_test.cpp LIBS koop_draw)
