@@ -1,13 +1,12 @@
 #include "nn/archive.hpp"
 
-#include <unistd.h>
-
 #include <cstring>
-#include <filesystem>
 #include <fstream>
 #include <sstream>
 
 #include <fmt/format.h>
+
+#include "nn/atomic_write.hpp"
 
 namespace koop::nn {
 
@@ -199,25 +198,7 @@ Archive Archive::from_bytes(const std::string& bytes, const std::string& source)
   return a;
 }
 
-void Archive::save(const std::string& path) const {
-  const std::string bytes = to_bytes();
-  const std::string tmp = fmt::format("{}.tmp.{}", path, static_cast<long>(::getpid()));
-  {
-    std::ofstream f(tmp, std::ios::binary | std::ios::trunc);
-    if (!f) throw Error(fmt::format("cannot write {}", path));
-    f.write(bytes.data(), static_cast<std::streamsize>(bytes.size()));
-    if (!f.flush()) {
-      std::filesystem::remove(tmp);
-      throw Error(fmt::format("cannot write {} (disk full?)", path));
-    }
-  }
-  std::error_code ec;
-  std::filesystem::rename(tmp, path, ec);
-  if (ec) {
-    std::filesystem::remove(tmp, ec);
-    throw Error(fmt::format("cannot write {}: {}", path, ec.message()));
-  }
-}
+void Archive::save(const std::string& path) const { write_file_atomically(path, to_bytes()); }
 
 Archive Archive::load(const std::string& path) {
   std::ifstream f(path, std::ios::binary);

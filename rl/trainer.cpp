@@ -8,6 +8,7 @@
 
 #include <fmt/format.h>
 
+#include "nn/atomic_write.hpp"
 #include "rl/run.hpp"
 
 namespace koop::rl {
@@ -66,19 +67,7 @@ void truncate_metrics(const fs::path& path, int rows) {
   std::string line, kept;
   for (int i = 0; i <= rows && std::getline(in, line); ++i) kept += line + "\n";
   in.close();
-  const fs::path tmp = path.string() + ".tmp";
-  std::ofstream(tmp) << kept;
-  fs::rename(tmp, path);
-}
-
-void write_text_atomically(const fs::path& path, const std::string& text) {
-  const fs::path tmp = path.string() + ".tmp";
-  {
-    std::ofstream f(tmp);
-    f << text;
-    if (!f.flush()) throw Error(fmt::format("cannot write {}", path.string()));
-  }
-  fs::rename(tmp, path);
+  nn::write_file_atomically(path.string(), kept);
 }
 
 /// Checks the run directory before anything is written: an existing run needs --resume or --force.
@@ -143,8 +132,8 @@ TrainSummary train(const TrainConfig& config, const TrainerOptions& options, con
     for (const char* stale : {"metrics.csv", "summary.json"}) fs::remove(dir / stale);
     fs::remove(best);
     fs::remove(latest);
-    write_text_atomically(dir / "config.toml", to_toml(config));
-    write_text_atomically(metrics, [] {
+    nn::write_file_atomically((dir / "config.toml").string(), to_toml(config));
+    nn::write_file_atomically(metrics.string(), [] {
       std::string h;
       for (std::size_t i = 0; i < kColumns.size(); ++i) {
         if (i) h += ',';
@@ -217,7 +206,7 @@ TrainSummary train(const TrainConfig& config, const TrainerOptions& options, con
     summary.eval = evaluate(*eval_env, *run->policy, ppo.obs_normalizer(), config.eval_episodes, true,
                             config.seed + 1000003);
   }
-  write_text_atomically(dir / "summary.json", summary_json(summary));
+  nn::write_file_atomically((dir / "summary.json").string(), summary_json(summary));
   return summary;
 }
 

@@ -3,23 +3,8 @@
 # Usage: cli_test.sh PATH/TO/koop
 set -u
 koop=$1
-tmp=$(mktemp -d)
-trap 'rm -rf "$tmp"' EXIT
-failures=0
-
-fail() { echo "FAIL: $*"; failures=$((failures + 1)); }
-
-# expect_error STATUS DESCRIPTION -- ARGS...: exits with STATUS and prints exactly one line on stderr.
-expect_error() {
-  local status=$1 what=$2
-  shift 3
-  "$koop" "$@" >"$tmp/out" 2>"$tmp/err"
-  local got=$?
-  [ "$got" -eq "$status" ] || fail "$what: exit $got, expected $status"
-  local lines
-  lines=$(wc -l <"$tmp/err")
-  [ "$lines" -eq 1 ] || fail "$what: $lines lines on stderr, expected 1: $(cat "$tmp/err")"
-}
+# shellcheck source=lib.sh
+source "$(dirname "$0")/lib.sh"
 
 expect_error 2 "unknown subcommand" -- frobnicate
 expect_error 2 "unknown flag" -- gradcheck --frobnicate
@@ -99,8 +84,4 @@ head -c 100 "$run/checkpoints/latest.koop" >"$tmp/truncated.koop"
 expect_error 2 "eval of a truncated checkpoint" -- eval --checkpoint "$tmp/truncated.koop"
 expect_error 2 "eval without --checkpoint" -- eval --episodes 3
 
-if [ "$failures" -ne 0 ]; then
-  echo "$failures CLI check(s) failed"
-  exit 1
-fi
-echo "all CLI checks passed"
+finish "CLI"

@@ -4,23 +4,8 @@
 # Usage: plot_render_test.sh PATH/TO/koop
 set -u
 koop=$(realpath "$1")
-tmp=$(mktemp -d)
-trap 'rm -rf "$tmp"' EXIT
-failures=0
-
-fail() { echo "FAIL: $*"; failures=$((failures + 1)); }
-
-# expect_error STATUS DESCRIPTION -- ARGS...: exits with STATUS and prints exactly one line on stderr.
-expect_error() {
-  local status=$1 what=$2
-  shift 3
-  "$koop" "$@" >"$tmp/out" 2>"$tmp/err"
-  local got=$?
-  [ "$got" -eq "$status" ] || fail "$what: exit $got, expected $status"
-  local lines
-  lines=$(wc -l <"$tmp/err")
-  [ "$lines" -eq 1 ] || fail "$what: $lines lines on stderr, expected 1: $(cat "$tmp/err")"
-}
+# shellcheck source=lib.sh
+source "$(dirname "$0")/lib.sh"
 
 # is_png FILE WIDTH HEIGHT / is_svg FILE / is_gif FILE / is_mp4 FILE: the file's header says what it is.
 is_png() {
@@ -137,8 +122,4 @@ PATH=/nonexistent "$koop" render --env Pendulum --max-steps 5 -o "$tmp/x.gif" >"
 [ -e "$tmp/x.gif" ] && fail "a failed render wrote x.gif"
 no_temp_files "render"
 
-if [ "$failures" -ne 0 ]; then
-  echo "$failures plot/render check(s) failed"
-  exit 1
-fi
-echo "all plot and render checks passed"
+finish "plot/render"

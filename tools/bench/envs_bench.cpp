@@ -151,12 +151,7 @@ double rate(double steps, double seconds) { return seconds > 0 ? steps / seconds
 }  // namespace
 
 int run_envs(const SuiteOptions& o) {
-  std::regex filter;
-  try {
-    filter = std::regex(o.filter.empty() ? ".*" : o.filter);
-  } catch (const std::regex_error&) {
-    throw Error("bench envs: --filter '" + o.filter + "' is not a valid regular expression");
-  }
+  const std::regex filter = case_filter(o, "envs");
   // Totals live in a map whose nodes never move, so the registered cases can keep references to them.
   std::map<std::string, std::pair<PairTotals, PairTotals>> totals;
   for (const std::string& n : envs::env_names()) {

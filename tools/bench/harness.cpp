@@ -4,12 +4,11 @@
 
 #include <cmath>
 #include <cstdio>
-#include <filesystem>
-#include <fstream>
 #include <mutex>
 
 #include <fmt/format.h>
 
+#include "nn/atomic_write.hpp"
 #include "tape/error.hpp"
 
 namespace koop::bench {
@@ -77,27 +76,23 @@ JsonField str(std::string key, const std::string& v) {
   return {std::move(key), out + "\""};
 }
 
+std::regex case_filter(const SuiteOptions& o, const std::string& suite) {
+  try {
+    return std::regex(o.filter.empty() ? ".*" : o.filter);
+  } catch (const std::regex_error&) {
+    throw Error(fmt::format("bench {}: --filter '{}' is not a valid regular expression", suite, o.filter));
+  }
+}
+
 void write_json(const std::string& path, const std::vector<std::vector<JsonField>>& records) {
-  const std::string tmp = path + ".tmp";
-  {
-    std::ofstream f(tmp);
-    if (!f) throw Error(fmt::format("cannot write {}", path));
-    f << "[\n";
-    for (std::size_t i = 0; i < records.size(); ++i) {
-      f << "  {";
-      for (std::size_t k = 0; k < records[i].size(); ++k)
-        f << (k ? ", " : "") << '"' << records[i][k].key << "\": " << records[i][k].text;
-      f << (i + 1 < records.size() ? "},\n" : "}\n");
-    }
-    f << "]\n";
-    if (!f.flush()) throw Error(fmt::format("cannot write {}", path));
+  std::string out = "[\n";
+  for (std::size_t i = 0; i < records.size(); ++i) {
+    out += "  {";
+    for (std::size_t k = 0; k < records[i].size(); ++k)
+      out += fmt::format("{}\"{}\": {}", k ? ", " : "", records[i][k].key, records[i][k].text);
+    out += i + 1 < records.size() ? "},\n" : "}\n";
   }
-  std::error_code ec;
-  std::filesystem::rename(tmp, path, ec);
-  if (ec) {
-    std::filesystem::remove(tmp, ec);
-    throw Error(fmt::format("cannot write {}: rename failed", path));
-  }
+  nn::write_file_atomically(path, out + "]\n");
 }
 
 }  // namespace koop::bench

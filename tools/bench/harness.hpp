@@ -4,6 +4,7 @@
 
 #include <functional>
 #include <map>
+#include <regex>
 #include <string>
 #include <vector>
 
@@ -23,6 +24,9 @@ struct Measurement {
   double iterations = 0;
   std::map<std::string, double> counters;  ///< user counters (rates are already per second)
 };
+
+/// The suite's --filter as a regex (all cases when empty); throws koop::Error naming the suite if it is malformed.
+std::regex case_filter(const SuiteOptions& o, const std::string& suite);
 
 /// Runs the registered benchmarks whose names match `regex` and returns name -> measurement.
 std::map<std::string, Measurement> run_registered(const std::string& regex, double min_time);

@@ -227,15 +227,10 @@ class TorchServer {
 
 int run_koopman(const SuiteOptions& o) {
   const std::vector<Case> cases = register_all();
+  const std::regex filter = case_filter(o, "koopman");
   std::vector<const Case*> selected;
-  try {
-    const std::regex re(o.filter);
-    for (const Case& c : cases)
-      if (std::regex_search(c.name, re)) selected.push_back(&c);
-  } catch (const std::regex_error&) {
-    std::cerr << "koop bench koopman: --filter '" << o.filter << "' is not a valid regular expression\n";
-    return 2;
-  }
+  for (const Case& c : cases)
+    if (std::regex_search(c.name, filter)) selected.push_back(&c);
   if (selected.empty()) {
     std::cerr << "koop bench koopman: no case matches '" << o.filter << "'\n";
     return 2;
