@@ -34,6 +34,7 @@ EnvSpec walker_spec(const BipedalWalkerDef& d) {
   s.act_low = constant_bounds(4, -1);
   s.act_high = constant_bounds(4, 1);
   s.max_episode_steps = d.max_episode_steps > 0 ? d.max_episode_steps : (d.hardcore ? 2000 : 1600);
+  s.dt = 1 / kFps;
   return s;
 }
 

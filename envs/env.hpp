@@ -29,6 +29,7 @@ struct EnvSpec {
   Eigen::VectorXd obs_low, obs_high;  ///< declared observation bounds (may be infinite)
   Eigen::VectorXd act_low, act_high;  ///< actions are clipped into these inside step()
   int max_episode_steps = 0;          ///< the time limit; reaching it sets truncated
+  double dt = 0;                      ///< simulated seconds per step (real-time playback, controllers)
 };
 
 /// The outcome of one step, without the observation.

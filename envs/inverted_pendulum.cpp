@@ -43,6 +43,7 @@ EnvSpec cart_pole_spec(const InvertedPendulumDef& d) {
   s.act_low = constant_bounds(1, -1);
   s.act_high = constant_bounds(1, 1);
   s.max_episode_steps = d.max_episode_steps;
+  s.dt = kDt;
   return s;
 }
 

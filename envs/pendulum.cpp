@@ -18,6 +18,7 @@ EnvSpec pendulum_spec(const PendulumDef& d) {
   s.act_low = constant_bounds(1, -d.max_torque);
   s.act_high = constant_bounds(1, d.max_torque);
   s.max_episode_steps = d.max_episode_steps;
+  s.dt = d.dt;
   return s;
 }
 

@@ -4,26 +4,32 @@
 
 namespace koop::rl {
 
+PolicyActor::PolicyActor(ActorCritic<float>& policy, const ObsNormalizer& norm, Index obs_dim, Index act_dim)
+    : policy_(policy), norm_(norm), raw_(1, obs_dim), normed_(1, obs_dim), mean_(1, act_dim),
+      std_dev_(policy.std_dev()) {}
+
+void PolicyActor::act(const Eigen::VectorXd& obs, bool deterministic, Rng& rng, Eigen::VectorXd& action) {
+  raw_.row(0) = obs.transpose();
+  norm_.normalize(raw_, normed_);
+  policy_.mean_batch(normed_, mean_);
+  for (Index j = 0; j < mean_.cols(); ++j)
+    action(j) = mean_(0, j) + (deterministic ? 0.0 : static_cast<double>(std_dev_(0, j)) * rng.normal());
+}
+
 EvalResult evaluate(envs::Env& env, ActorCritic<float>& policy, const ObsNormalizer& norm, int episodes,
                     bool deterministic, std::uint64_t seed) {
   const Index n = env.spec().obs_dim, m = env.spec().act_dim;
   Rng rng(seed);
   EvalResult r;
-  Eigen::MatrixXd raw(1, n);
-  Eigen::MatrixXf obs(1, n), mean(1, m);
-  Eigen::VectorXd obs_vec(n), action(m);
-  const Matrix<float> std_dev = policy.std_dev();
+  PolicyActor actor(policy, norm, n, m);
+  Eigen::VectorXd obs(n), action(m);
   for (int e = 0; e < episodes; ++e) {
-    env.reset_into(rng.next(), obs_vec);
+    env.reset_into(rng.next(), obs);
     double total = 0;
     int length = 0;
     for (;;) {
-      raw.row(0) = obs_vec.transpose();
-      norm.normalize(raw, obs);
-      policy.mean_batch(obs, mean);
-      for (Index j = 0; j < m; ++j)
-        action(j) = mean(0, j) + (deterministic ? 0.0 : static_cast<double>(std_dev(0, j)) * rng.normal());
-      const envs::StepInfo info = env.step_into(action, obs_vec);
+      actor.act(obs, deterministic, rng, action);
+      const envs::StepInfo info = env.step_into(action, obs);
       total += info.reward;
       ++length;
       if (info.done()) break;

@@ -10,6 +10,23 @@
 
 namespace koop::rl {
 
+/// A trained policy acting on raw observations one at a time, as koop eval and koop render run it: the
+/// observation normalised with the frozen statistics, the mean action, plus Gaussian noise of the policy's std
+/// unless deterministic. Its buffers are made once, so act() allocates nothing.
+class PolicyActor {
+ public:
+  PolicyActor(ActorCritic<float>& policy, const ObsNormalizer& norm, Index obs_dim, Index act_dim);
+  /// Writes the action for `obs` into `action` (size act_dim); draws act_dim normals from rng unless deterministic.
+  void act(const Eigen::VectorXd& obs, bool deterministic, Rng& rng, Eigen::VectorXd& action);
+
+ private:
+  ActorCritic<float>& policy_;
+  const ObsNormalizer& norm_;
+  Eigen::MatrixXd raw_;
+  Eigen::MatrixXf normed_, mean_;
+  Matrix<float> std_dev_;
+};
+
 struct EvalResult {
   std::vector<double> returns, lengths;
   double mean_return = 0, std_return = 0, mean_length = 0;

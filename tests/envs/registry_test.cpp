@@ -33,19 +33,21 @@ TEST_CASE("every registered name makes an env with that spec name") {
   }
 }
 
-TEST_CASE("sizes and time limits") {
+TEST_CASE("sizes, time limits and time steps") {
   struct Expect {
     const char* name;
     int obs, act, limit;
+    double dt;
   };
-  for (const Expect& x : {Expect{"Pendulum", 3, 1, 200}, Expect{"InvertedPendulum", 5, 1, 1000},
-                          Expect{"InvertedPendulumSwingup", 5, 1, 1000}, Expect{"BipedalWalker", 24, 4, 1600},
-                          Expect{"BipedalWalkerHardcore", 24, 4, 2000}}) {
+  for (const Expect& x : {Expect{"Pendulum", 3, 1, 200, 0.05}, Expect{"InvertedPendulum", 5, 1, 1000, 0.0165},
+                          Expect{"InvertedPendulumSwingup", 5, 1, 1000, 0.0165},
+                          Expect{"BipedalWalker", 24, 4, 1600, 0.02}, Expect{"BipedalWalkerHardcore", 24, 4, 2000, 0.02}}) {
     CAPTURE(x.name);
     const EnvSpec s = make_env(x.name)->spec();
     CHECK(s.obs_dim == x.obs);
     CHECK(s.act_dim == x.act);
     CHECK(s.max_episode_steps == x.limit);
+    CHECK(s.dt == doctest::Approx(x.dt));
   }
 }
 

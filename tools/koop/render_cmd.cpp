@@ -7,13 +7,13 @@
 #include <cmath>
 #include <csignal>
 #include <iostream>
-#include <map>
 #include <memory>
 #include <optional>
 
 #include <fmt/format.h>
 
 #include "envs/registry.hpp"
+#include "rl/evaluate.hpp"
 #include "rl/run.hpp"
 #include "tape/error.hpp"
 #include "tape/rng.hpp"
@@ -23,7 +23,6 @@
 #include "tools/draw/video.hpp"
 #include "tools/koop/commands.hpp"
 #include "tools/koop/format.hpp"
-
 
 namespace koop::cli {
 
@@ -41,22 +40,10 @@ std::atomic<bool> g_interrupted{false};
 
 extern "C" void on_render_sigint(int) { g_interrupted = true; }
 
-/// Steps per second of simulated time, so that a video plays in real time by default (the envs' time steps).
-double real_time_fps(const std::string& env) {
-  static const std::map<std::string, double> rates = {
-      {"Pendulum", 20},                        // dt 0.05 s
-      {"InvertedPendulum", 1 / 0.0165},        // one Bullet step of 0.0165 s per action
-      {"InvertedPendulumSwingup", 1 / 0.0165},
-      {"BipedalWalker", 50},                   // Box2D at 50 frames per second
-      {"BipedalWalkerHardcore", 50},
-  };
-  const auto it = rates.find(env);
-  return it == rates.end() ? 30 : it->second;
-}
-
 /// Where the actions come from.
 struct Actor {
   std::optional<rl::LoadedPolicy> policy;
+  std::optional<rl::PolicyActor> stepper;  ///< runs `policy` as koop eval does
   std::string mode;  ///< "policy", "random" or "zero"
   bool sample = false;
 
@@ -93,35 +80,28 @@ Setup prepare(const RenderArgs& a) {
     if (got.obs_dim != want.obs_dim || got.act_dim != want.act_dim)
       throw Error(fmt::format("the policy in {} is for {} ({} observations, {} actions); {} has {} and {}",
                               a.checkpoint, c.env, want.obs_dim, want.act_dim, got.name, got.obs_dim, got.act_dim));
+    s.actor.stepper.emplace(*s.actor.policy->policy, *s.actor.policy->obs_norm, want.obs_dim, want.act_dim);
     s.actor.mode = "policy";
     s.actor.sample = a.sample;
   }
   if (a.max_steps > 0 && a.max_steps < s.env->spec().max_episode_steps) s.env->set_max_episode_steps(a.max_steps);
-  s.fps = a.fps > 0 ? a.fps : real_time_fps(s.env->spec().name) / a.every;
+  // Real time by default: one frame per `every` steps of dt simulated seconds.
+  s.fps = a.fps > 0 ? a.fps : 1 / (s.env->spec().dt * a.every);
   return s;
 }
 
 /// Chooses the action for the current observation.
 void choose_action(Actor& actor, const envs::EnvSpec& spec, const Eigen::VectorXd& obs, Rng& rng,
                    Eigen::VectorXd& action) {
-  const Eigen::Index m = spec.act_dim;
-  if (!actor.policy) {
-    for (Eigen::Index j = 0; j < m; ++j) {
-      const double lo = spec.act_low(j), hi = spec.act_high(j);
-      const bool bounded = std::isfinite(lo) && std::isfinite(hi);
-      action(j) = actor.mode == "zero" ? 0.0 : bounded ? rng.uniform(lo, hi) : rng.normal();
-    }
+  if (actor.stepper) {
+    actor.stepper->act(obs, !actor.sample, rng, action);
     return;
   }
-  // As koop eval runs a policy: normalised observation, mean action, optionally plus Gaussian noise.
-  rl::LoadedPolicy& p = *actor.policy;
-  Eigen::MatrixXd raw = obs.transpose();
-  Eigen::MatrixXf normed(1, obs.size()), mean(1, m);
-  p.obs_norm->normalize(raw, normed);
-  p.policy->mean_batch(normed, mean);
-  const Matrix<float> std_dev = p.policy->std_dev();
-  for (Eigen::Index j = 0; j < m; ++j)
-    action(j) = mean(0, j) + (actor.sample ? static_cast<double>(std_dev(0, j)) * rng.normal() : 0.0);
+  for (Eigen::Index j = 0; j < spec.act_dim; ++j) {
+    const double lo = spec.act_low(j), hi = spec.act_high(j);
+    const bool bounded = std::isfinite(lo) && std::isfinite(hi);
+    action(j) = actor.mode == "zero" ? 0.0 : bounded ? rng.uniform(lo, hi) : rng.normal();
+  }
 }
 
 /// The action as the env applies it: clipped into its bounds, as step() clips it.
