@@ -1,6 +1,10 @@
 #include "koopman/koopman_lqr.hpp"
 
+#include <algorithm>
 #include <cmath>
+#include <limits>
+
+#include <Eigen/Eigenvalues>
 
 #include <fmt/format.h>
 
@@ -28,7 +32,8 @@ void validate(const std::string& name, const Def& d) {
 }  // namespace
 
 template <class S>
-KoopmanLqr<S>::KoopmanLqr(const std::string& name, const Def& def, Rng& rng) : def_(def), name_(name) {
+KoopmanLqr<S>::KoopmanLqr(const std::string& name, const Def& def, Rng& rng)
+    : def_(def), name_(name), guard_(def.guard) {
   validate(name, def);
   const Index n = def.state_dim, m = def.action_dim, k = def.latent_dim;
   phi = nn::Mlp<S>(name + ".phi", nn::Mlp<S>::Def::layers(n, def.phi_hidden, k, def.activation), rng);
@@ -141,6 +146,7 @@ KoopmanForward<S> KoopmanLqr<S>::lqr(Tape<S>& t, Var<S> phi_x, Var<S> av, Var<S>
   f.phi = phi_x;
   f.a = av;
   f.b = bv;
+  solver.guard() = guard_;  // one guard for the training tape and the cached act() path
   f.lqr = solver(av, bv, q, r_matrix(t), q_goal(t, q), def_.horizon);
   f.u = sub(transpose(f.lqr.k0), matmul(phi_x, transpose(f.lqr.K0)));
   return f;
@@ -179,15 +185,18 @@ void check_batch(const std::string& name, const Transitions<S>& b, Index n, Inde
                             b.x.cols(), b.u.rows(), b.u.cols(), b.x_next.rows(), b.x_next.cols(), n, m));
 }
 
-/// mean over rows of the squared row norm of d.
+/// The mean of d's squared elements over every row and column (the paper's MSE), or over the rows whose
+/// `mask` entry is 1 when a mask is given.
 template <class S>
-Var<S> mean_sq_norm(Var<S> d) {
-  return scale(sum(square(d)), S(1) / static_cast<S>(d.rows()));
+Var<S> element_mse(Var<S> d, Var<S> mask = {}) {
+  if (!mask.valid()) return mean(square(d));
+  const S rows = std::max(S(1), mask.value().sum());
+  return scale(sum(mul(square(d), mask)), S(1) / (rows * static_cast<S>(d.cols())));
 }
 }  // namespace
 
 template <class S>
-Var<S> KoopmanLqr<S>::fit_loss(Tape<S>& t, const Transitions<S>& batch, const KoopmanForward<S>* f) {
+Var<S> KoopmanLqr<S>::fit_loss(Tape<S>& t, const Transitions<S>& batch, const KoopmanForward<S>* f, Var<S> mask) {
   check_batch(name_, batch, def_.state_dim, def_.action_dim);
   Var<S> av, bv;
   if (f) {
@@ -202,18 +211,22 @@ Var<S> KoopmanLqr<S>::fit_loss(Tape<S>& t, const Transitions<S>& batch, const Ko
   }
   Var<S> z = f && f->x.is(batch.x) ? f->phi : encode(t, batch.x);
   Var<S> pred = add(matmul(z, transpose(av)), matmul(batch.u, transpose(bv)));
-  return mean_sq_norm(sub(encode(t, batch.x_next), pred));
+  if (mask.valid() && (mask.rows() != batch.x.rows() || mask.cols() != 1))
+    throw Error(fmt::format("{}: the fit mask is {}x{}, the batch has {} rows", name_, mask.rows(), mask.cols(),
+                            batch.x.rows()));
+  return element_mse(sub(encode(t, batch.x_next), pred), mask);
 }
 
 template <class S>
 Var<S> KoopmanLqr<S>::recons_loss(Tape<S>& t, Var<S> x, const KoopmanForward<S>* f) {
   Var<S> z = f && f->x.is(x) ? f->phi : encode(t, x);
-  return mean_sq_norm(sub(decode(t, z), x));
+  return element_mse(sub(decode(t, z), x));
 }
 
 template <class S>
 Var<S> KoopmanLqr<S>::matrix_norm_loss(Tape<S>& t) {
-  return add(sqrt(sum(square(t.param(a)))), sqrt(sum(square(t.param(b)))));
+  const S eps = static_cast<S>(1e-12);
+  return add(sqrt(shift(sum(square(t.param(a))), eps)), sqrt(shift(sum(square(t.param(b))), eps)));
 }
 
 template <class S>
@@ -230,7 +243,7 @@ Var<S> KoopmanLqr<S>::multi_step_fit_loss(Tape<S>& t, const std::vector<Var<S>>&
     if (us[h].cols() != def_.action_dim || us[h].rows() != xs[0].rows())
       throw Error(fmt::format("{}: action batch {} is {}x{}", name_, h, us[h].rows(), us[h].cols()));
     z = add(matmul(z, at), matmul(us[h], bt));
-    Var<S> term = mean_sq_norm(sub(encode(t, xs[h + 1]), z));
+    Var<S> term = element_mse(sub(encode(t, xs[h + 1]), z));
     total = h == 0 ? term : add(total, term);
   }
   return scale(total, S(1) / static_cast<S>(us.size()));
@@ -263,7 +276,7 @@ bool KoopmanLqr<S>::cache_fresh() const {
     fresh = fresh && i < cache_versions_.size() && cache_versions_[i] == p.version;
     ++i;
   });
-  return fresh && i + 1 == cache_versions_.size() && cache_versions_[i] == ls_version_;
+  return fresh && i + 1 == cache_versions_.size() && cache_versions_[i] == ls_version_ && cache_guard_ == guard_;
 }
 
 template <class S>
@@ -276,9 +289,23 @@ void KoopmanLqr<S>::refresh() {
   KoopmanForward<S> f = lqr(cache_tape_, phi_dummy, av, bv, cache_solver_);
   cache_k_ = f.lqr.K0.value();
   cache_kff_ = f.lqr.k0.value();
+  cache_s0_ = f.lqr.S0.value();
   cache_versions_.clear();
   for_each_param([&](Param<S>& p, bool) { cache_versions_.push_back(p.version); });
   cache_versions_.push_back(ls_version_);
+  cache_guard_ = guard_;
+}
+
+template <class S>
+typename KoopmanLqr<S>::Diagnostics KoopmanLqr<S>::diagnostics() {
+  if (!cache_fresh()) refresh();
+  const Matrix<double> av = (def_.least_squares ? ls_a_ : a.value).template cast<double>();
+  Diagnostics d;
+  d.spectral_radius_a = av.allFinite() ? Eigen::EigenSolver<Matrix<double>>(av, false).eigenvalues().cwiseAbs().maxCoeff()
+                                       : std::numeric_limits<double>::quiet_NaN();
+  d.s0_norm = static_cast<double>(cache_s0_.norm());
+  d.k0_norm = static_cast<double>(cache_k_.norm());
+  return d;
 }
 
 template <class S>

@@ -59,6 +59,14 @@ class KoopmanLqr {
     double b_init_std = -1;  ///< B ~ N(0, std^2); < 0 means 1/sqrt(k)
     double log_q_init = 0;   ///< initial log diag Q
     double log_r_init = 0;   ///< initial log diag R
+    GuardConfig guard;       ///< the guarded solves of the recursion, in training and in act() alike
+  };
+
+  /// What the cached recursion says about the current parameters (for logs).
+  struct Diagnostics {
+    double spectral_radius_a = 0;  ///< max |eigenvalue| of A
+    double s0_norm = 0;            ///< |S0|_F
+    double k0_norm = 0;            ///< |K0|_F
   };
 
   /// A module with parameters named `name`.phi..., `name`.A, ... drawn from rng. Throws koop::Error on a bad Def.
@@ -78,14 +86,16 @@ class KoopmanLqr {
   /// Cost-to-go J(x) = phi^T S0 phi - 2 phi^T s0 (+ const), one row per state (N x 1).
   Var<S> cost_to_go(const KoopmanForward<S>& f);
 
-  /// mean over the batch of |phi(x') - A phi(x) - B u|^2, with the dynamics of `f` (or the parameters if null);
-  /// phi(x) is taken from `f` when f was computed for batch.x.
-  Var<S> fit_loss(Tape<S>& t, const Transitions<S>& batch, const KoopmanForward<S>* f = nullptr);
-  /// mean over the batch of |decode(phi(x)) - x|^2; phi(x) is taken from `f` when f was computed for x.
+  /// The mean over every element of (phi(x') - A phi(x) - B u)^2, with the dynamics of `f` (or the parameters if
+  /// null); phi(x) is taken from `f` when f was computed for batch.x. An N x 1 constant `mask` of 1 and 0 leaves
+  /// the rows marked 0 out.
+  Var<S> fit_loss(Tape<S>& t, const Transitions<S>& batch, const KoopmanForward<S>* f = nullptr, Var<S> mask = {});
+  /// The mean over every element of (decode(phi(x)) - x)^2; phi(x) is taken from `f` when f was computed for x.
   Var<S> recons_loss(Tape<S>& t, Var<S> x, const KoopmanForward<S>* f = nullptr);
-  /// |A|_F + |B|_F.
+  /// |A|_F + |B|_F (each as sqrt(sum of squares + 1e-12): a finite gradient at 0).
   Var<S> matrix_norm_loss(Tape<S>& t);
-  /// Rolls the latent dynamics from phi(xs[0]) through us and averages |phi(xs[t]) - z_t|^2 over t and the batch.
+  /// Rolls the latent dynamics from phi(xs[0]) through us and averages (phi(xs[t]) - z_t)^2 over t and every
+  /// element.
   Var<S> multi_step_fit_loss(Tape<S>& t, const std::vector<Var<S>>& xs, const std::vector<Var<S>>& us);
   /// The regularised least-squares A (k x k) and B (k x m) for a batch, differentiable with respect to phi.
   std::pair<Var<S>, Var<S>> least_squares_ab(Tape<S>& t, const Transitions<S>& batch);
@@ -111,8 +121,10 @@ class KoopmanLqr {
   const Matrix<S>& cached_gain() const { return cache_k_; }
   const Matrix<S>& cached_feedforward() const { return cache_kff_; }
 
-  /// Guard settings of the Riccati solves.
-  GuardConfig& guard() { return train_solver_.guard(); }
+  /// Guard settings of the Riccati solves, shared by the training recursion and the cached one of act().
+  GuardConfig& guard() { return guard_; }
+  /// Spectral radius of A, |S0| and |K0| of the cached recursion (refreshed first if stale).
+  Diagnostics diagnostics();
   const Def& def() const { return def_; }
 
   nn::Mlp<S> phi;
@@ -133,10 +145,11 @@ class KoopmanLqr {
 
   Def def_;
   std::string name_;
+  GuardConfig guard_, cache_guard_;
   RiccatiSolver<S> train_solver_, cache_solver_;
   Matrix<S> ls_a_, ls_b_;  // last least-squares fit
   std::uint64_t ls_version_ = 0;
-  Matrix<S> cache_k_, cache_kff_;
+  Matrix<S> cache_k_, cache_kff_, cache_s0_;
   std::vector<std::uint64_t> cache_versions_;  // of every parameter, then the least-squares fit
   typename nn::Mlp<S>::Workspace act_ws_;
   Tape<S> cache_tape_;

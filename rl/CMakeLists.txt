@@ -1,7 +1,7 @@
 find_package(tomlplusplus REQUIRED)
 
 # The shipped configs/*.toml, compiled in.
-file(GLOB koop_configs CONFIGURE_DEPENDS ${PROJECT_SOURCE_DIR}/configs/*.toml)
+file(GLOB_RECURSE koop_configs CONFIGURE_DEPENDS ${PROJECT_SOURCE_DIR}/configs/*.toml)
 set(embedded ${CMAKE_CURRENT_BINARY_DIR}/embedded_configs.cpp)
 add_custom_command(OUTPUT ${embedded}
   COMMAND ${CMAKE_COMMAND} -DCONFIG_DIR=${PROJECT_SOURCE_DIR}/configs -DOUTPUT=${embedded}

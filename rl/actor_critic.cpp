@@ -42,6 +42,7 @@ typename koopman::KoopmanLqr<S>::Def koopman_def(const ActorCriticDef& d) {
   k.b_init_std = f.b_init_std;
   k.log_q_init = f.log_q_init;
   k.log_r_init = f.log_r_init;
+  k.guard = f.guard;
   return k;
 }
 
@@ -138,6 +139,13 @@ ParamGroups<S> ActorCritic<S>::groups() {
   critic_.collect(g.networks);
   g.networks.push_back(&log_std_);
   return g;
+}
+
+template <class S>
+nn::ParamList<S> ActorCritic<S>::critic_params() {
+  nn::ParamList<S> out;
+  critic_.collect(out);
+  return out;
 }
 
 template <class S>

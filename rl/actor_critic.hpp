@@ -71,6 +71,8 @@ class ActorCritic {
   koopman::KoopmanLqr<S>* koopman() { return koopman_ ? koopman_.get() : residual_ ? &residual_->koopman : nullptr; }
   /// Parameters grouped for the optimiser.
   ParamGroups<S> groups();
+  /// The critic's parameters (also in groups().networks).
+  nn::ParamList<S> critic_params();
   /// Every parameter, in a fixed order (for checkpoints).
   nn::ParamList<S> params();
   const ActorCriticDef& def() const { return def_; }

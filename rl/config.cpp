@@ -179,6 +179,9 @@ std::vector<Field> fields(TrainConfig& c) {
       float_field("koopman.b_init_std", k.b_init_std),
       float_field("koopman.log_q_init", k.log_q_init),
       float_field("koopman.log_r_init", k.log_r_init),
+      float_field("koopman.guard_max_condition", k.guard.max_condition),
+      float_field("koopman.guard_clip_norm", k.guard.clip_norm),
+      int_field("koopman.guard_max_tries", k.guard.max_tries, 0),
       enum_field<std::string>(
           "train.algo", c.algo,
           [](const std::string& s) {
@@ -208,6 +211,7 @@ std::vector<Field> fields(TrainConfig& c) {
       float_field("ppo.ent_coef", o.ent_coef),
       float_field("ppo.vf_coef", o.vf_coef),
       float_field("ppo.max_grad_norm", o.max_grad_norm),
+      bool_field("ppo.clip_per_group", o.clip_per_group),
       float_field("ppo.target_kl", o.target_kl),
       bool_field("ppo.normalize_obs", o.normalize_obs),
       float_field("ppo.obs_clip", o.obs_clip),

@@ -3,6 +3,7 @@
 
 #include "rl/ppo.hpp"
 
+#include <algorithm>
 #include <chrono>
 #include <cmath>
 #include <numbers>
@@ -31,6 +32,16 @@ std::vector<nn::ParamGroup<float>> optimiser_groups(ActorCritic<float>& policy, 
   return groups;
 }
 
+/// The gradient-clipping groups: actor networks (and log-std), critic, Koopman matrices, residual MLP.
+std::vector<nn::ParamList<float>> clip_groups(ActorCritic<float>& policy) {
+  ParamGroups<float> g = policy.groups();
+  const nn::ParamList<float> critic = policy.critic_params();
+  nn::ParamList<float> actor;
+  for (Param<float>* p : g.networks)
+    if (std::find(critic.begin(), critic.end(), p) == critic.end()) actor.push_back(p);
+  return {actor, critic, g.koopman, g.residual};
+}
+
 /// log N(a; mean, std) summed over action dimensions, row by row (the same formula as the tape's op).
 void gaussian_log_prob_rows(const Eigen::MatrixXf& a, const Eigen::MatrixXf& mean, const Eigen::RowVectorXf& std_dev,
                             Eigen::Ref<Eigen::VectorXf> out) {
@@ -50,6 +61,7 @@ Ppo::Ppo(envs::VecEnv& env, ActorCritic<float>& policy, const PpoConfig& config,
       config_(config),
       optimizer_(optimiser_groups(policy, config), {0.9, 0.999, config.adam_eps, false}),
       params_(policy.params()),
+      clip_groups_(clip_groups(policy)),
       obs_norm_(env.spec().obs_dim, config.obs_clip, config.normalize_obs),
       reward_scaler_(env.num_envs(), config.gamma, config.reward_clip, config.scale_reward),
       rng_(seed ^ 0x5eedc0ffee123457ull) {
@@ -69,6 +81,7 @@ Ppo::Ppo(envs::VecEnv& env, ActorCritic<float>& policy, const PpoConfig& config,
   buf_actions_.resize(batch, m);
   buf_clipped_.resize(batch, m);
   buf_logprob_.resize(batch);
+  buf_fit_mask_.resize(batch);
   for (Eigen::MatrixXd* b : {&buf_rewards_, &buf_values_, &buf_terminated_, &buf_truncated_, &buf_truncated_values_})
     b->setZero(t, e);
 }
@@ -119,10 +132,16 @@ void Ppo::rollout(IterationStats& s) {
     buf_values_.row(step) = values.col(0).cast<double>().transpose();
 
     const envs::VecStep& out = env_.step(actions.cast<double>());
+    buf_fit_mask_.segment(row, e).setOnes();
     for (const envs::EpisodeRecord& ep : out.finished) {
       s.episode_returns.push_back(ep.episode_return);
       s.episode_lengths.push_back(ep.length);
       s.physics_errors += ep.physics_error;
+      // detail: a physics error zeroes the final observation; it is no successor of x, so the fit loss skips it.
+      if (ep.physics_error) {
+        buf_fit_mask_(row + ep.env_index) = 0;
+        ++s.masked_transitions;
+      }
     }
     Eigen::VectorXd rewards = out.rewards;
     // detail: rewards divided by the running std of the discounted return, then clipped.
@@ -174,9 +193,14 @@ void Ppo::update(IterationStats& s) {
   std::iota(order.begin(), order.end(), Index{0});
   Eigen::MatrixXf mb_obs(mb_size, n), mb_next(mb_size, n), mb_act(mb_size, m), mb_clipped(mb_size, m);
   Eigen::MatrixXf mb_logprob(mb_size, 1), mb_adv(mb_size, 1), mb_ret(mb_size, 1), mb_oldv(mb_size, 1);
+  Eigen::MatrixXf mb_mask(mb_size, 1);
+  const bool any_masked = s.masked_transitions > 0;
   koopman::KoopmanLqr<float>* kp = policy_.koopman();
   const float clip = static_cast<float>(config_.clip_coef);
   const std::uint64_t guard_before = tape_.guard_stats().events();
+  const std::uint64_t non_finite_before = tape_.guard_stats().non_finite;
+  double group_norm_sums[4] = {0, 0, 0, 0};
+  int clipped = 0;
   int updates = 0;
   bool stop = false;
 
@@ -193,6 +217,7 @@ void Ppo::update(IterationStats& s) {
         mb_adv(r, 0) = buf_advantages_(k);
         mb_ret(r, 0) = buf_returns_(k);
         mb_oldv(r, 0) = buf_old_values_(k);
+        mb_mask(r, 0) = buf_fit_mask_(k);
       }
       // detail: advantages standardised per minibatch.
       if (config_.norm_adv) {
@@ -203,6 +228,7 @@ void Ppo::update(IterationStats& s) {
 
       Tape<float>& t = tape_;
       t.reset();
+      const std::uint64_t non_finite_at_start = t.guard_stats().non_finite;
       optimizer_.zero_grad();
       Var<float> obs = t.constant(mb_obs);
       typename ActorCritic<float>::ActorOut actor = policy_.actor(t, obs);
@@ -219,7 +245,7 @@ void Ppo::update(IterationStats& s) {
       if (kp) {
         koopman::Transitions<float> tr{obs, t.constant(mb_clipped), t.constant(mb_next)};
         if (config_.fit_coef != 0) {
-          fit = kp->fit_loss(t, tr, &actor.koopman);
+          fit = kp->fit_loss(t, tr, &actor.koopman, any_masked ? t.constant(mb_mask) : Var<float>{});
           loss = add(loss, scale(fit, static_cast<float>(config_.fit_coef)));
         }
         if (kp->def().decoder && config_.recons_coef != 0) {
@@ -232,14 +258,33 @@ void Ppo::update(IterationStats& s) {
         }
       }
       t.backward(loss);
-      // detail: one global gradient-norm clip over every parameter; a non-finite loss or gradient skips the step.
-      nn::GradNorm gn = nn::clip_grad_norm(params_, config_.max_grad_norm);
-      if (!gn.finite || !std::isfinite(loss.item())) {
+      // detail: the gradient norm of each group before clipping (logged), then one global clip over every
+      // parameter (or, with clip_per_group, one clip per group).
+      double group_norms[4] = {0, 0, 0, 0}, total_sq = 0;
+      bool finite = std::isfinite(loss.item()), any_clipped = false;
+      for (std::size_t g = 0; g < clip_groups_.size(); ++g) {
+        if (clip_groups_[g].empty()) continue;
+        const nn::GradNorm gg = nn::clip_grad_norm(clip_groups_[g], config_.clip_per_group ? config_.max_grad_norm : 0.0);
+        group_norms[g] = gg.norm;
+        total_sq += gg.norm * gg.norm;
+        finite = finite && gg.finite;
+        any_clipped = any_clipped || gg.clipped;
+      }
+      if (finite && !config_.clip_per_group) {
+        const nn::GradNorm gn = nn::clip_grad_norm(params_, config_.max_grad_norm);
+        finite = gn.finite;
+        any_clipped = gn.clipped;
+      }
+      // detail: skip the whole step when the loss or a gradient is not finite, or when a guarded solve or the
+      // Riccati node met a non-finite value: they zero such adjoints, and the gradient left would be partial.
+      if (!finite || t.guard_stats().non_finite != non_finite_at_start) {
         ++s.skipped_updates;
         optimizer_.zero_grad();
         continue;
       }
       optimizer_.step();
+      for (int g = 0; g < 4; ++g) group_norm_sums[g] += group_norms[g];
+      clipped += any_clipped;
 
       const Eigen::ArrayXf r = terms.ratio.value().col(0).array(), lr = terms.log_ratio.value().col(0).array();
       const double kl = ((r - 1) - lr).mean();
@@ -249,7 +294,7 @@ void Ppo::update(IterationStats& s) {
       s.entropy += terms.entropy.item();
       s.approx_kl += kl;
       s.clip_fraction += ((r - 1).abs() > clip).cast<float>().mean();
-      s.grad_norm += gn.norm;
+      s.grad_norm += std::sqrt(total_sq);
       if (fit.valid()) s.fit_loss += fit.item();
       if (recons.valid()) s.recons_loss += recons.item();
       if (norm.valid()) s.matrix_norm_loss += norm.item();
@@ -264,8 +309,18 @@ void Ppo::update(IterationStats& s) {
     for (double* x : {&s.policy_loss, &s.value_loss, &s.entropy, &s.approx_kl, &s.clip_fraction, &s.grad_norm,
                       &s.fit_loss, &s.recons_loss, &s.matrix_norm_loss})
       *x /= updates;
+    double* group_out[4] = {&s.grad_norm_actor, &s.grad_norm_critic, &s.grad_norm_koopman, &s.grad_norm_residual};
+    for (std::size_t g = 0; g < 4; ++g)
+      if (!clip_groups_[g].empty()) *group_out[g] = group_norm_sums[g] / updates;
+    s.grad_clipped_fraction = static_cast<double>(clipped) / updates;
   }
   s.guard_events = tape_.guard_stats().events() - guard_before;
+  s.non_finite_events = tape_.guard_stats().non_finite - non_finite_before;
+  if (kp) {
+    const koopman::KoopmanLqr<float>::Diagnostics d = kp->diagnostics();
+    s.spectral_radius_a = d.spectral_radius_a;
+    s.s0_norm = d.s0_norm;
+  }
   const Eigen::ArrayXf y = buf_returns_.array(), pred = buf_old_values_.array();
   const float var_y = (y - y.mean()).square().mean();
   s.explained_variance = var_y > 0 ? 1.0 - ((y - pred) - (y - pred).mean()).square().mean() / var_y : 0.0;

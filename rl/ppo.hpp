@@ -2,6 +2,7 @@
 // Proximal policy optimisation for continuous actions, with the Koopman auxiliary losses (paper Eq. 20) in the
 // objective. Read ppo.cpp top to bottom: rollout, advantages, update, with every detail in view.
 
+#include <cmath>
 #include <cstdint>
 #include <vector>
 
@@ -32,6 +33,7 @@ struct PpoConfig {
   double ent_coef = 0.0;
   double vf_coef = 0.5;
   double max_grad_norm = 0.5;      ///< <= 0 turns clipping off
+  bool clip_per_group = false;     ///< clip actor, critic, Koopman matrices and residual each to max_grad_norm
   double target_kl = 0.0;          ///< > 0 stops the epochs of an iteration once approx KL exceeds it
   bool normalize_obs = true;
   double obs_clip = 10.0;
@@ -52,9 +54,15 @@ struct IterationStats {
   std::vector<double> episode_lengths;
   double policy_loss = 0, value_loss = 0, entropy = 0, approx_kl = 0, clip_fraction = 0, explained_variance = 0;
   double fit_loss = 0, recons_loss = 0, matrix_norm_loss = 0;
-  double grad_norm = 0;
+  double grad_norm = 0;  ///< global norm before clipping, mean over the minibatches
+  double grad_norm_actor = 0, grad_norm_critic = 0, grad_norm_koopman = NAN, grad_norm_residual = NAN;  ///< per group
+  double grad_clipped_fraction = 0;  ///< minibatches whose gradient the clip scaled down
+  double spectral_radius_a = NAN, s0_norm = NAN;  ///< Koopman kinds: of A and S0 after the update
   std::uint64_t guard_events = 0;
-  int skipped_updates = 0;  ///< minibatches whose loss or gradient was not finite (parameters left untouched)
+  std::uint64_t non_finite_events = 0;  ///< guard events of those: non-finite values or adjoints met
+  int skipped_updates = 0;  ///< minibatches not applied: a non-finite loss or gradient, or a guard met a non-finite
+                            ///< value in the forward or backward pass (its gradient would be partial)
+  int masked_transitions = 0;  ///< rollout transitions left out of the Koopman fit loss (physics errors)
   int physics_errors = 0;   ///< episodes ended by a physics blow-up
   double rollout_seconds = 0, update_seconds = 0;
 };
@@ -88,6 +96,7 @@ class Ppo {
   PpoConfig config_;
   nn::Adam<float> optimizer_;
   nn::ParamList<float> params_;
+  std::vector<nn::ParamList<float>> clip_groups_;  // actor, critic, koopman, residual (empty ones kept)
   ObsNormalizer obs_norm_;
   RewardScaler reward_scaler_;
   Rng rng_;
@@ -99,6 +108,7 @@ class Ppo {
   Eigen::MatrixXf obs_;
   Eigen::MatrixXf buf_obs_, buf_next_obs_, buf_actions_, buf_clipped_;
   Eigen::VectorXf buf_logprob_;
+  Eigen::VectorXf buf_fit_mask_;  // 0 where x' is not the real successor (the env flagged a physics error)
   Eigen::MatrixXd buf_rewards_, buf_values_, buf_terminated_, buf_truncated_, buf_truncated_values_;
   Eigen::VectorXf buf_advantages_, buf_returns_, buf_old_values_;
 };

@@ -24,7 +24,8 @@ const std::vector<std::string> kColumns = {
     "return_min",  "return_max",    "length_mean",   "policy_loss",      "value_loss",    "entropy",
     "approx_kl",   "clip_fraction", "explained_variance", "fit_loss",    "recons_loss",   "matrix_norm_loss",
     "guard_events", "grad_norm",    "skipped_updates", "physics_errors", "lr_scale",        "rollout_seconds",
-    "update_seconds"};
+    "update_seconds", "grad_norm_actor", "grad_norm_critic", "grad_norm_koopman", "grad_norm_residual",
+    "grad_clipped_fraction", "spectral_radius_a", "s0_norm", "non_finite_events", "masked_transitions"};
 
 /// A CSV cell: whole numbers (steps, counts) exactly, others to 6 significant digits, nothing for "no value".
 std::string cell(double v) {
@@ -52,7 +53,10 @@ std::string metrics_row(const IterationStats& s, double wall, double sps) {
                            s.value_loss, s.entropy, s.approx_kl, s.clip_fraction, s.explained_variance, s.fit_loss,
                            s.recons_loss, s.matrix_norm_loss, static_cast<double>(s.guard_events), s.grad_norm,
                            static_cast<double>(s.skipped_updates), static_cast<double>(s.physics_errors), s.lr_scale,
-                           s.rollout_seconds, s.update_seconds};
+                           s.rollout_seconds, s.update_seconds, s.grad_norm_actor, s.grad_norm_critic,
+                           s.grad_norm_koopman, s.grad_norm_residual, s.grad_clipped_fraction, s.spectral_radius_a,
+                           s.s0_norm, static_cast<double>(s.non_finite_events),
+                           static_cast<double>(s.masked_transitions)};
   std::string row;
   for (std::size_t i = 0; i < std::size(values); ++i) {
     if (i) row += ',';

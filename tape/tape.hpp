@@ -97,6 +97,7 @@ struct GuardConfig {
   double clip_norm = 1e6;
   /// Regularisation attempts before the last-resort lambda that makes any symmetric matrix definite.
   int max_tries = 8;
+  bool operator==(const GuardConfig&) const = default;
 };
 
 /// Counters of guard events, kept across reset() until reset_guard_stats().

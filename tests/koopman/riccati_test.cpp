@@ -174,6 +174,36 @@ TEST_CASE("a NaN inside the recursion is counted and never reaches the parameter
   for (Param<double>* p : policy.koopman_params()) CHECK(p->grad.allFinite());
 }
 
+TEST_CASE("an adjoint that overflows inside the recursion is zeroed and counted, leaving a partial gradient") {
+  // Why trainers must watch guard_stats().non_finite: here the forward pass and every parameter gradient are
+  // finite, yet the recursion's contribution was dropped. (PPO skips such a step.) A long horizon, a strongly
+  // unstable A and a weak B; A is redrawn from a fixed stream until the case appears.
+  KoopmanLqr<float>::Def def;
+  def.state_dim = 3;
+  def.action_dim = 1;
+  def.horizon = 255;
+  def.phi_hidden = {8};
+  def.decoder = false;
+  def.goal = GoalMode::Origin;
+  Rng rng(1);
+  KoopmanLqr<float> policy("k", def, rng);
+  const Matrix<float> b0 = policy.b.value * 1e-3f;
+  bool found = false;
+  for (int attempt = 0; attempt < 400 && !found; ++attempt) {
+    policy.a.value = rng.normal_matrix<float>(4, 4, 3.0);
+    policy.b.value = b0;
+    for (Param<float>* p : policy.params()) p->zero_grad();
+    Tape<float> t;
+    Var<float> loss = mean(square(policy.policy(t, t.constant(rng.normal_matrix<float>(8, 3)))));
+    if (!std::isfinite(loss.item()) || t.guard_stats().non_finite != 0) continue;
+    t.backward(loss);
+    bool grads_finite = true;
+    for (Param<float>* p : policy.params()) grads_finite = grads_finite && p->grad.allFinite();
+    found = grads_finite && t.guard_stats().non_finite > 0;
+  }
+  CHECK(found);
+}
+
 TEST_CASE("the recursion rejects a zero horizon and mismatched matrices") {
   Tape<double> t;
   Var<double> a = t.constant(Md::Identity(3, 3)), b = t.constant(Md::Ones(3, 1)), r = t.constant(Md::Ones(1, 1));
@@ -230,5 +260,56 @@ TEST_CASE("the one-node solver equals the recursion composed of tape ops: values
     CHECK(s1.clipped == s2.clipped);
     CHECK(s1.non_finite == s2.non_finite);
     if (guarded) CHECK(s2.regularized > 0);
+  }
+}
+
+TEST_CASE("the one-node solver equals the composed recursion when any subset of A, B, Q, R, Qg is constant") {
+  // The node skips the adjoints of inputs that need none; every subset must give the same values, gradients of
+  // the others and guard events as the composed ops.
+  Rng rng(7);
+  for (int subset = 0; subset < 32; ++subset) {
+    const Index k = 2 + subset % 3, m = 1 + subset % 2;
+    const int horizon = 1 + subset % 5;
+    const bool guarded = subset % 4 == 3;
+    CAPTURE(subset);
+    Lqr p = random_lqr(rng, k, m, true);
+    if (guarded) {
+      p.b.col(0).setZero();
+      p.r(0, 0) = 1e-14;
+    }
+    Param<double> a("a", p.a), b("b", p.b), q("q", p.q), r("r", p.r), qg("qg", Md(p.q * p.g));
+    Param<double>* params[5] = {&a, &b, &q, &r, &qg};
+    const Md seed_k = rng.normal_matrix<double>(m, k), seed_s = rng.normal_matrix<double>(k, k);
+    const Md seed_kff = rng.normal_matrix<double>(m, 1), seed_sv = rng.normal_matrix<double>(k, 1);
+    auto run = [&](bool fused, std::vector<Md>& values, std::vector<Md>& grads, GuardStats& stats) {
+      for (Param<double>* x : params) x->zero_grad();
+      Tape<double> t;
+      RiccatiSolver<double> solver;
+      Var<double> in[5];
+      for (int i = 0; i < 5; ++i) in[i] = (subset >> i) & 1 ? t.constant(params[i]->value) : t.param(*params[i]);
+      RiccatiTerms<double> out = fused ? solver(in[0], in[1], in[2], in[3], in[4], horizon)
+                                       : riccati<double>(in[0], in[1], in[2], in[3], in[4], horizon);
+      values = {out.K0.value(), out.k0.value(), out.S0.value(), out.s0.value()};
+      Var<double> loss = add(add(sum(mul(out.K0, t.constant(seed_k))), sum(mul(out.k0, t.constant(seed_kff)))),
+                             add(sum(mul(out.S0, t.constant(seed_s))), sum(mul(out.s0, t.constant(seed_sv)))));
+      if (subset != 31) t.backward(loss);
+      grads.clear();
+      for (Param<double>* x : params) grads.push_back(x->grad);
+      stats = t.guard_stats();
+    };
+    std::vector<Md> v1, g1, v2, g2;
+    GuardStats s1, s2;
+    run(false, v1, g1, s1);
+    run(true, v2, g2, s2);
+    for (std::size_t i = 0; i < v1.size(); ++i) CHECK_MAT_NEAR(v1[i], v2[i], 1e-12 * (1 + v1[i].cwiseAbs().maxCoeff()));
+    for (int i = 0; i < 5; ++i) {
+      CHECK_MAT_NEAR(g1[static_cast<std::size_t>(i)], g2[static_cast<std::size_t>(i)],
+                     1e-9 * (1 + g1[static_cast<std::size_t>(i)].cwiseAbs().maxCoeff()));
+      if ((subset >> i) & 1) CHECK(g2[static_cast<std::size_t>(i)].cwiseAbs().maxCoeff() == 0.0);
+    }
+    CHECK(s1.solves == s2.solves);
+    CHECK(s1.regularized == s2.regularized);
+    CHECK(s1.clipped == s2.clipped);
+    CHECK(s1.non_finite == s2.non_finite);
   }
 }

@@ -94,7 +94,8 @@ TEST_CASE("every shipped config is valid") {
     CAPTURE(name);
     TrainConfig c;
     CHECK_NOTHROW(apply_toml(c, builtin_config(name), name));
-    CHECK(c.env == name);
+    // configs/NAME.toml is for env NAME; configs/paper/NAME.toml too
+    CHECK(c.env == name.substr(name.find('/') + 1));
   }
   CHECK(builtin_config("NoSuchEnv").empty());
 }

@@ -1,4 +1,13 @@
-add_executable(koop main.cpp train_cmd.cpp eval_cmd.cpp gradcheck_cmd.cpp bench_cmd.cpp plot_cmd.cpp render_cmd.cpp)
-target_link_libraries(koop PRIVATE koop::tape koop::nn koop::koopman koop::rl koop_bench koop_draw CLI11::CLI11)
+add_executable(koop main.cpp train_cmd.cpp eval_cmd.cpp gradcheck_cmd.cpp bench_cmd.cpp plot_cmd.cpp render_cmd.cpp
+                    sweep_cmd.cpp sweep_grid.cpp)
+find_package(tomlplusplus REQUIRED)
+target_link_libraries(koop PRIVATE koop::tape koop::nn koop::koopman koop::rl koop_bench koop_draw CLI11::CLI11
+                                   tomlplusplus::tomlplusplus)
+# Open MPI is optional: with it, `mpirun -np R koop sweep` shares one grid out over R ranks.
+find_package(MPI COMPONENTS CXX QUIET)
+if(MPI_CXX_FOUND)
+  target_link_libraries(koop PRIVATE MPI::MPI_CXX)
+  target_compile_definitions(koop PRIVATE KOOP_HAVE_MPI)
+endif()
 koop_target(koop)
 set_target_properties(koop PROPERTIES RUNTIME_OUTPUT_DIRECTORY ${PROJECT_BINARY_DIR})

@@ -20,6 +20,8 @@ void add_eval(CLI::App& app, Runner& run);
 void add_bench(CLI::App& app, Runner& run);
 /// `koop plot RUN_DIR...`: draws learning curves to PNG or SVG.
 void add_plot(CLI::App& app, Runner& run);
+/// `koop sweep`: runs a grid of training runs, N at a time, resumable, shared out over MPI ranks.
+void add_sweep(CLI::App& app, Runner& run);
 /// `koop render`: draws a policy's rollout to PNG frames, a GIF or an MP4.
 void add_render(CLI::App& app, Runner& run);
 

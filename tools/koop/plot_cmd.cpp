@@ -30,7 +30,7 @@ namespace {
 struct PlotArgs {
   std::vector<std::string> runs;
   std::string out, metric = "return_mean", x = "steps", band = "minmax", title, size = "800x500";
-  bool title_given = false, each = false;
+  bool title_given = false, band_given = false, each = false;
   int smooth = 1;
 };
 
@@ -176,7 +176,34 @@ std::pair<double, std::string> time_unit(double max_seconds) {
   return {3600, "h"};
 }
 
-int plot(const PlotArgs& a) {
+/// The run directories to read: a sweep directory (one with sweep.toml) stands for every run in its runs/.
+std::vector<std::string> expand_sweeps(const std::vector<std::string>& dirs) {
+  std::vector<std::string> out;
+  std::error_code ec;
+  for (const std::string& dir : dirs) {
+    if (!fs::exists(fs::path(dir) / "sweep.toml", ec)) {
+      out.push_back(dir);
+      continue;
+    }
+    std::vector<std::string> runs;
+    for (const fs::directory_entry& e : fs::directory_iterator(fs::path(dir) / "runs", ec))
+      if (fs::exists(e.path() / "metrics.csv", ec)) runs.push_back(e.path().string());
+    if (runs.empty()) throw Error(fmt::format("sweep {} has no runs with metrics yet", dir));
+    std::sort(runs.begin(), runs.end());
+    out.insert(out.end(), runs.begin(), runs.end());
+  }
+  return out;
+}
+
+bool any_sweep(const std::vector<std::string>& dirs) {
+  std::error_code ec;
+  for (const std::string& dir : dirs)
+    if (fs::exists(fs::path(dir) / "sweep.toml", ec)) return true;
+  return false;
+}
+
+int plot(PlotArgs a) {
+  if (!a.band_given && any_sweep(a.runs)) a.band = "std";  // the paper's figures: mean +- one std over seeds
   const std::vector<std::string>& known = rl::metric_columns();
   if (std::find(known.begin(), known.end(), a.metric) == known.end())
     throw Error(fmt::format("unknown metric '{}' (known: {})", a.metric, join(known)));
@@ -186,7 +213,7 @@ int plot(const PlotArgs& a) {
   const std::string x_column = a.x == "time" ? "wall_seconds" : "env_steps";
 
   std::vector<RunCurve> runs;
-  for (const std::string& dir : a.runs) {
+  for (const std::string& dir : expand_sweeps(a.runs)) {
     runs.push_back(read_run(dir, x_column, a.metric));
     RunCurve& r = runs.back();
     if (r.curve.x.empty()) {
@@ -274,20 +301,22 @@ int run_plot(const PlotArgs& a) {
 void add_plot(CLI::App& app, Runner& run) {
   auto a = std::make_shared<PlotArgs>();
   CLI::App* sub = app.add_subcommand("plot", "learning curves of training runs to a PNG or SVG figure");
-  sub->add_option("RUN_DIR", a->runs, "run directories made by koop train")->required();
+  sub->add_option("RUN_DIR", a->runs, "run directories made by koop train, or sweep directories of koop sweep")
+      ->required();
   sub->add_option("-o,--out", a->out, "output FILE.png or FILE.svg (default METRIC.png)");
   sub->add_option("--metric", a->metric, "metrics.csv column on the y axis (default return_mean)");
   sub->add_option("--x", a->x, "x axis: steps (env steps) or time (wall time)")
       ->check(CLI::IsMember({"steps", "time"}));
   sub->add_option("--smooth", a->smooth, "moving average over N iterations (default 1: none)")
       ->check(CLI::PositiveNumber);
-  sub->add_option("--band", a->band, "spread over seeds: minmax, std or none (default minmax)")
+  sub->add_option("--band", a->band, "spread over seeds: minmax, std or none (default minmax; std for sweeps)")
       ->check(CLI::IsMember({"minmax", "std", "none"}));
   sub->add_flag("--each", a->each, "one curve per run, also for seeds of one setting (no mean, no band)");
   sub->add_option("--title", a->title, "title (default: the env, when all runs share one)");
   sub->add_option("--size", a->size, "picture size WIDTHxHEIGHT in pixels (default 800x500)");
   sub->callback([a, sub, &run] {
     a->title_given = sub->count("--title") > 0;
+    a->band_given = sub->count("--band") > 0;
     run = [a] { return run_plot(*a); };
   });
 }

@@ -38,11 +38,25 @@ extern "C" void on_sigint(int) {
   [[maybe_unused]] auto n = ::write(STDERR_FILENO, msg, sizeof msg - 1);
 }
 
-/// The env a config file names, so that the env's own defaults can go underneath the file.
-std::string env_named_in(const std::string& path) {
+/// Applies a --config argument: a TOML file, or else a shipped config by its path under configs/
+/// (e.g. paper/InvertedPendulum.toml), so that those work from any directory.
+void apply_config_arg(rl::TrainConfig& c, const std::string& arg) {
+  std::error_code ec;
+  if (!std::filesystem::exists(arg, ec)) {
+    std::string name = arg;
+    if (name.rfind("configs/", 0) == 0) name = name.substr(8);
+    if (name.size() > 5 && name.compare(name.size() - 5, 5, ".toml") == 0) name.resize(name.size() - 5);
+    const std::string builtin = rl::builtin_config(name);
+    if (!builtin.empty()) return rl::apply_toml(c, builtin, fmt::format("<built-in configs/{}.toml>", name));
+  }
+  rl::apply_toml_file(c, arg);
+}
+
+/// The env a config names, so that the env's own defaults can go underneath it.
+std::string env_named_in(const std::string& arg) {
   rl::TrainConfig probe;
   probe.env.clear();
-  rl::apply_toml_file(probe, path);
+  apply_config_arg(probe, arg);
   return probe.env;
 }
 
@@ -65,7 +79,7 @@ rl::TrainConfig build_config(const TrainArgs& a) {
   const std::string builtin = rl::builtin_config(env);
   if (!builtin.empty()) rl::apply_toml(c, builtin, fmt::format("<built-in configs/{}.toml>", env));
   c.env = env;
-  if (!a.config.empty()) rl::apply_toml_file(c, a.config);
+  if (!a.config.empty()) apply_config_arg(c, a.config);
   if (!a.env.empty()) c.env = a.env;
   if (!a.policy.empty()) c.policy.kind = rl::policy_kind_from_name(a.policy);
   if (!a.algo.empty() && a.algo != "ppo") throw Error(fmt::format("train: unknown algo '{}' (known: ppo)", a.algo));
@@ -170,7 +184,8 @@ void add_train(CLI::App& app, Runner& run) {
   sub->add_option("--seed", a->seed, "random seed")->check(CLI::NonNegativeNumber);
   sub->add_option("--envs", a->envs, "parallel env copies")->check(CLI::PositiveNumber);
   sub->add_option("--threads", a->threads, "env-stepping threads")->check(CLI::PositiveNumber);
-  sub->add_option("--config", a->config, "TOML file of settings (over the env's defaults)");
+  sub->add_option("--config", a->config,
+                  "TOML file of settings over the env's defaults, or a shipped one: paper/ENV.toml");
   sub->add_option("--set", a->sets, "key=value override (repeatable; --list-keys shows the keys)");
   sub->add_option("--out", a->out, "run directory (default runs/ENV-POLICY-sSEED)");
   sub->add_option("--resume", a->resume, "continue the run in this directory");

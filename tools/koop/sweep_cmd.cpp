@@ -1,0 +1,273 @@
+// `koop sweep`: a grid of `koop train` runs, N at a time as separate processes, each in SWEEP_DIR/runs/NAME with
+// its output in SWEEP_DIR/logs/NAME.log. A finished run is skipped and an interrupted one resumed, so the same
+// command continues a sweep. Under `mpirun -np R`, rank r takes runs r, r + R, ... of the grid and rank 0 prints
+// the table once every rank is done.
+
+#include <fcntl.h>
+#include <spawn.h>
+#include <sys/wait.h>
+#include <unistd.h>
+
+#include <chrono>
+#include <csignal>
+#include <cstdlib>
+#include <cstring>
+#include <filesystem>
+#include <fstream>
+#include <iostream>
+#include <map>
+#include <memory>
+#include <thread>
+
+#include <fmt/format.h>
+
+#ifdef KOOP_HAVE_MPI
+#include <mpi.h>
+#endif
+
+#include "nn/atomic_write.hpp"
+#include "tape/error.hpp"
+#include "tools/koop/commands.hpp"
+#include "tools/koop/format.hpp"
+#include "tools/koop/sweep_grid.hpp"
+
+extern char** environ;
+
+namespace fs = std::filesystem;
+
+namespace koop::cli {
+
+namespace {
+
+struct SweepArgs {
+  SweepGrid grid;
+  std::string grid_file, out, seeds;
+  std::vector<std::string> sets;
+  int jobs = 0, threads = 1;
+  bool dry_run = false, report = false;
+};
+
+volatile std::sig_atomic_t g_stop_signal = 0;
+extern "C" void on_stop_signal(int sig) { g_stop_signal = sig; }
+
+/// This process's share of the grid: rank and size under mpirun, else 0 of 1.
+class Ranks {
+ public:
+  Ranks() {
+#ifdef KOOP_HAVE_MPI
+    if (std::getenv("OMPI_COMM_WORLD_SIZE") || std::getenv("PMI_SIZE")) {
+      MPI_Init(nullptr, nullptr);
+      MPI_Comm_rank(MPI_COMM_WORLD, &rank_);
+      MPI_Comm_size(MPI_COMM_WORLD, &size_);
+      mpi_ = true;
+    }
+#else
+    if (const char* s = std::getenv("OMPI_COMM_WORLD_SIZE"); s && std::atoi(s) > 1)
+      throw Error("sweep: started under mpirun, but this koop was built without MPI (install libopenmpi-dev and "
+                  "rebuild); run one koop sweep per machine instead");
+#endif
+  }
+  ~Ranks() {
+#ifdef KOOP_HAVE_MPI
+    if (mpi_) MPI_Finalize();
+#endif
+  }
+  Ranks(const Ranks&) = delete;
+  Ranks& operator=(const Ranks&) = delete;
+  /// Waits until every rank got here.
+  void barrier() {
+#ifdef KOOP_HAVE_MPI
+    if (mpi_) MPI_Barrier(MPI_COMM_WORLD);
+#endif
+  }
+  int rank() const { return rank_; }
+  int size() const { return size_; }
+
+ private:
+  int rank_ = 0, size_ = 1;
+  [[maybe_unused]] bool mpi_ = false;
+};
+
+/// The argument list of the `koop train` that starts or continues a run.
+std::vector<std::string> train_argv(const SweepArgs& a, const SweepRun& r, const fs::path& dir) {
+  const std::string self = fs::read_symlink("/proc/self/exe").string();
+  std::error_code ec;
+  if (fs::exists(dir / "checkpoints" / "latest.koop", ec))
+    return {self, "train", "--resume", dir.string(), "--threads", std::to_string(a.threads), "--quiet"};
+  std::vector<std::string> argv = {self, "train", "--env", r.env, "--policy", r.policy, "--seed",
+                                   std::to_string(r.seed), "--threads", std::to_string(a.threads), "--out",
+                                   dir.string(), "--quiet"};
+  if (!a.grid.config.empty()) argv.insert(argv.end(), {"--config", a.grid.config});
+  if (a.grid.steps > 0) argv.insert(argv.end(), {"--steps", std::to_string(a.grid.steps)});
+  for (const std::string& s : r.sets) argv.insert(argv.end(), {"--set", s});
+  if (fs::exists(dir, ec)) argv.push_back("--force");  // a start that died before its first checkpoint
+  return argv;
+}
+
+/// Starts argv with stdout and stderr appended to `log`; returns the child's pid.
+pid_t spawn(const std::vector<std::string>& argv, const fs::path& log) {
+  posix_spawn_file_actions_t actions;
+  posix_spawn_file_actions_init(&actions);
+  posix_spawn_file_actions_addopen(&actions, STDOUT_FILENO, log.c_str(), O_WRONLY | O_CREAT | O_APPEND, 0644);
+  posix_spawn_file_actions_adddup2(&actions, STDOUT_FILENO, STDERR_FILENO);
+  posix_spawn_file_actions_addopen(&actions, STDIN_FILENO, "/dev/null", O_RDONLY, 0);
+  std::vector<char*> args;
+  for (const std::string& s : argv) args.push_back(const_cast<char*>(s.c_str()));
+  args.push_back(nullptr);
+  pid_t pid = 0;
+  const int err = posix_spawn(&pid, args[0], &actions, nullptr, args.data(), environ);
+  posix_spawn_file_actions_destroy(&actions);
+  if (err != 0) throw Error(fmt::format("sweep: cannot start {}: {}", args[0], std::strerror(err)));
+  return pid;
+}
+
+/// The last non-empty line of a log, for a failed run's message.
+std::string last_line(const fs::path& log) {
+  std::ifstream f(log);
+  std::string line, last;
+  while (std::getline(f, line))
+    if (!line.empty()) last = line;
+  return last;
+}
+
+std::string eval_text(const SweepResult& r) {
+  return std::isfinite(r.eval_mean) ? fmt::format("eval {:.1f} ± {:.1f}", r.eval_mean, r.eval_std) : "no eval";
+}
+
+int sweep(SweepArgs& a) {
+  for (const std::string& s : a.sets) a.grid.axes.push_back(parse_axis(s));
+  if (!a.seeds.empty()) a.grid.seeds = parse_seeds(a.seeds);
+  const fs::path root(a.out);
+  std::error_code ec;
+  const fs::path stored = root / "sweep.toml";
+  if (!a.grid_file.empty()) apply_grid_file(a.grid, a.grid_file);
+  else if (a.grid.envs.empty() && a.grid.policies.empty() && fs::exists(stored, ec))
+    apply_grid_file(a.grid, stored.string());  // `koop sweep -o DIR` alone continues DIR's grid
+  if (a.grid.seeds.empty()) a.grid.seeds = {1};
+  const std::vector<SweepRun> runs = expand(a.grid);
+  auto run_dir = [&](const SweepRun& r) { return root / "runs" / r.name; };
+  auto log_of = [&](const SweepRun& r) { return root / "logs" / (r.name + ".log"); };
+
+  if (a.dry_run) {
+    for (const SweepRun& r : runs) {
+      std::string line;
+      for (const std::string& s : train_argv(a, r, run_dir(r))) line += (line.empty() ? "" : " ") + s;
+      std::cout << line << "\n";
+    }
+    return 0;
+  }
+  auto results = [&] {
+    std::vector<SweepResult> out;
+    for (const SweepRun& r : runs) out.push_back(read_result(r, run_dir(r).string()));
+    return out;
+  };
+  auto write_summary = [&](const std::vector<SweepResult>& res) {
+    const std::string table = summary_table(res);
+    nn::write_file_atomically((root / "summary.md").string(), table);
+    nn::write_file_atomically((root / "summary.csv").string(), summary_csv(res));
+    std::cout << table << std::flush;
+  };
+  if (a.report) {
+    if (!fs::exists(stored, ec)) throw Error(fmt::format("sweep: {} holds no sweep (no sweep.toml)", a.out));
+    write_summary(results());
+    return 0;
+  }
+
+  Ranks ranks;
+  fs::create_directories(root / "runs", ec);
+  fs::create_directories(root / "logs", ec);
+  if (ec) throw Error(fmt::format("sweep: cannot create {} ({})", a.out, ec.message()));
+  if (ranks.rank() == 0) nn::write_file_atomically(stored.string(), grid_toml(a.grid));
+
+  std::vector<const SweepRun*> todo;
+  int skipped = 0;
+  for (std::size_t i = 0; i < runs.size(); ++i) {
+    if (static_cast<int>(i % static_cast<std::size_t>(ranks.size())) != ranks.rank()) continue;
+    if (read_result(runs[i], run_dir(runs[i]).string()).done) ++skipped;
+    else todo.push_back(&runs[i]);
+  }
+  const int jobs = a.jobs > 0 ? a.jobs : std::max(1, static_cast<int>(std::thread::hardware_concurrency()));
+  const std::string who = ranks.size() > 1 ? fmt::format("sweep rank {}/{}", ranks.rank(), ranks.size()) : "sweep";
+  std::cout << fmt::format("{}: {} runs, {} already done, {} to run, {} at a time -> {}\n", who,
+                           todo.size() + static_cast<std::size_t>(skipped), skipped, todo.size(), jobs, a.out)
+            << std::flush;
+
+  struct sigaction sa {};
+  sa.sa_handler = on_stop_signal;  // no SA_RESTART: waitpid returns to notice the signal
+  sigemptyset(&sa.sa_mask);
+  for (int sig : {SIGINT, SIGTERM, SIGHUP}) sigaction(sig, &sa, nullptr);
+
+  using Clock = std::chrono::steady_clock;
+  std::map<pid_t, std::pair<const SweepRun*, Clock::time_point>> running;
+  std::size_t next = 0, finished = 0;
+  int failed = 0;
+  double busy_seconds = 0;
+  bool forwarded = false;
+  while (next < todo.size() || !running.empty()) {
+    while (!g_stop_signal && next < todo.size() && static_cast<int>(running.size()) < jobs) {
+      const SweepRun& r = *todo[next++];
+      running[spawn(train_argv(a, r, run_dir(r)), log_of(r))] = {&r, Clock::now()};
+    }
+    if (g_stop_signal && !forwarded) {
+      // koop train saves a checkpoint on SIGINT; the sweep waits for every run to stop and can be resumed.
+      for (const auto& [pid, run] : running) ::kill(pid, SIGINT);
+      forwarded = true;
+      std::cout << fmt::format("{}: stopping {} runs after their checkpoints\n", who, running.size()) << std::flush;
+    }
+    if (running.empty()) break;
+    int status = 0;
+    const pid_t pid = ::waitpid(-1, &status, 0);
+    if (pid < 0) continue;  // a signal: forward it above
+    const auto it = running.find(pid);
+    if (it == running.end()) continue;
+    const SweepRun& r = *it->second.first;
+    const double seconds = std::chrono::duration<double>(Clock::now() - it->second.second).count();
+    running.erase(it);
+    ++finished;
+    busy_seconds += seconds;
+    const SweepResult res = read_result(r, run_dir(r).string());
+    const bool ok = WIFEXITED(status) && WEXITSTATUS(status) == 0 && res.done;
+    if (!ok && !g_stop_signal) ++failed;
+    const std::size_t left = todo.size() - next;
+    const double eta = busy_seconds / static_cast<double>(finished) * static_cast<double>(left + running.size()) / jobs;
+    std::string what = ok ? eval_text(res)
+                          : g_stop_signal ? "stopped (resume with the same command)"
+                                          : fmt::format("FAILED: {} (log {})", last_line(log_of(r)), log_of(r).string());
+    std::cout << fmt::format("[{}/{}] {}  {}  ({})  | {} running, {} to start, eta {}\n", finished, todo.size(),
+                             r.name, what, duration(seconds), running.size(), left, duration(eta))
+              << std::flush;
+  }
+  ranks.barrier();
+  if (ranks.rank() == 0) write_summary(results());
+  if (g_stop_signal) return 130;
+  if (failed) {
+    std::cerr << fmt::format("koop: sweep: {} of {} runs failed; their logs are in {}\n", failed, todo.size(),
+                             (root / "logs").string());
+    return 1;
+  }
+  return 0;
+}
+
+}  // namespace
+
+void add_sweep(CLI::App& app, Runner& run) {
+  auto a = std::make_shared<SweepArgs>();
+  CLI::App* sub = app.add_subcommand("sweep", "run a grid of training runs (env x policy x --set x seed), N at a "
+                                              "time, resumable; spread over machines under mpirun");
+  sub->add_option("-o,--out", a->out, "sweep directory (runs/, logs/, sweep.toml, summary.md)")->required();
+  sub->add_option("--grid", a->grid_file, "TOML grid: [sweep] env, policy, seeds, config, steps; [set] key = [values]");
+  sub->add_option("--env", a->grid.envs, "environments")->delimiter(',');
+  sub->add_option("--policy", a->grid.policies, "policy kinds (mlp, koopman, koopman-residual)")->delimiter(',');
+  sub->add_option("--seeds", a->seeds, "seeds: 1-10, 1,3,5 or 4 (default 1)");
+  sub->add_option("--set", a->sets, "key=value1,value2,...: one axis of the grid (repeatable)");
+  sub->add_option("--config", a->grid.config, "--config for every run");
+  sub->add_option("--steps", a->grid.steps, "--steps for every run")->check(CLI::PositiveNumber);
+  sub->add_option("-j,--jobs", a->jobs, "runs at a time on this machine (default: one per core)")
+      ->check(CLI::PositiveNumber);
+  sub->add_option("--threads", a->threads, "env threads of each run (default 1)")->check(CLI::PositiveNumber);
+  sub->add_flag("--dry-run", a->dry_run, "print each run's koop train command and exit");
+  sub->add_flag("--report", a->report, "print the table of what has finished and exit");
+  sub->callback([a, &run] { run = [a] { return sweep(*a); }; });
+}
+
+}  // namespace koop::cli

@@ -1,0 +1,279 @@
+#include "tools/koop/sweep_grid.hpp"
+
+#include <toml++/toml.h>
+
+#include <charconv>
+#include <cmath>
+#include <fstream>
+#include <limits>
+#include <map>
+#include <regex>
+#include <sstream>
+
+#include <fmt/format.h>
+
+#include "tape/error.hpp"
+
+namespace koop::cli {
+
+namespace {
+
+std::int64_t parse_int(const std::string& s, const std::string& what) {
+  std::int64_t v = 0;
+  auto [p, ec] = std::from_chars(s.data(), s.data() + s.size(), v);
+  if (ec != std::errc() || p != s.data() + s.size() || s.empty())
+    throw Error(fmt::format("sweep: {} '{}' is not a whole number", what, s));
+  return v;
+}
+
+/// A TOML scalar or integer list as the text `koop train --set` takes.
+std::string value_text(const toml::node& n, const std::string& key) {
+  if (auto b = n.value_exact<bool>()) return *b ? "true" : "false";
+  if (auto i = n.value_exact<std::int64_t>()) return std::to_string(*i);
+  if (auto d = n.value_exact<double>()) return fmt::format("{}", *d);
+  if (auto s = n.value_exact<std::string>()) return *s;
+  if (const toml::array* a = n.as_array()) {
+    std::string out = "[";
+    for (const toml::node& e : *a) {
+      auto i = e.value_exact<std::int64_t>();
+      if (!i) break;
+      if (out.size() > 1) out += ',';
+      out += std::to_string(*i);
+    }
+    if (out.size() > 1 || a->empty()) return out + "]";
+  }
+  throw Error(fmt::format("sweep: [set] {} has a value koop train cannot take", key));
+}
+
+std::vector<std::string> strings_of(const toml::node& n, const std::string& key) {
+  std::vector<std::string> out;
+  if (auto s = n.value_exact<std::string>()) return {*s};
+  const toml::array* a = n.as_array();
+  if (!a) throw Error(fmt::format("sweep: {} must be a string or a list of strings", key));
+  for (const toml::node& e : *a) {
+    auto s = e.value_exact<std::string>();
+    if (!s) throw Error(fmt::format("sweep: {} must be a string or a list of strings", key));
+    out.push_back(*s);
+  }
+  return out;
+}
+
+std::string mean_std(const std::vector<double>& v) {
+  double mean = 0, sq = 0;
+  for (double x : v) mean += x;
+  mean /= static_cast<double>(v.size());
+  for (double x : v) sq += (x - mean) * (x - mean);
+  const double sd = v.size() > 1 ? std::sqrt(sq / static_cast<double>(v.size() - 1)) : 0.0;
+  return fmt::format("{:.1f} ± {:.1f}", mean, sd);
+}
+
+}  // namespace
+
+SweepAxis parse_axis(const std::string& assignment) {
+  const auto eq = assignment.find('=');
+  if (eq == std::string::npos || eq == 0)
+    throw Error(fmt::format("sweep: --set '{}': expected key=value[,value...], e.g. ppo.max_grad_norm=0.5,5",
+                            assignment));
+  SweepAxis axis{assignment.substr(0, eq), {}};
+  std::string value;
+  int depth = 0;
+  for (char c : assignment.substr(eq + 1)) {
+    depth += c == '[' ? 1 : c == ']' ? -1 : 0;
+    if (c == ',' && depth == 0) {
+      axis.values.push_back(value);
+      value.clear();
+    } else {
+      value += c;
+    }
+  }
+  axis.values.push_back(value);
+  for (const std::string& v : axis.values)
+    if (v.empty()) throw Error(fmt::format("sweep: --set '{}' has an empty value", assignment));
+  return axis;
+}
+
+std::vector<std::int64_t> parse_seeds(const std::string& text) {
+  std::vector<std::int64_t> seeds;
+  const auto dash = text.find('-');
+  if (dash != std::string::npos && dash > 0) {
+    const std::int64_t a = parse_int(text.substr(0, dash), "seed"), b = parse_int(text.substr(dash + 1), "seed");
+    if (b < a || b - a >= 100000) throw Error(fmt::format("sweep: seed range '{}' must run upwards", text));
+    for (std::int64_t s = a; s <= b; ++s) seeds.push_back(s);
+    return seeds;
+  }
+  std::stringstream ss(text);
+  std::string item;
+  while (std::getline(ss, item, ',')) seeds.push_back(parse_int(item, "seed"));
+  if (seeds.empty()) throw Error("sweep: --seeds is empty");
+  for (std::int64_t s : seeds)
+    if (s < 0) throw Error(fmt::format("sweep: seed {} must not be negative", s));
+  return seeds;
+}
+
+void apply_grid_file(SweepGrid& g, const std::string& path) {
+  std::ifstream f(path);
+  if (!f) throw Error(fmt::format("sweep: cannot read grid file {}", path));
+  toml::table doc;
+  try {
+    doc = toml::parse(f, path);
+  } catch (const toml::parse_error& e) {
+    throw Error(fmt::format("{}:{}:{}: {}", path, e.source().begin.line, e.source().begin.column, e.description()));
+  }
+  for (auto&& [section, node] : doc) {
+    const std::string name(section.str());
+    const toml::table* table = node.as_table();
+    if (!table || (name != "sweep" && name != "set"))
+      throw Error(fmt::format("{}: unknown section '{}' (known: [sweep], [set])", path, name));
+    for (auto&& [key_node, value] : *table) {
+      const std::string key(key_node.str());
+      if (name == "set") {
+        bool given = false;
+        for (const SweepAxis& a : g.axes) given = given || a.key == key;
+        if (given) continue;
+        SweepAxis axis{key, {}};
+        if (const toml::array* arr = value.as_array(); arr && !(arr->size() && arr->front().is_integer() &&
+                                                                 key.find("hidden") != std::string::npos)) {
+          for (const toml::node& e : *arr) axis.values.push_back(value_text(e, key));
+        } else {
+          axis.values.push_back(value_text(value, key));
+        }
+        if (axis.values.empty()) throw Error(fmt::format("{}: [set] {} has no values", path, key));
+        g.axes.push_back(axis);
+      } else if (key == "env") {
+        if (g.envs.empty()) g.envs = strings_of(value, "sweep.env");
+      } else if (key == "policy") {
+        if (g.policies.empty()) g.policies = strings_of(value, "sweep.policy");
+      } else if (key == "seeds") {
+        if (!g.seeds.empty()) continue;
+        if (auto s = value.value_exact<std::string>()) {
+          g.seeds = parse_seeds(*s);
+        } else if (const toml::array* arr = value.as_array()) {
+          for (const toml::node& e : *arr) {
+            auto i = e.value_exact<std::int64_t>();
+            if (!i || *i < 0) throw Error(fmt::format("{}: sweep.seeds must be whole numbers >= 0", path));
+            g.seeds.push_back(*i);
+          }
+        } else {
+          throw Error(fmt::format("{}: sweep.seeds must be a list or a range like \"1-10\"", path));
+        }
+      } else if (key == "config") {
+        if (g.config.empty()) g.config = strings_of(value, "sweep.config").at(0);
+      } else if (key == "steps") {
+        auto i = value.value_exact<std::int64_t>();
+        if (!i || *i <= 0) throw Error(fmt::format("{}: sweep.steps must be a positive whole number", path));
+        if (g.steps == 0) g.steps = *i;
+      } else {
+        throw Error(fmt::format("{}: unknown key sweep.{} (known: env, policy, seeds, config, steps)", path, key));
+      }
+    }
+  }
+}
+
+std::vector<SweepRun> expand(const SweepGrid& g) {
+  if (g.envs.empty()) throw Error("sweep: no env given (--env or sweep.env)");
+  if (g.policies.empty()) throw Error("sweep: no policy given (--policy or sweep.policy)");
+  if (g.seeds.empty()) throw Error("sweep: no seeds given (--seeds or sweep.seeds)");
+  // Every combination of the axes' values, the first axis slowest.
+  std::vector<std::vector<std::string>> combos{{}};
+  for (const SweepAxis& axis : g.axes) {
+    std::vector<std::vector<std::string>> next;
+    for (const auto& c : combos)
+      for (const std::string& v : axis.values) {
+        next.push_back(c);
+        next.back().push_back(axis.key + "=" + v);
+      }
+    combos = next;
+  }
+  const std::regex unsafe("[^A-Za-z0-9._=+-]");
+  std::vector<SweepRun> runs;
+  for (const std::string& env : g.envs)
+    for (const std::string& policy : g.policies)
+      for (const auto& sets : combos) {
+        std::string setting = env + "-" + policy;
+        for (const std::string& s : sets) {
+          setting += '-';
+          setting += std::regex_replace(s, unsafe, "_");
+        }
+        for (std::int64_t seed : g.seeds)
+          runs.push_back({setting, fmt::format("{}-s{}", setting, seed), env, policy, seed, sets});
+      }
+  return runs;
+}
+
+std::string grid_toml(const SweepGrid& g) {
+  auto list = [](const std::vector<std::string>& v) {
+    std::string out = "[";
+    for (std::size_t i = 0; i < v.size(); ++i) out += fmt::format("{}\"{}\"", i ? ", " : "", v[i]);
+    return out + "]";
+  };
+  std::string seeds = "[";
+  for (std::size_t i = 0; i < g.seeds.size(); ++i) seeds += fmt::format("{}{}", i ? ", " : "", g.seeds[i]);
+  std::string out = "# The grid of this sweep: koop sweep --grid this-file -o THIS_DIR resumes it.\n[sweep]\n";
+  out += fmt::format("env = {}\npolicy = {}\nseeds = {}]\n", list(g.envs), list(g.policies), seeds);
+  if (!g.config.empty()) out += fmt::format("config = \"{}\"\n", g.config);
+  if (g.steps > 0) out += fmt::format("steps = {}\n", g.steps);
+  if (!g.axes.empty()) out += "\n[set]\n";
+  for (const SweepAxis& a : g.axes) out += fmt::format("\"{}\" = {}\n", a.key, list(a.values));
+  return out;
+}
+
+SweepResult read_result(const SweepRun& run, const std::string& run_dir) {
+  SweepResult r;
+  r.run = &run;
+  std::ifstream f(run_dir + "/summary.json");
+  if (!f) return r;
+  std::stringstream ss;
+  ss << f.rdbuf();
+  const std::string text = ss.str();
+  auto number = [&](const std::string& key) {
+    const std::regex re("\"" + key + "\": (-?[0-9.eE+-]+|null)");
+    std::smatch m;
+    if (!std::regex_search(text, m, re) || m[1] == "null") return std::numeric_limits<double>::quiet_NaN();
+    return std::stod(m[1]);
+  };
+  r.done = text.find("\"interrupted\": false") != std::string::npos;
+  r.eval_mean = number("eval_mean_return");
+  r.eval_std = number("eval_std_return");
+  r.wall_seconds = number("wall_seconds");
+  return r;
+}
+
+std::string summary_table(const std::vector<SweepResult>& results) {
+  std::vector<std::string> order;
+  std::map<std::string, std::vector<const SweepResult*>> by_setting;
+  for (const SweepResult& r : results) {
+    if (!by_setting.count(r.run->setting)) order.push_back(r.run->setting);
+    by_setting[r.run->setting].push_back(&r);
+  }
+  std::string out = "| setting | seeds done | final eval, mean ± std over seeds | min | max | mean wall time |\n"
+                    "|---|---|---|---|---|---|\n";
+  for (const std::string& s : order) {
+    std::vector<double> evals, walls;
+    for (const SweepResult* r : by_setting[s])
+      if (r->done && std::isfinite(r->eval_mean)) {
+        evals.push_back(r->eval_mean);
+        walls.push_back(r->wall_seconds);
+      }
+    if (evals.empty()) {
+      out += fmt::format("| {} | 0 of {} | - | - | - | - |\n", s, by_setting[s].size());
+      continue;
+    }
+    double lo = evals[0], hi = evals[0], wall = 0;
+    for (double e : evals) lo = std::min(lo, e), hi = std::max(hi, e);
+    for (double w : walls) wall += w / static_cast<double>(walls.size());
+    out += fmt::format("| {} | {} of {} | {} | {:.1f} | {:.1f} | {:.1f} s |\n", s, evals.size(), by_setting[s].size(),
+                       mean_std(evals), lo, hi, wall);
+  }
+  return out;
+}
+
+std::string summary_csv(const std::vector<SweepResult>& results) {
+  std::string out = "setting,seed,done,eval_mean_return,eval_std_return,wall_seconds\n";
+  auto cell = [](double v) { return std::isfinite(v) ? fmt::format("{:.6g}", v) : std::string(); };
+  for (const SweepResult& r : results)
+    out += fmt::format("{},{},{},{},{},{}\n", r.run->setting, r.run->seed, r.done ? 1 : 0, cell(r.eval_mean),
+                       cell(r.eval_std), cell(r.wall_seconds));
+  return out;
+}
+
+}  // namespace koop::cli
