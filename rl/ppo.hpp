@@ -42,7 +42,10 @@ struct PpoConfig {
   bool bootstrap_truncation = true;  ///< V(final obs) after a time-limit end, instead of treating it as terminal
   double fit_coef = 1.0;           ///< Koopman kinds only
   double recons_coef = 1.0;
-  double matrix_norm_coef = 0.01;
+  /// The paper's lambda_reg is 0.01; koop's default is 0: with the unsquared norm (a gradient of constant size)
+  /// and Adam at koopman_lr, it drove A to a spectral radius of 0.005 on the swing-up, so K0 = 0 and the policy
+  /// lost its feedback (docs/results.md). configs/paper/ keep 0.01.
+  double matrix_norm_coef = 0.0;
 };
 
 /// What one iteration did, for the metrics file.

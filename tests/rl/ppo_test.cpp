@@ -50,6 +50,7 @@ double deterministic_return(Setup& s) {
 
 TEST_CASE("the Koopman auxiliary losses are part of the PPO objective") {
   PpoConfig with = small_config(), without = small_config();
+  with.matrix_norm_coef = 0.01;  // the paper's weight (koop's default is 0)
   without.fit_coef = 0;
   without.recons_coef = 0;
   without.matrix_norm_coef = 0;

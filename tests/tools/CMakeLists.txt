@@ -11,3 +11,7 @@ if(KOOP_SANITIZE)
 endif()
 
 koop_test(draw_tests LABEL tools SOURCES draw_test.cpp LIBS koop_draw)
+
+# koop sweep end to end: a grid of tiny runs, resume, the table, two MPI ranks.
+add_test(NAME sweep_tests COMMAND ${CMAKE_CURRENT_SOURCE_DIR}/sweep_test.sh $<TARGET_FILE:koop>)
+set_tests_properties(sweep_tests PROPERTIES LABELS tools)

@@ -68,6 +68,16 @@ std::string metric_axis_label(const std::string& metric) {
       {"update_seconds", "update time per iteration (s)"},
       {"lr_scale", "learning-rate scale"},
       {"approx_kl", "approximate KL divergence"},
+      {"grad_norm", "gradient norm before clipping"},
+      {"grad_norm_actor", "actor gradient norm before clipping"},
+      {"grad_norm_critic", "critic gradient norm before clipping"},
+      {"grad_norm_koopman", "Koopman-matrix gradient norm before clipping"},
+      {"grad_norm_residual", "residual-MLP gradient norm before clipping"},
+      {"grad_clipped_fraction", "share of minibatches clipped"},
+      {"spectral_radius_a", "spectral radius of A"},
+      {"s0_norm", "|S0| (Frobenius)"},
+      {"fit_loss", "Koopman fit loss (MSE)"},
+      {"recons_loss", "reconstruction loss (MSE)"},
   };
   const auto it = labels.find(metric);
   if (it != labels.end()) return it->second;

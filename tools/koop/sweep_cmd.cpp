@@ -252,8 +252,13 @@ int sweep(SweepArgs& a) {
 
 void add_sweep(CLI::App& app, Runner& run) {
   auto a = std::make_shared<SweepArgs>();
-  CLI::App* sub = app.add_subcommand("sweep", "run a grid of training runs (env x policy x --set x seed), N at a "
-                                              "time, resumable; spread over machines under mpirun");
+#ifdef KOOP_HAVE_MPI
+  const char* mpi = "spread over machines under mpirun";
+#else
+  const char* mpi = "built without MPI, so one machine only";
+#endif
+  CLI::App* sub = app.add_subcommand(
+      "sweep", fmt::format("run a grid of training runs (env x policy x --set x seed), N at a time, resumable; {}", mpi));
   sub->add_option("-o,--out", a->out, "sweep directory (runs/, logs/, sweep.toml, summary.md)")->required();
   sub->add_option("--grid", a->grid_file, "TOML grid: [sweep] env, policy, seeds, config, steps; [set] key = [values]");
   sub->add_option("--env", a->grid.envs, "environments")->delimiter(',');

@@ -1,0 +1,77 @@
+#!/usr/bin/env bash
+# koop sweep end to end: a grid of tiny Pendulum runs, each in its own directory; the same command skips what
+# finished and resumes what was interrupted; the table over seeds; one-line errors; two MPI ranks share a grid.
+# Usage: sweep_test.sh PATH/TO/koop
+set -u
+koop=$1
+# shellcheck source=lib.sh
+source "$(dirname "$0")/lib.sh"
+
+sw="$tmp/sweep"
+grid=(--env Pendulum --policy mlp,koopman --seeds 1-2 --steps 8192 --set ppo.max_grad_norm=0.5,5 -j 2)
+
+expect_error 2 "no output directory" -- sweep --env Pendulum --policy mlp
+expect_error 2 "bad seeds" -- sweep -o "$sw" --env Pendulum --policy mlp --seeds 3-1
+expect_error 2 "bad --set" -- sweep -o "$sw" --env Pendulum --policy mlp --set novalue
+expect_error 2 "missing grid file" -- sweep -o "$sw" --grid "$tmp/nope.toml"
+printf '[sweep]\nenv = ["Pendulum"]\ncolour = "red"\n' >"$tmp/bad.toml"
+expect_error 2 "unknown grid key" -- sweep -o "$sw" --grid "$tmp/bad.toml"
+grep -q "colour" "$tmp/err" || fail "unknown grid key: the message does not name it"
+
+"$koop" sweep -o "$sw" "${grid[@]}" --dry-run >"$tmp/dry" || fail "dry run exits non-zero"
+[ "$(wc -l <"$tmp/dry")" -eq 8 ] || fail "dry run: expected 8 commands: $(cat "$tmp/dry")"
+grep -q -- "--set ppo.max_grad_norm=5" "$tmp/dry" || fail "dry run: the axis value is not passed to koop train"
+
+"$koop" sweep -o "$sw" "${grid[@]}" >"$tmp/first" 2>&1 || fail "sweep exits non-zero: $(cat "$tmp/first")"
+for p in mlp koopman; do
+  for g in 0.5 5; do
+    for s in 1 2; do
+      d="$sw/runs/Pendulum-$p-ppo.max_grad_norm=$g-s$s"
+      [ -f "$d/summary.json" ] || fail "no summary in $d"
+      grep -q "max_grad_norm = $g" "$d/config.toml" || fail "$d was not trained with max_grad_norm $g"
+      grep -q "seed = $s" "$d/config.toml" || fail "$d was not trained with seed $s"
+    done
+  done
+done
+grep -q "| Pendulum-koopman-ppo.max_grad_norm=5 | 2 of 2 |" "$sw/summary.md" ||
+  fail "summary table lacks a row: $(cat "$sw/summary.md")"
+[ "$(wc -l <"$sw/summary.csv")" -eq 9 ] || fail "summary.csv: expected a header and 8 rows"
+
+# A finished run is skipped; an interrupted one (its summary says so) resumes from its checkpoint.
+victim="$sw/runs/Pendulum-mlp-ppo.max_grad_norm=5-s2"
+before=$(md5sum <"$sw/runs/Pendulum-koopman-ppo.max_grad_norm=0.5-s1/metrics.csv")
+sed -i 's/"interrupted": false/"interrupted": true/' "$victim/summary.json"
+"$koop" sweep -o "$sw" >"$tmp/again" 2>&1 || fail "resumed sweep exits non-zero: $(cat "$tmp/again")"
+grep -q "7 already done, 1 to run" "$tmp/again" || fail "resume: $(head -1 "$tmp/again")"
+grep -q -- "--resume" "$sw/logs/Pendulum-mlp-ppo.max_grad_norm=5-s2.log" 2>/dev/null ||
+  grep -q "Pendulum-mlp-ppo.max_grad_norm=5-s2" "$tmp/again" || fail "resume: the interrupted run did not run again"
+grep -q '"interrupted": false' "$victim/summary.json" || fail "resume: the run did not finish"
+[ "$before" = "$(md5sum <"$sw/runs/Pendulum-koopman-ppo.max_grad_norm=0.5-s1/metrics.csv")" ] ||
+  fail "resume: a finished run was trained again"
+"$koop" sweep -o "$sw" --report >"$tmp/report" || fail "--report exits non-zero"
+grep -q "2 of 2" "$tmp/report" || fail "--report prints no table"
+
+# A grid file gives the same runs.
+printf '[sweep]\nenv = "Pendulum"\npolicy = ["mlp"]\nseeds = "1-2"\nsteps = 8192\n\n[set]\n"ppo.max_grad_norm" = [0.5, 5.0]\n' \
+  >"$tmp/grid.toml"
+"$koop" sweep -o "$tmp/fromfile" --grid "$tmp/grid.toml" --dry-run >"$tmp/dry2" || fail "grid file dry run fails"
+[ "$(wc -l <"$tmp/dry2")" -eq 4 ] || fail "grid file: expected 4 commands: $(cat "$tmp/dry2")"
+
+# koop plot draws a sweep directory: one curve per setting.
+"$koop" plot "$sw" -o "$tmp/sweep.png" >"$tmp/plot" || fail "plot of a sweep fails: $(cat "$tmp/plot")"
+grep -q "8 runs in 4 curves" "$tmp/plot" || fail "plot of a sweep: $(cat "$tmp/plot")"
+
+# Under mpirun, two ranks share the grid: each run once, the table once.
+if command -v mpirun >/dev/null && "$koop" sweep --help | grep -q mpirun; then
+  export OMPI_ALLOW_RUN_AS_ROOT=1 OMPI_ALLOW_RUN_AS_ROOT_CONFIRM=1 OMPI_MCA_rmaps_base_oversubscribe=1
+  mpirun -np 2 "$koop" sweep -o "$tmp/mpi" --env Pendulum --policy mlp --seeds 1-4 --steps 8192 -j 1 \
+    >"$tmp/mpi.out" 2>&1 || fail "mpirun sweep fails: $(tail -5 "$tmp/mpi.out")"
+  grep -q "sweep rank 0/2: 2 runs" "$tmp/mpi.out" || fail "rank 0 did not take half: $(cat "$tmp/mpi.out")"
+  grep -q "sweep rank 1/2: 2 runs" "$tmp/mpi.out" || fail "rank 1 did not take half: $(cat "$tmp/mpi.out")"
+  [ "$(grep -c "| Pendulum-mlp | 4 of 4 |" "$tmp/mpi.out")" -eq 1 ] || fail "mpi: the table is not printed once"
+  [ "$(ls "$tmp/mpi/runs" | wc -l)" -eq 4 ] || fail "mpi: expected 4 run directories"
+else
+  echo "mpirun or an MPI build missing: the 2-rank check is skipped"
+fi
+
+finish sweep
