@@ -22,10 +22,16 @@ add_library(koop_envs
   walker_lidar.cpp
   bipedal_walker.cpp
   walker_scene.cpp
+  locomotor_world.cpp
+  locomotor.cpp
+  locomotor_scene.cpp
+  half_cheetah.cpp
+  ant.cpp
 )
 add_library(koop::envs ALIAS koop_envs)
 target_link_libraries(koop_envs PUBLIC Eigen3::Eigen Threads::Threads PRIVATE box2d::box2d ${koop_bullet_libs})
-# Bullet headers are included by inverted_pendulum.cpp only, so its precision flag stays private to this target.
+# Bullet headers are included by inverted_pendulum.cpp and the locomotor .cpp files only, so its precision flag
+# stays private to this target.
 target_include_directories(koop_envs SYSTEM PRIVATE ${BULLET_ROOT_DIR}/${BULLET_INCLUDE_DIR})
 target_compile_definitions(koop_envs PRIVATE BT_USE_DOUBLE_PRECISION)
 koop_target(koop_envs)

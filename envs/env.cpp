@@ -5,7 +5,7 @@
 
 namespace koop::envs {
 
-Env::Env(EnvSpec spec) : spec_(std::move(spec)), clipped_(spec_.act_dim) {
+Env::Env(EnvSpec spec) : spec_(std::move(spec)), clipped_(spec_.act_dim), unclipped_(spec_.act_dim) {
   if (spec_.obs_dim <= 0 || spec_.act_dim <= 0 || spec_.max_episode_steps <= 0)
     throw EnvError("env '" + spec_.name + "': sizes and time limit must be positive");
   if (spec_.obs_low.size() != spec_.obs_dim || spec_.obs_high.size() != spec_.obs_dim ||
@@ -56,6 +56,7 @@ StepInfo Env::step_into(const Eigen::Ref<const Eigen::VectorXd>& action, Eigen::
   check_obs_size(obs.size(), "step");
   if (needs_reset_)
     throw EnvError("env '" + spec_.name + "': step() before reset() or after the episode ended; call reset()");
+  unclipped_ = action;
   clipped_ = action.cwiseMax(spec_.act_low).cwiseMin(spec_.act_high);
   const Transition t = on_step(clipped_, obs);
   ++steps_;

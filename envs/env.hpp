@@ -109,6 +109,9 @@ class Env {
 
   /// The env's random stream.
   EnvRng& rng() { return rng_; }
+  /// The action as the caller passed it to the step in progress, before clipping (pybullet's locomotion rewards
+  /// charge the raw action).
+  const Eigen::VectorXd& unclipped_action() const { return unclipped_; }
 
  private:
   void check_action(const Eigen::Ref<const Eigen::VectorXd>& action) const;
@@ -116,7 +119,7 @@ class Env {
 
   EnvSpec spec_;
   EnvRng rng_;
-  Eigen::VectorXd clipped_;
+  Eigen::VectorXd clipped_, unclipped_;
   int steps_ = 0;
   bool needs_reset_ = true;
 };

@@ -4,7 +4,9 @@
 #include <cmath>
 #include <functional>
 
+#include "envs/ant.hpp"
 #include "envs/bipedal_walker.hpp"
+#include "envs/half_cheetah.hpp"
 #include "envs/inverted_pendulum.hpp"
 #include "envs/pendulum.hpp"
 
@@ -98,6 +100,8 @@ const std::map<std::string, Entry>& registry() {
        {{}, [](OptionReader&) { return std::make_unique<InvertedPendulum>(InvertedPendulumDef{.swingup = true}); }}},
       {"BipedalWalker", {{{"hardcore", "false"}}, [](OptionReader& o) { return make_walker(o, false); }}},
       {"BipedalWalkerHardcore", {{{"hardcore", "true"}}, [](OptionReader& o) { return make_walker(o, true); }}},
+      {"HalfCheetah", {{}, [](OptionReader&) { return std::make_unique<HalfCheetah>(); }}},
+      {"Ant", {{}, [](OptionReader&) { return std::make_unique<Ant>(); }}},
   };
   return entries;
 }

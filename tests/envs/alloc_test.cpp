@@ -7,6 +7,7 @@
 
 #include "alloc_counter.hpp"
 #include "envs/bipedal_walker.hpp"
+#include "envs/registry.hpp"
 #include "envs/vec_env.hpp"
 
 using namespace koop::envs;
@@ -58,6 +59,54 @@ TEST_CASE("pendulum batches, automatic resets included, allocate nothing") {
     });
     CHECK(episodes == 4 * 8);
     CHECK(calls == 0);
+  }
+}
+
+// Bullet's solver keeps its arrays between steps and grows them to the most contacts seen so far: after a warm-up
+// of a few thousand steps nothing allocates any more.
+TEST_CASE("3D walker steps and resets allocate nothing after warm-up, alone or batched") {
+  for (const char* name : {"HalfCheetah", "Ant"}) {
+    CAPTURE(name);
+    auto env = make_env(name);
+    const int n = env->spec().act_dim;
+    Eigen::VectorXd obs = env->reset(3), a(n);
+    EnvRng rng(1);
+    auto random = [&] {
+      for (int k = 0; k < n; ++k) a[k] = rng.uniform(-1, 1);
+    };
+    for (int i = 0; i < 3000; ++i) {
+      random();
+      if (env->step_into(a, obs).done()) env->reset_into(obs);
+    }
+    const long calls = heap_calls([&] {
+      for (int i = 0; i < 300; ++i) {
+        random();
+        env->step_into(a, obs);
+        if (i % 100 == 99) env->reset_into(obs);  // resets keep the world and its contact caches
+      }
+    });
+    CHECK(calls == 0);
+
+    VecEnv v(VecEnvDef{name, {{"max_episode_steps", "40"}}, 4, 2});
+    v.reset(5);
+    Eigen::MatrixXd actions(4, n);
+    auto random_batch = [&] {
+      for (Eigen::Index j = 0; j < actions.cols(); ++j)
+        for (Eigen::Index i = 0; i < actions.rows(); ++i) actions(i, j) = rng.uniform(-1, 1);
+    };
+    for (int i = 0; i < 2000; ++i) {
+      random_batch();
+      v.step(actions);
+    }
+    long episodes = 0;
+    const long batch_calls = heap_calls([&] {
+      for (int i = 0; i < 200; ++i) {
+        random_batch();
+        episodes += static_cast<long>(v.step(actions).finished.size());
+      }
+    });
+    CHECK(episodes >= 4 * 4);
+    CHECK(batch_calls == 0);
   }
 }
 

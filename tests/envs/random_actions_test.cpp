@@ -1,5 +1,5 @@
-// 10^5 random-action steps per env (actions beyond the bounds included, so clipping is exercised): no NaN, no
-// physics error, no crash. The walkers run in a two-thread VecEnv, which also exercises the pool under load.
+// 10^5 random-action steps per env (actions beyond the bounds included, so clipping is exercised; the 3D walkers
+// also take 5*10^4 saturating ones): no NaN, no physics error, no crash. The walkers run in a two-thread VecEnv, which also exercises the pool under load.
 
 #include <doctest/doctest.h>
 
@@ -30,6 +30,29 @@ void soak(const std::string& name, const EnvOptions& options, int num_envs, int 
   CHECK(episodes > 0);
 }
 
+/// 10^5 steps over 4 envs: half uniform in ±1.5 of the bounds, half saturating at ±1 (a bang-bang policy, the
+/// hardest on the joint limits and contacts).
+void soak_3d(const std::string& name) {
+  CAPTURE(name);
+  VecEnv v(VecEnvDef{name, {}, 4, 2});
+  REQUIRE(v.reset(99).allFinite());
+  EnvRng rng(7);
+  Eigen::MatrixXd a(4, v.spec().act_dim);
+  long physics_errors = 0;
+  bool finite = true;
+  for (int s = 0; s < 25000; ++s) {
+    const bool saturate = s >= 12500;
+    for (Eigen::Index j = 0; j < a.cols(); ++j)
+      for (Eigen::Index i = 0; i < a.rows(); ++i)
+        a(i, j) = saturate ? (rng.uniform() < 0.5 ? -1.0 : 1.0) : rng.uniform(-1.5, 1.5);
+    const VecStep& out = v.step(a);
+    finite = finite && out.observations.allFinite() && out.rewards.allFinite();
+    physics_errors += out.physics_error.count();
+  }
+  CHECK(finite);
+  CHECK(physics_errors == 0);
+}
+
 }  // namespace
 
 TEST_CASE("Pendulum: 1e5 random steps") { soak("Pendulum", {}, 4, 25000); }
@@ -37,3 +60,5 @@ TEST_CASE("InvertedPendulum: 1e5 random steps") { soak("InvertedPendulum", {}, 4
 TEST_CASE("InvertedPendulumSwingup: 1e5 random steps") { soak("InvertedPendulumSwingup", {}, 4, 25000); }
 TEST_CASE("BipedalWalker: 1e5 random steps") { soak("BipedalWalker", {}, 4, 25000); }
 TEST_CASE("BipedalWalkerHardcore: 1e5 random steps") { soak("BipedalWalker", {{"hardcore", "true"}}, 4, 25000); }
+TEST_CASE("HalfCheetah: random and saturating steps") { soak_3d("HalfCheetah"); }
+TEST_CASE("Ant: random and saturating steps") { soak_3d("Ant"); }
