@@ -1,5 +1,6 @@
 // Locomotor::scene(): the robot's capsules and spheres over a checkered floor, seen from the side (planar robots)
-// or obliquely from behind-left and above (the ant, so that its legs' swing and lift both show). The camera follows
+// or obliquely from the left-behind and above with shadows on the floor (the ant, so that its legs' swing and lift
+// both show). The camera follows
 // the torso; the floor's 1 m tiles and the red line every 5 m show how far it has gone.
 
 #include <algorithm>
@@ -16,6 +17,7 @@ namespace {
 constexpr Colour kSky{0.88, 0.92, 0.98, 1};
 constexpr Colour kTileLight{0.82, 0.82, 0.78, 1}, kTileDark{0.68, 0.68, 0.64, 1};
 constexpr Colour kMarker{0.85, 0.2, 0.15, 1};
+constexpr Colour kShadow{0.5, 0.5, 0.48, 1};  // opaque: overlapping shadows must not darken each other
 constexpr Colour kTorso{0.85, 0.55, 0.25, 1}, kLimbNear{0.55, 0.35, 0.2, 1}, kLimbFar{0.42, 0.27, 0.16, 1};
 
 /// An orthographic view: screen x along `right`, screen y along `up`; `forward` points into the picture.
@@ -40,9 +42,13 @@ struct Layered {
   Shape shape;
 };
 
-/// The capsules and spheres of body `i` (−1 = base) in world coordinates, projected.
-void add_body(const locomotor::LocomotorWorld& w, const Projection& view, int i, const locomotor::Body& body, Colour colour,
-              std::vector<Layered>& out) {
+/// The point under `p` on the floor.
+btVector3 on_floor(const btVector3& p) { return {p.x(), p.y(), 0}; }
+
+/// The capsules and spheres of body `i` (−1 = base) in world coordinates, projected; with `shadows`, also their
+/// outlines dropped straight onto the floor (they show how high each part is).
+void add_body(const locomotor::LocomotorWorld& w, const Projection& view, int i, const locomotor::Body& body,
+              Colour colour, std::vector<Layered>& out, std::vector<Shape>* shadows) {
   const btTransform t = w.link_transform(i);
   const btVector3 com = w.com(i);
   auto world = [&](const Eigen::Vector3d& p) { return t * (btVector3(p.x(), p.y(), p.z()) - com); };
@@ -50,6 +56,7 @@ void add_body(const locomotor::LocomotorWorld& w, const Projection& view, int i,
     if (g.kind == locomotor::Geom::Kind::Sphere) {
       const btVector3 c = world(g.a);
       out.push_back({view.depth(c), Circle{view(c), g.radius, colour}});
+      if (shadows) shadows->push_back(Circle{view(on_floor(c)), g.radius, kShadow});
       continue;
     }
     Eigen::Vector3d a = g.a, b = g.b;
@@ -60,6 +67,7 @@ void add_body(const locomotor::LocomotorWorld& w, const Projection& view, int i,
     }
     const btVector3 wa = world(a), wb = world(b);
     out.push_back({view.depth(0.5 * (wa + wb)), Line{{view(wa), view(wb)}, colour, 2 * g.radius}});
+    if (shadows) shadows->push_back(Line{{view(on_floor(wa)), view(on_floor(wb))}, kShadow, 2 * g.radius});
   }
 }
 
@@ -87,7 +95,7 @@ Scene Locomotor::scene() const {
   const locomotor::LocomotorWorld& w = *world_;
   const locomotor::Robot& robot = w.robot();
   const bool side = view_ == View::Side;
-  const Projection view = side ? side_view() : oblique_view(30 * std::numbers::pi / 180, 30 * std::numbers::pi / 180);
+  const Projection view = side ? side_view() : oblique_view(30 * std::numbers::pi / 180, 20 * std::numbers::pi / 180);
   const btVector3 torso = w.link_transform(robot.torso).getOrigin();
 
   Scene s;
@@ -111,13 +119,15 @@ Scene Locomotor::scene() const {
   }
 
   std::vector<Layered> robot_shapes;
-  if (robot.floating_base) add_body(w, view, -1, robot.base, kTorso, robot_shapes);
+  std::vector<Shape>* shadows = side ? nullptr : &s.shapes;  // drawn over the floor, under the robot
+  if (robot.floating_base) add_body(w, view, -1, robot.base, kTorso, robot_shapes, shadows);
   for (std::size_t i = 0; i < robot.bodies.size(); ++i) {
     const int index = static_cast<int>(i);
     // Side views draw the back limbs (the cheetah's b* bodies) darker than the front ones.
     const bool is_torso = index == robot.torso;
     const bool back = robot.bodies[i].name.front() == 'b';
-    add_body(w, view, index, robot.bodies[i], is_torso ? kTorso : (side && back ? kLimbFar : kLimbNear), robot_shapes);
+    add_body(w, view, index, robot.bodies[i], is_torso ? kTorso : (side && back ? kLimbFar : kLimbNear), robot_shapes,
+             shadows);
   }
   std::stable_sort(robot_shapes.begin(), robot_shapes.end(),
                    [](const Layered& a, const Layered& b) { return a.depth > b.depth; });

@@ -84,8 +84,9 @@ class VecEnv {
   void restore(const VecEnvState& state);
 
  private:
-  /// Per-env buffers, written only by the worker that owns the env.
-  struct Slot {
+  /// Per-env buffers, written only by the worker that owns the env. Each starts on its own cache line, so the two
+  /// workers' slots at a block boundary never share one (a write there would stall the other core).
+  struct alignas(64) Slot {
     Eigen::VectorXd action, obs, final_obs;
     StepInfo info;
     double episode_return = 0;

@@ -240,3 +240,28 @@ TEST_CASE("non-finite and runaway states end the episode with the flag") {
     CHECK_FALSE(env->step(Eigen::VectorXd::Zero(env->spec().act_dim)).physics_error);
   }
 }
+
+TEST_CASE("scenes: the camera follows the torso; every capsule and sphere is drawn") {
+  for (const char* name : kNames) {
+    CAPTURE(name);
+    auto env = make(name);
+    env->reset(0);
+    const Scene before = env->scene();
+    Locomotor::State s = env->state();
+    s.torso_position.x() += 3.0;
+    env->set_state(s);
+    const Scene after = env->scene();
+    // The side view maps x to x; the oblique one is turned by 30 degrees about z (cos 30 of the shift).
+    const double shift = std::string(name) == "HalfCheetah" ? 3.0 : 3.0 * std::cos(M_PI / 6);
+    CHECK(after.camera.x_min - before.camera.x_min == doctest::Approx(shift));
+    CHECK(after.camera.x_max - after.camera.x_min == doctest::Approx(1.5 * (after.camera.y_max - after.camera.y_min)));
+    int capsules = 0, spheres = 0;
+    for (const Shape& shape : after.shapes) {
+      if (const auto* l = std::get_if<Line>(&shape); l && l->width > 0.05) ++capsules;
+      if (std::holds_alternative<Circle>(shape)) ++spheres;
+    }
+    // The oblique view adds each part's shadow on the floor.
+    CHECK(capsules == (std::string(name) == "HalfCheetah" ? 8 : 2 * 12));
+    CHECK(spheres == (std::string(name) == "HalfCheetah" ? 0 : 2 * 1));
+  }
+}
