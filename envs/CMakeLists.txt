@@ -27,6 +27,7 @@ add_library(koop_envs
   locomotor_scene.cpp
   half_cheetah.cpp
   ant.cpp
+  walker2d.cpp
 )
 add_library(koop::envs ALIAS koop_envs)
 target_link_libraries(koop_envs PUBLIC Eigen3::Eigen Threads::Threads PRIVATE box2d::box2d ${koop_bullet_libs})

@@ -41,6 +41,7 @@ Body limb(const char* name, int parent, double x, double z, double lower, double
   b.geoms = {geom};
   b.mass_override = mass_override;
   b.power_coef = coef;
+  b.far_side = name[0] == 'b';  // the back limbs, drawn darker
   return b;
 }
 

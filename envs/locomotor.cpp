@@ -201,16 +201,21 @@ void Locomotor::set_state(const State& s) {
     b.setBaseVel(bt(s.torso_velocity));
     b.setBaseOmega(bt(s.torso_angular_velocity));
   } else {
-    // A planar root: slides and a hinge with orthogonal axes above the torso, whose centre of mass is on them.
+    // A planar root: slides and a hinge with orthogonal axes above the torso. The hinge turns the torso about its
+    // pivot, so the slides place the pivot: the centre of mass less its turned offset.
     Eigen::Vector3d origin = Eigen::Vector3d::Zero();
     for (int i = robot.torso; i >= 0; i = robot.bodies[static_cast<std::size_t>(i)].parent)
       origin += robot.bodies[static_cast<std::size_t>(i)].origin;
+    const btVector3 c = world_->com(robot.torso);
+    const Eigen::Vector3d offset = o * Eigen::Vector3d(c.x(), c.y(), c.z());
+    const Eigen::Vector3d pivot = s.torso_position - offset;
+    const Eigen::Vector3d pivot_velocity = s.torso_velocity - s.torso_angular_velocity.cross(offset);
     for (int i = robot.torso; i >= 0; i = robot.bodies[static_cast<std::size_t>(i)].parent) {
       const locomotor::Body& body = robot.bodies[static_cast<std::size_t>(i)];
       const Eigen::Vector3d axis = body.axis.normalized();
       if (body.joint == Joint::Prismatic) {
-        b.setJointPos(i, axis.dot(s.torso_position - origin));
-        b.setJointVel(i, axis.dot(s.torso_velocity));
+        b.setJointPos(i, axis.dot(pivot - origin));
+        b.setJointVel(i, axis.dot(pivot_velocity));
       } else if (body.joint == Joint::Revolute) {
         b.setJointPos(i, 2 * std::atan2(axis.dot(o.vec()), o.w()));
         b.setJointVel(i, axis.dot(s.torso_angular_velocity));
@@ -227,6 +232,12 @@ std::vector<std::string> Locomotor::body_names() const {
   std::vector<std::string> names;
   if (world_->robot().floating_base) names.push_back(world_->robot().base.name);
   for (const locomotor::Body& b : world_->robot().bodies) names.push_back(b.name);
+  return names;
+}
+
+std::vector<std::string> Locomotor::foot_names() const {
+  std::vector<std::string> names;
+  for (const int f : feet_) names.push_back(f < 0 ? world_->robot().base.name : world_->robot().bodies[static_cast<std::size_t>(f)].name);
   return names;
 }
 

@@ -56,6 +56,8 @@ class Locomotor : public Env {
   Eigen::Vector3d body_inertia(const std::string& name) const;
   /// Sum of all masses (kg).
   double total_mass() const;
+  /// The bodies whose floor contacts the observation reports, in its order.
+  std::vector<std::string> foot_names() const;
   /// True when the named body had a floor contact point after the last step.
   bool touches_floor(const std::string& name) const;
   /// Lower joint limits (rad), in action order.

@@ -40,6 +40,7 @@ struct Body {
   std::vector<Geom> geoms;                                ///< none: a massless dummy carrying a root joint
   double mass_override = 0;                               ///< > 0: an `<inertial mass=...>` replaces density 1000
   double power_coef = 0;                                  ///< > 0: actuated, torque = power·power_coef·clip(a)
+  bool far_side = false;                                  ///< a planar robot's limb behind the others (drawn darker)
 };
 
 /// A whole robot.

@@ -123,9 +123,9 @@ Scene Locomotor::scene() const {
   if (robot.floating_base) add_body(w, view, -1, robot.base, kTorso, robot_shapes, shadows);
   for (std::size_t i = 0; i < robot.bodies.size(); ++i) {
     const int index = static_cast<int>(i);
-    // Side views draw the back limbs (the cheetah's b* bodies) darker than the front ones.
+    // Side views draw the far limbs darker than the near ones.
     const bool is_torso = index == robot.torso;
-    const bool back = robot.bodies[i].name.front() == 'b';
+    const bool back = robot.bodies[i].far_side;
     add_body(w, view, index, robot.bodies[i], is_torso ? kTorso : (side && back ? kLimbFar : kLimbNear), robot_shapes,
              shadows);
   }

@@ -137,7 +137,7 @@ void LocomotorWorld::build_shapes(const Body& b, int index) {
   masses_[slot] = b.mass_override > 0 ? b.mass_override : kDensity * volume;
   coms_[slot] = com;
 
-  auto compound = std::make_unique<btCompoundShape>();
+  auto compound = std::make_unique<btCompoundShape>(/*enableDynamicAabbTree=*/false);  // two children at most
   btCollisionShape* only_child = nullptr;
   for (const Geom& g : b.geoms) {
     btTransform frame = btTransform::getIdentity();
@@ -164,6 +164,22 @@ void LocomotorWorld::build_shapes(const Body& b, int index) {
   inertia_shape->calculateLocalInertia(masses_[slot], inertias_[slot]);
   link_shapes_[slot] = inertia_shape;
   shapes_.push_back(std::move(compound));
+  // A single off-centre capsule collides as the same capsule written as two spheres in the link's frame: the same
+  // surface without a compound's per-pair bookkeeping (a third of the step's time in the cheetah).
+  if (b.geoms.size() == 1 && !only_child && b.geoms[0].kind != Geom::Kind::Sphere) {
+    const Geom& g = b.geoms[0];
+    btVector3 ends[2] = {bt(g.a) - com, bt(g.b) - com};
+    if (g.kind == Geom::Kind::Capsule) {
+      const btVector3 along = btMatrix3x3(btQuaternion(bt(g.axis.normalized()), g.angle)) * btVector3(0, 0, 1);
+      ends[0] = bt(g.a) - com - g.half_length * along;
+      ends[1] = bt(g.a) - com + g.half_length * along;
+    }
+    const btScalar radii[2] = {g.radius, g.radius};
+    auto direct = std::make_unique<btMultiSphereShape>(ends, radii, 2);
+    direct->setMargin(kMargin);
+    link_shapes_[slot] = direct.get();
+    shapes_.push_back(std::move(direct));
+  }
 }
 
 void LocomotorWorld::add_collider(int link, btCollisionShape* shape) {

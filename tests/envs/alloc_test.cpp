@@ -65,7 +65,7 @@ TEST_CASE("pendulum batches, automatic resets included, allocate nothing") {
 // Bullet's solver keeps its arrays between steps and grows them to the most contacts seen so far: after a warm-up
 // of a few thousand steps nothing allocates any more.
 TEST_CASE("3D walker steps and resets allocate nothing after warm-up, alone or batched") {
-  for (const char* name : {"HalfCheetah", "Ant"}) {
+  for (const char* name : {"HalfCheetah", "Ant", "Walker2D"}) {
     CAPTURE(name);
     auto env = make_env(name);
     const int n = env->spec().act_dim;
@@ -81,8 +81,8 @@ TEST_CASE("3D walker steps and resets allocate nothing after warm-up, alone or b
     const long calls = heap_calls([&] {
       for (int i = 0; i < 300; ++i) {
         random();
-        env->step_into(a, obs);
-        if (i % 100 == 99) env->reset_into(obs);  // resets keep the world and its contact caches
+        // Resets keep the world and its contact caches.
+        if (env->step_into(a, obs).done() || i % 100 == 99) env->reset_into(obs);
       }
     });
     CHECK(calls == 0);

@@ -1,4 +1,4 @@
-// HalfCheetah and Ant together: observation layout and scaling, every reward term recomputed from the state, the
+// HalfCheetah, Ant and Walker2D together: observation layout and scaling, every reward term recomputed from the state, the
 // previous step's contacts, time limits, seeds, bad actions and blow-ups.
 
 #include <doctest/doctest.h>
@@ -8,6 +8,7 @@
 
 #include "envs/ant.hpp"
 #include "envs/half_cheetah.hpp"
+#include "envs/walker2d.hpp"
 
 using namespace koop::envs;
 
@@ -15,10 +16,11 @@ namespace {
 
 std::unique_ptr<Locomotor> make(const std::string& name) {
   if (name == "HalfCheetah") return std::make_unique<HalfCheetah>();
+  if (name == "Walker2D") return std::make_unique<Walker2D>();
   return std::make_unique<Ant>();
 }
 
-const char* const kNames[] = {"HalfCheetah", "Ant"};
+const char* const kNames[] = {"HalfCheetah", "Ant", "Walker2D"};
 
 Eigen::VectorXd random_action(EnvRng& rng, int n, double reach) {
   Eigen::VectorXd a(n);
@@ -58,11 +60,19 @@ Eigen::VectorXd expected_obs(const Locomotor& env, const Eigen::VectorXd& contac
 TEST_CASE("sizes, bounds and time step") {
   HalfCheetah c;
   Ant a;
+  Walker2D w;
   CHECK(c.spec().obs_dim == 26);
   CHECK(c.spec().act_dim == 6);
   CHECK(a.spec().obs_dim == 28);
   CHECK(a.spec().act_dim == 8);
-  for (const Locomotor* e : {static_cast<const Locomotor*>(&c), static_cast<const Locomotor*>(&a)}) {
+  CHECK(w.spec().obs_dim == 22);
+  CHECK(w.spec().act_dim == 6);
+  CHECK(c.foot_names() == std::vector<std::string>{"ffoot", "fshin", "fthigh", "bfoot", "bshin", "bthigh"});
+  CHECK(a.foot_names() ==
+        std::vector<std::string>{"front_left_foot", "front_right_foot", "left_back_foot", "right_back_foot"});
+  CHECK(w.foot_names() == std::vector<std::string>{"foot", "foot_left"});
+  for (const Locomotor* e : {static_cast<const Locomotor*>(&c), static_cast<const Locomotor*>(&a),
+                             static_cast<const Locomotor*>(&w)}) {
     CHECK(e->spec().max_episode_steps == 1000);
     CHECK(e->spec().dt == doctest::Approx(0.0165));
     CHECK(e->spec().act_high == Eigen::VectorXd::Ones(e->spec().act_dim));
@@ -87,10 +97,10 @@ TEST_CASE("every observation entry and reward term, recomputed from the state, o
       CAPTURE(step);
       const Eigen::VectorXd a = random_action(rng, n, 1.3);  // beyond ±1 now and then: the cost sees the raw action
       const StepResult r = env->step(a);
-      REQUIRE_FALSE(r.done());
       // The observation carries the contacts found after the previous step.
       const Eigen::VectorXd expected = expected_obs(*env, contacts);
-      for (Eigen::Index i = 0; i < expected.size(); ++i) REQUIRE(r.observation[i] == doctest::Approx(expected[i]).epsilon(1e-12));
+      for (Eigen::Index i = 0; i < expected.size(); ++i)
+        REQUIRE(r.observation[i] == doctest::Approx(expected[i]).epsilon(1e-12));
       const Locomotor::RewardTerms& t = env->reward_terms();
       Eigen::VectorXd raw_speed(n), rel(n);
       const Locomotor::State s = env->state();
@@ -113,14 +123,16 @@ TEST_CASE("every observation entry and reward term, recomputed from the state, o
       CHECK(r.reward == doctest::Approx(t.alive + t.progress + t.electricity + t.joints_at_limit).epsilon(1e-12));
       CHECK(std::abs(t.alive) == 1.0);
       // What the next observation will report.
-      if (std::string(name) == "HalfCheetah") {
-        const char* foot_names[] = {"ffoot", "fshin", "fthigh", "bfoot", "bshin", "bthigh"};
-        for (int f = 0; f < 6; ++f) contacts[f] = env->touches_floor(foot_names[f]);
-      } else {
-        const char* foot_names[] = {"front_left_foot", "front_right_foot", "left_back_foot", "right_back_foot"};
-        for (int f = 0; f < 4; ++f) contacts[f] = env->touches_floor(foot_names[f]);
-      }
+      const std::vector<std::string> feet_names = env->foot_names();
+      for (Eigen::Index f = 0; f < feet; ++f) contacts[f] = env->touches_floor(feet_names[static_cast<std::size_t>(f)]);
       contact_steps += contacts.sum() > 0;
+      if (r.done()) {  // the walker falls within tens of steps under random actions
+        CHECK(r.terminated);
+        CHECK(t.alive == -1);
+        env->reset();
+        contacts.setZero();
+        centre = env->parts_centre();
+      }
     }
     CHECK(at_limit_steps > 0);   // both branches of each term were seen
     CHECK(contact_steps > 100);
@@ -252,7 +264,7 @@ TEST_CASE("scenes: the camera follows the torso; every capsule and sphere is dra
     env->set_state(s);
     const Scene after = env->scene();
     // The side view maps x to x; the oblique one is turned by 30 degrees about z (cos 30 of the shift).
-    const double shift = std::string(name) == "HalfCheetah" ? 3.0 : 3.0 * std::cos(M_PI / 6);
+    const double shift = std::string(name) != "Ant" ? 3.0 : 3.0 * std::cos(M_PI / 6);
     CHECK(after.camera.x_min - before.camera.x_min == doctest::Approx(shift));
     CHECK(after.camera.x_max - after.camera.x_min == doctest::Approx(1.5 * (after.camera.y_max - after.camera.y_min)));
     int capsules = 0, spheres = 0;
@@ -261,7 +273,8 @@ TEST_CASE("scenes: the camera follows the torso; every capsule and sphere is dra
       if (std::holds_alternative<Circle>(shape)) ++spheres;
     }
     // The oblique view adds each part's shadow on the floor.
-    CHECK(capsules == (std::string(name) == "HalfCheetah" ? 8 : 2 * 12));
-    CHECK(spheres == (std::string(name) == "HalfCheetah" ? 0 : 2 * 1));
+    const int expected = std::string(name) == "HalfCheetah" ? 8 : std::string(name) == "Walker2D" ? 7 : 2 * 12;
+    CHECK(capsules == expected);
+    CHECK(spheres == (std::string(name) == "Ant" ? 2 * 1 : 0));
   }
 }

@@ -62,3 +62,4 @@ TEST_CASE("BipedalWalker: 1e5 random steps") { soak("BipedalWalker", {}, 4, 2500
 TEST_CASE("BipedalWalkerHardcore: 1e5 random steps") { soak("BipedalWalker", {{"hardcore", "true"}}, 4, 25000); }
 TEST_CASE("HalfCheetah: random and saturating steps") { soak_3d("HalfCheetah"); }
 TEST_CASE("Ant: random and saturating steps") { soak_3d("Ant"); }
+TEST_CASE("Walker2D: random and saturating steps") { soak_3d("Walker2D"); }
