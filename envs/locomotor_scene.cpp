@@ -126,8 +126,12 @@ Scene Locomotor::scene() const {
     // Side views draw the far limbs darker than the near ones.
     const bool is_torso = index == robot.torso;
     const bool back = robot.bodies[i].far_side;
+    const std::size_t first = robot_shapes.size();
     add_body(w, view, index, robot.bodies[i], is_torso ? kTorso : (side && back ? kLimbFar : kLimbNear), robot_shapes,
              shadows);
+    // Seen from the side every part is at depth 0: the far limbs go behind the rest.
+    if (side && back)
+      for (std::size_t k = first; k < robot_shapes.size(); ++k) robot_shapes[k].depth += 1;
   }
   std::stable_sort(robot_shapes.begin(), robot_shapes.end(),
                    [](const Layered& a, const Layered& b) { return a.depth > b.depth; });
