@@ -80,7 +80,8 @@ locomotor::Robot ant() {
 
 }  // namespace
 
-Ant::Ant(const AntDef& def) : Locomotor("Ant", ant(), def.max_episode_steps, /*terminate_when_dead=*/true, View::Oblique) {}
+Ant::Ant(const AntDef& def)
+    : Locomotor("Ant", ant(), def.max_episode_steps, /*terminate_when_dead=*/true, View::Oblique) {}
 
 double Ant::alive_bonus(double z, double, const Eigen::VectorXd&) const { return z > 0.26 ? 1.0 : -1.0; }
 

@@ -13,8 +13,8 @@ struct AntDef {
 
 /// Observation (28): the walker observation of locomotor.hpp with joints hip_1, ankle_1, hip_2, ankle_2, hip_3,
 /// ankle_3, hip_4, ankle_4 (legs front left, front right, back left, back right) and the contacts of the four feet.
-/// Action (8) in [−1, 1], 250 N·m each. Alive +1 while the torso is above 0.26 m; at or below it the reward is −1 and
-/// the episode terminates. The torso starts at z = 0.75 m, the joints at U(−0.1, 0.1) rad — outside the ankles'
+/// Action (8) in [−1, 1], 250 N·m each. Alive +1 while the torso is above 0.26 m; at or below it the reward is −1
+/// and the episode terminates. The torso starts at z = 0.75 m, the joints at U(−0.1, 0.1) rad — outside the ankles'
 /// ranges, which the limit constraints then only keep from going further out (envs/README.md).
 class Ant final : public Locomotor {
  public:

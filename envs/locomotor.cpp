@@ -55,8 +55,10 @@ Locomotor::Locomotor(const std::string& name, const locomotor::Robot& robot, int
   const auto n = static_cast<Eigen::Index>(joints_.size());
   torques_.setZero(n);
   max_torque_.resize(n);
-  for (Eigen::Index k = 0; k < n; ++k)
-    max_torque_[k] = robot.power * robot.bodies[static_cast<std::size_t>(joints_[static_cast<std::size_t>(k)])].power_coef;
+  for (Eigen::Index k = 0; k < n; ++k) {
+    const int body = joints_[static_cast<std::size_t>(k)];
+    max_torque_[k] = robot.power * robot.bodies[static_cast<std::size_t>(body)].power_coef;
+  }
   joint_rel_pos_.setZero(n);
   joint_speed_.setZero(n);
   feet_contact_.setZero(static_cast<Eigen::Index>(feet_.size()));
@@ -126,9 +128,8 @@ void Locomotor::observe(Eigen::Ref<Eigen::VectorXd> obs) {
   // The torso's velocity turned by −yaw about z: forward/sideways in the robot's heading.
   const btVector3 v = world_->link_velocity(torso);
   const double c = std::cos(-yaw), s = std::sin(-yaw);
-  z_ = pose.getOrigin().z();
   pitch_ = pitch;
-  obs[0] = z_ - initial_z_;
+  obs[0] = pose.getOrigin().z() - initial_z_;
   obs[1] = std::sin(to_target);
   obs[2] = std::cos(to_target);
   obs[3] = 0.3 * (c * v.x() - s * v.y());
@@ -237,7 +238,8 @@ std::vector<std::string> Locomotor::body_names() const {
 
 std::vector<std::string> Locomotor::foot_names() const {
   std::vector<std::string> names;
-  for (const int f : feet_) names.push_back(f < 0 ? world_->robot().base.name : world_->robot().bodies[static_cast<std::size_t>(f)].name);
+  const locomotor::Robot& robot = world_->robot();
+  for (const int f : feet_) names.push_back(f < 0 ? robot.base.name : robot.bodies[static_cast<std::size_t>(f)].name);
   return names;
 }
 

@@ -108,7 +108,7 @@ class Locomotor : public Env {
   bool terminate_when_dead_ = false;
   View view_ = View::Side;
   double initial_z_ = 0;
-  double z_ = 0, pitch_ = 0;       // from the last observation
+  double pitch_ = 0;               // from the last observation
   double target_dist_ = 0;        // from the last observation
   double potential_ = 0;
   RewardTerms terms_;

@@ -47,7 +47,10 @@ TEST_CASE("every ankle range bends its foot downwards") {
   a.reset(0);
   Locomotor::State s = a.state();
   s.torso_position.z() = 3.0;
-  for (int leg = 0; leg < 4; ++leg) s.joint_pos[2 * leg + 1] = 0.5 * (a.joint_lower()[2 * leg + 1] + a.joint_upper()[2 * leg + 1]);
+  for (int leg = 0; leg < 4; ++leg) {
+    const int ankle = 2 * leg + 1;
+    s.joint_pos[ankle] = 0.5 * (a.joint_lower()[ankle] + a.joint_upper()[ankle]);
+  }
   s.joint_pos[0] = 0.2;
   a.set_state(s);
   a.step(Eigen::VectorXd::Zero(8));

@@ -1,5 +1,5 @@
-// HalfCheetah, Ant and Walker2D together: observation layout and scaling, every reward term recomputed from the state, the
-// previous step's contacts, time limits, seeds, bad actions and blow-ups.
+// HalfCheetah, Ant and Walker2D together: observation layout and scaling, every reward term recomputed from the
+// state, the previous step's contacts, time limits, seeds, bad actions and blow-ups.
 
 #include <doctest/doctest.h>
 

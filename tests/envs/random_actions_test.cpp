@@ -1,5 +1,6 @@
 // 10^5 random-action steps per env (actions beyond the bounds included, so clipping is exercised; the 3D walkers
-// also take 5*10^4 saturating ones): no NaN, no physics error, no crash. The walkers run in a two-thread VecEnv, which also exercises the pool under load.
+// also take 5*10^4 saturating ones): no NaN, no physics error, no crash. The walkers run in a two-thread VecEnv,
+// which also exercises the pool under load.
 
 #include <doctest/doctest.h>
 
