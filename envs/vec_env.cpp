@@ -9,7 +9,8 @@ namespace koop::envs {
 namespace {
 
 std::vector<std::unique_ptr<Env>> make_copies(const VecEnvDef& def) {
-  if (def.num_envs < 1) throw EnvError("VecEnv: num_envs must be at least 1, got " + std::to_string(def.num_envs));
+  if (def.num_envs < 1 || def.num_envs > 65535)
+    throw EnvError("VecEnv: num_envs must be in [1, 65535], got " + std::to_string(def.num_envs));
   std::vector<std::unique_ptr<Env>> envs;
   for (int i = 0; i < def.num_envs; ++i) envs.push_back(make_env(def.name, def.options));
   return envs;
@@ -61,16 +62,15 @@ Env& VecEnv::env(int i) {
   return *envs_[static_cast<std::size_t>(i)];
 }
 
-std::pair<int, int> VecEnv::range(int worker) const {
-  // Contiguous blocks: which thread runs an env never changes its results, only the wall time.
-  const long n = num_envs(), w = pool_.size();
-  return {static_cast<int>(n * worker / w), static_cast<int>(n * (worker + 1) / w)};
-}
-
 const Eigen::MatrixXd& VecEnv::reset(std::uint64_t seed) {
   reset_seed_ = seed;
-  auto job = [this](int w) { reset_range(w); };
-  pool_.run(job);
+  // Workers claim envs one at a time; which thread runs an env never changes its results, only the wall time.
+  auto task = [this](int i) {
+    const EnvRng stream(stream_seed(reset_seed_, static_cast<std::uint64_t>(i)));
+    envs_[static_cast<std::size_t>(i)]->set_rng_state(stream.state());
+    reset_slot(i);
+  };
+  pool_.for_each(num_envs(), task);
   for (int i = 0; i < num_envs(); ++i) {
     const Slot& s = slots_[static_cast<std::size_t>(i)];
     out_.observations.row(i) = s.obs.transpose();
@@ -82,14 +82,6 @@ const Eigen::MatrixXd& VecEnv::reset(std::uint64_t seed) {
   out_.finished.clear();
   started_ = true;
   return out_.observations;
-}
-
-void VecEnv::reset_range(int worker) {
-  const auto [begin, end] = range(worker);
-  for (int i = begin; i < end; ++i) {
-    envs_[static_cast<std::size_t>(i)]->set_rng_state(EnvRng(stream_seed(reset_seed_, static_cast<std::uint64_t>(i))).state());
-    reset_slot(i);
-  }
 }
 
 void VecEnv::reset_slot(int i) {
@@ -115,8 +107,8 @@ const VecStep& VecEnv::step(const Eigen::Ref<const Eigen::MatrixXd>& actions) {
                        ") is not finite; no env was stepped");
   for (int i = 0; i < num_envs(); ++i) slots_[static_cast<std::size_t>(i)].action = actions.row(i).transpose();
 
-  auto job = [this](int w) { step_range(w); };
-  pool_.run(job);
+  auto task = [this](int i) { step_slot(i); };
+  pool_.for_each(num_envs(), task);
 
   // Gather on the calling thread, in env order, so the output never depends on the threads.
   out_.finished.clear();
@@ -138,23 +130,20 @@ const VecStep& VecEnv::step(const Eigen::Ref<const Eigen::MatrixXd>& actions) {
   return out_;
 }
 
-void VecEnv::step_range(int worker) {
-  const auto [begin, end] = range(worker);
-  for (int i = begin; i < end; ++i) {
-    Slot& s = slots_[static_cast<std::size_t>(i)];
-    Env& env = *envs_[static_cast<std::size_t>(i)];
-    s.info = env.step_into(s.action, s.obs);
-    s.actions.insert(s.actions.end(), s.action.data(), s.action.data() + s.action.size());
-    s.episode_return += s.info.reward;
-    ++s.episode_length;
-    if (s.info.done()) {
-      s.final_obs = s.obs;
-      const double episode_return = s.episode_return;
-      const int episode_length = s.episode_length;
-      reset_slot(i);  // continues the env's own stream: the next episode depends only on the seed
-      s.episode_return = episode_return;  // handed to the caller by step(), then cleared there
-      s.episode_length = episode_length;
-    }
+void VecEnv::step_slot(int i) {
+  Slot& s = slots_[static_cast<std::size_t>(i)];
+  Env& env = *envs_[static_cast<std::size_t>(i)];
+  s.info = env.step_into(s.action, s.obs);
+  s.actions.insert(s.actions.end(), s.action.data(), s.action.data() + s.action.size());
+  s.episode_return += s.info.reward;
+  ++s.episode_length;
+  if (s.info.done()) {
+    s.final_obs = s.obs;
+    const double episode_return = s.episode_return;
+    const int episode_length = s.episode_length;
+    reset_slot(i);  // continues the env's own stream: the next episode depends only on the seed
+    s.episode_return = episode_return;  // handed to the caller by step(), then cleared there
+    s.episode_length = episode_length;
   }
 }
 

@@ -96,9 +96,7 @@ class VecEnv {
   };
   void reset_slot(int i);
   void init();
-  void step_range(int worker);
-  void reset_range(int worker);
-  std::pair<int, int> range(int worker) const;
+  void step_slot(int i);
 
   std::vector<std::unique_ptr<Env>> envs_;
   std::vector<Slot> slots_;

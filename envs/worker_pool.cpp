@@ -32,11 +32,18 @@ void spin_then_wait(std::atomic<T>& a, Pred done, int& spin) {
   for (T v = a.load(std::memory_order_acquire); !done(v); v = a.load(std::memory_order_acquire)) a.wait(v);
 }
 
+constexpr std::uint64_t kIndexMask = 0xffff;
+
+std::uint64_t epoch_of(std::uint64_t b) { return b >> 32; }
+int count_of(std::uint64_t b) { return static_cast<int>((b >> 16) & kIndexMask); }
+int next_of(std::uint64_t b) { return static_cast<int>(b & kIndexMask); }
+
 }  // namespace
 
 WorkerPool::WorkerPool(int workers) {
   if (workers < 1) throw EnvError("WorkerPool: need at least one worker, got " + std::to_string(workers));
   errors_.resize(static_cast<std::size_t>(workers));
+  error_index_.resize(static_cast<std::size_t>(workers));
   threads_.reserve(static_cast<std::size_t>(workers - 1));
   for (int w = 1; w < workers; ++w) threads_.emplace_back([this, w] { worker_loop(w); });
 }
@@ -48,27 +55,52 @@ WorkerPool::~WorkerPool() {
   for (std::thread& t : threads_) t.join();
 }
 
-void WorkerPool::call_job(int index) {
-  try {
-    call_(job_, index);
-  } catch (...) {
-    errors_[static_cast<std::size_t>(index)] = std::current_exception();
+void WorkerPool::work(int worker, std::uint64_t epoch) {
+  std::uint64_t b = batch_.load(std::memory_order_acquire);
+  for (;;) {
+    if (epoch_of(b) != epoch || next_of(b) >= count_of(b)) return;
+    if (!batch_.compare_exchange_weak(b, b + 1, std::memory_order_acq_rel, std::memory_order_acquire)) continue;
+    // Index next_of(b) is ours. The batch cannot end before it is done, so task_ and call_ are still its own.
+    const int index = next_of(b), count = count_of(b);
+    try {
+      call_(task_, index);
+    } catch (...) {
+      const auto w = static_cast<std::size_t>(worker);
+      if (!errors_[w] || index < error_index_[w]) {
+        errors_[w] = std::current_exception();
+        error_index_[w] = index;
+      }
+    }
+    if (done_.fetch_add(1, std::memory_order_acq_rel) + 1 == count) done_.notify_one();
   }
 }
 
-void WorkerPool::run_erased(void* job, Trampoline call) {
-  job_ = job;
+void WorkerPool::run_erased(int count, void* task, Trampoline call) {
+  if (count < 0 || static_cast<std::uint64_t>(count) > kIndexMask)
+    throw EnvError("WorkerPool: batch of " + std::to_string(count) + " tasks, at most 65535");
+  if (count == 0) return;
+  task_ = task;
   call_ = call;
   for (auto& e : errors_) e = nullptr;
+  done_.store(0, std::memory_order_relaxed);
+  ++epoch_;
+  // Publishes task_, call_ and done_ = 0 to every helper that reads this epoch.
+  batch_.store((static_cast<std::uint64_t>(epoch_) << 32) | (static_cast<std::uint64_t>(count) << 16), std::memory_order_release);
   if (!threads_.empty()) {
-    pending_.store(static_cast<int>(threads_.size()), std::memory_order_relaxed);
-    generation_.fetch_add(1, std::memory_order_acq_rel);  // publishes job_ and call_ to the workers
+    generation_.fetch_add(1, std::memory_order_acq_rel);
     generation_.notify_all();
   }
-  call_job(0);
-  if (!threads_.empty()) spin_then_wait(pending_, [](int p) { return p == 0; }, caller_spin_);
-  for (auto& e : errors_)
-    if (e) std::rethrow_exception(e);
+  work(0, epoch_);
+  // Only indices a helper has claimed can still be running.
+  spin_then_wait(done_, [count](int d) { return d == count; }, caller_spin_);
+  std::exception_ptr first;
+  int first_index = count;
+  for (std::size_t w = 0; w < errors_.size(); ++w)
+    if (errors_[w] && error_index_[w] < first_index) {
+      first = errors_[w];
+      first_index = error_index_[w];
+    }
+  if (first) std::rethrow_exception(first);
 }
 
 void WorkerPool::worker_loop(int index) {
@@ -78,8 +110,7 @@ void WorkerPool::worker_loop(int index) {
     spin_then_wait(generation_, [seen](int g) { return g != seen; }, spin);
     seen = generation_.load(std::memory_order_acquire);
     if (stop_.load(std::memory_order_acquire)) return;
-    call_job(index);
-    if (pending_.fetch_sub(1, std::memory_order_acq_rel) == 1) pending_.notify_one();
+    work(index, epoch_of(batch_.load(std::memory_order_acquire)));
   }
 }
 

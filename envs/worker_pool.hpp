@@ -1,8 +1,9 @@
 #pragma once
 // A fixed set of worker threads for VecEnv: started once, woken per batch, never created or allocating per step.
-// The calling thread is worker 0 and does its share, so a pool of 1 has no threads at all.
+// The calling thread is worker 0 and takes part, so a pool of 1 has no threads at all.
 
 #include <atomic>
+#include <cstdint>
 #include <exception>
 #include <thread>
 #include <vector>
@@ -20,27 +21,34 @@ class WorkerPool {
   /// Workers including the caller.
   int size() const { return static_cast<int>(threads_.size()) + 1; }
 
-  /// Runs job(w) for every worker w in [0, size()) in parallel, the caller doing w = 0; returns when all are done.
-  /// An exception thrown by any worker is rethrown here (the first by worker index).
-  template <class Job>
-  void run(Job& job) {
-    run_erased(&job, [](void* j, int w) { (*static_cast<Job*>(j))(w); });
+  /// Runs task(i) once for every i in [0, count) (count < 65536) and returns when all are done. The caller and the
+  /// helpers claim indices one at a time, so a helper the scheduler has not run yet simply gets none: the caller
+  /// never waits for a thread that has not started (under load the kernel often runs a woken helper on the
+  /// caller's own core, after it). An exception from a task is rethrown here (the lowest index's).
+  template <class Task>
+  void for_each(int count, Task& task) {
+    run_erased(count, &task, [](void* t, int i) { (*static_cast<Task*>(t))(i); });
   }
 
  private:
   using Trampoline = void (*)(void*, int);
-  void run_erased(void* job, Trampoline call);
+  void run_erased(int count, void* task, Trampoline call);
   void worker_loop(int index);
-  void call_job(int index);
+  void work(int worker, std::uint64_t epoch);
 
   std::vector<std::thread> threads_;
   std::vector<std::exception_ptr> errors_;  // one slot per worker, sized once
-  void* job_ = nullptr;
+  std::vector<int> error_index_;            // the task index of each worker's error
+  void* task_ = nullptr;                    // the current batch's task (valid while it has unfinished indices)
   Trampoline call_ = nullptr;
-  std::atomic<int> generation_{0};  // bumped to start a batch
-  std::atomic<int> pending_{0};     // helper workers still busy with the batch
+  std::uint32_t epoch_ = 0;                 // batches started (mod 2^32), the caller's own count
+  // The current batch in one word, so that a claim is a single compare-and-swap: epoch (high 32 bits), count
+  // (next 16), next unclaimed index (low 16). A helper still holding an older epoch can claim nothing.
+  std::atomic<std::uint64_t> batch_{0};
+  std::atomic<int> done_{0};                // finished tasks of the current batch
+  std::atomic<int> generation_{0};          // bumped to wake the helpers
   std::atomic<bool> stop_{false};
-  int caller_spin_ = 2000;  // the caller's adaptive spin length (see worker_pool.cpp)
+  int caller_spin_ = 2000;                  // the caller's adaptive spin length (see worker_pool.cpp)
 };
 
 }  // namespace koop::envs
