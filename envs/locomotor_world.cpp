@@ -165,7 +165,7 @@ void LocomotorWorld::build_shapes(const Body& b, int index) {
   link_shapes_[slot] = inertia_shape;
   shapes_.push_back(std::move(compound));
   // A single off-centre capsule collides as the same capsule written as two spheres in the link's frame: the same
-  // surface without a compound's per-pair bookkeeping (a third of the step's time in the cheetah).
+  // surface without a compound's per-pair bookkeeping.
   if (b.geoms.size() == 1 && !only_child && b.geoms[0].kind != Geom::Kind::Sphere) {
     const Geom& g = b.geoms[0];
     btVector3 ends[2] = {bt(g.a) - com, bt(g.b) - com};
