@@ -4,9 +4,12 @@
 #include <cmath>
 #include <functional>
 
+#include "envs/ant.hpp"
 #include "envs/bipedal_walker.hpp"
+#include "envs/half_cheetah.hpp"
 #include "envs/inverted_pendulum.hpp"
 #include "envs/pendulum.hpp"
+#include "envs/walker2d.hpp"
 
 namespace koop::envs {
 
@@ -98,6 +101,9 @@ const std::map<std::string, Entry>& registry() {
        {{}, [](OptionReader&) { return std::make_unique<InvertedPendulum>(InvertedPendulumDef{.swingup = true}); }}},
       {"BipedalWalker", {{{"hardcore", "false"}}, [](OptionReader& o) { return make_walker(o, false); }}},
       {"BipedalWalkerHardcore", {{{"hardcore", "true"}}, [](OptionReader& o) { return make_walker(o, true); }}},
+      {"HalfCheetah", {{}, [](OptionReader&) { return std::make_unique<HalfCheetah>(); }}},
+      {"Ant", {{}, [](OptionReader&) { return std::make_unique<Ant>(); }}},
+      {"Walker2D", {{}, [](OptionReader&) { return std::make_unique<Walker2D>(); }}},
   };
   return entries;
 }
