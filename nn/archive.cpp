@@ -1,6 +1,7 @@
 #include "nn/archive.hpp"
 
 #include <cstring>
+#include <filesystem>
 #include <fstream>
 #include <sstream>
 
@@ -107,6 +108,12 @@ const Archive::Entry& Archive::find(const std::string& name) const {
 }
 
 template <class S>
+bool Archive::has_matrix(const std::string& name) const {
+  auto it = entries_.find(name);
+  return it != entries_.end() && it->second.kind == (std::is_same_v<S, float> ? Kind::F32 : Kind::F64);
+}
+
+template <class S>
 const Matrix<S>& Archive::get(const std::string& name) const {
   const Entry& e = find(name);
   if constexpr (std::is_same_v<S, float>) {
@@ -201,6 +208,14 @@ Archive Archive::from_bytes(const std::string& bytes, const std::string& source)
 void Archive::save(const std::string& path) const { write_file_atomically(path, to_bytes()); }
 
 Archive Archive::load(const std::string& path) {
+  // Checked before opening: a FIFO would block the open, a device or a directory would read forever or fail oddly.
+  std::error_code ec;
+  const auto status = std::filesystem::status(path, ec);
+  if (!std::filesystem::exists(status)) throw Error(fmt::format("cannot read {}: no such file", path));
+  if (!std::filesystem::is_regular_file(status)) throw Error(fmt::format("{}: not a regular file", path));
+  constexpr std::uintmax_t kMaxBytes = std::uintmax_t{1} << 32;
+  const std::uintmax_t size = std::filesystem::file_size(path, ec);
+  if (!ec && size > kMaxBytes) throw Error(fmt::format("{}: {} bytes, larger than any koop archive", path, size));
   std::ifstream f(path, std::ios::binary);
   if (!f) throw Error(fmt::format("cannot read {}", path));
   std::ostringstream ss;
@@ -210,6 +225,8 @@ Archive Archive::load(const std::string& path) {
 
 template void Archive::put<float>(const std::string&, const Matrix<float>&);
 template void Archive::put<double>(const std::string&, const Matrix<double>&);
+template bool Archive::has_matrix<float>(const std::string&) const;
+template bool Archive::has_matrix<double>(const std::string&) const;
 template const Matrix<float>& Archive::get<float>(const std::string&) const;
 template const Matrix<double>& Archive::get<double>(const std::string&) const;
 

@@ -29,6 +29,9 @@ class Archive {
 
   /// Whether an entry called `name` exists.
   bool has(const std::string& name) const { return entries_.count(name) != 0; }
+  /// Whether `name` is a matrix of scalar type S.
+  template <class S>
+  bool has_matrix(const std::string& name) const;
   /// The matrix `name`; throws koop::Error if missing or stored with another scalar type.
   template <class S>
   const Matrix<S>& get(const std::string& name) const;
@@ -41,8 +44,8 @@ class Archive {
 
   /// Writes the archive atomically (temp file + rename); throws koop::Error naming the path on failure.
   void save(const std::string& path) const;
-  /// Reads and verifies an archive; throws koop::Error saying what is wrong (missing, not an archive, other
-  /// version, checksum mismatch, truncated).
+  /// Reads and verifies an archive; throws koop::Error saying what is wrong (missing, not a regular file, larger
+  /// than any archive koop writes, not an archive, other version, checksum mismatch, truncated).
   static Archive load(const std::string& path);
   /// The archive as bytes (what save() writes).
   std::string to_bytes() const;

@@ -107,7 +107,13 @@ void Adam<S>::save_state(Archive& a, const std::string& prefix) const {
 template <class S>
 void Adam<S>::load_state(const Archive& a, const std::string& prefix) {
   check_state(a, this->groups_, prefix, {"m", "v"});
-  this->steps_ = a.get_int(prefix + "steps");
+  const std::int64_t steps = a.get_int(prefix + "steps");
+  if (steps < 0) throw Error(fmt::format("'{}steps' is negative ({})", prefix, steps));
+  for (std::size_t gi = 0; gi < this->groups_.size(); ++gi)
+    for (const Param<S>* p : this->groups_[gi].params)
+      if ((a.get<S>(fmt::format("{}v/{}", prefix, p->name)).array() < 0).any())
+        throw Error(fmt::format("'{}v/{}' holds a negative second moment", prefix, p->name));
+  this->steps_ = steps;
   for (std::size_t gi = 0; gi < this->groups_.size(); ++gi)
     for (std::size_t k = 0; k < this->groups_[gi].params.size(); ++k) {
       const std::string& name = this->groups_[gi].params[k]->name;
@@ -150,7 +156,9 @@ void Sgd<S>::save_state(Archive& a, const std::string& prefix) const {
 template <class S>
 void Sgd<S>::load_state(const Archive& a, const std::string& prefix) {
   check_state(a, this->groups_, prefix, {"velocity"});
-  this->steps_ = a.get_int(prefix + "steps");
+  const std::int64_t steps = a.get_int(prefix + "steps");
+  if (steps < 0) throw Error(fmt::format("'{}steps' is negative ({})", prefix, steps));
+  this->steps_ = steps;
   for (std::size_t gi = 0; gi < this->groups_.size(); ++gi)
     for (std::size_t k = 0; k < this->groups_[gi].params.size(); ++k)
       velocity_[gi][k] = a.get<S>(fmt::format("{}velocity/{}", prefix, this->groups_[gi].params[k]->name));

@@ -9,7 +9,7 @@ add_custom_command(OUTPUT ${embedded}
   DEPENDS ${koop_configs} ${PROJECT_SOURCE_DIR}/cmake/EmbedConfigs.cmake
   COMMENT "Embedding configs/*.toml")
 
-add_library(koop_rl normalize.cpp gae.cpp actor_critic.cpp ppo.cpp config.cpp evaluate.cpp run.cpp trainer.cpp ${embedded})
+add_library(koop_rl normalize.cpp gae.cpp actor_critic.cpp ppo.cpp config.cpp evaluate.cpp run.cpp run_dir.cpp trainer.cpp ${embedded})
 add_library(koop::rl ALIAS koop_rl)
 target_link_libraries(koop_rl PUBLIC koop::koopman koop::envs PRIVATE tomlplusplus::tomlplusplus)
 koop_target(koop_rl)

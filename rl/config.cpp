@@ -3,6 +3,11 @@
 #include <toml++/toml.h>
 
 #include <charconv>
+#include <cmath>
+#include <limits>
+#include <stdexcept>
+#include <utility>
+#include <filesystem>
 #include <fstream>
 #include <functional>
 #include <sstream>
@@ -52,43 +57,84 @@ struct Raw {
   }
 };
 
-/// One configuration key: how to set it from a raw value, and how to write it as TOML.
+/// One configuration key: its allowed values (for messages and --list-keys), how to set it from a raw value, and
+/// how to write it as TOML.
 struct Field {
   std::string key;
+  std::string allowed;
   std::function<void(const Raw&)> set;  // throws a message without location; the caller adds it
   std::function<std::string()> show;
 };
 
-[[noreturn]] void type_error(const char* expected) { throw Error(fmt::format("must be {}", expected)); }
+[[noreturn]] void type_error(const std::string& expected) { throw Error(fmt::format("must be {}", expected)); }
 
-double as_float(const Raw& r) {
+double as_float(const Raw& r, const std::string& allowed) {
   if (r.kind == Raw::Float) return r.f;
   if (r.kind == Raw::Integer) return static_cast<double>(r.i);
-  type_error("a number");
+  type_error(allowed);
 }
 
-std::int64_t as_int(const Raw& r) {
-  if (r.kind != Raw::Integer) type_error("an integer");
+std::int64_t as_int(const Raw& r, const std::string& allowed) {
+  if (r.kind != Raw::Integer) type_error(allowed);
   return r.i;
 }
 
+std::string int_range(std::int64_t min, std::int64_t max) { return fmt::format("an integer in [{}, {}]", min, max); }
+
+/// An integer key. The value is range-checked as a 64-bit integer before it is narrowed into `T`, so nothing wraps.
 template <class T>
-Field int_field(std::string key, T& ref, std::int64_t min) {
-  return {key,
-          [&ref, min](const Raw& r) {
-            const std::int64_t v = as_int(r);
-            if (v < min) throw Error(fmt::format("must be at least {} (got {})", min, v));
+Field int_field(std::string key, T& ref, std::int64_t min, std::int64_t max) {
+  if (!std::in_range<T>(min) || !std::in_range<T>(max))
+    throw std::logic_error(fmt::format("config key {}: range [{}, {}] does not fit its type", key, min, max));
+  const std::string allowed = int_range(min, max);
+  return {key, allowed,
+          [&ref, min, max, allowed](const Raw& r) {
+            const std::int64_t v = as_int(r, allowed);
+            if (v < min || v > max) throw Error(fmt::format("must be {} (got {})", allowed, v));
             ref = static_cast<T>(v);
           },
           [&ref] { return fmt::format("{}", ref); }};
 }
 
-Field float_field(std::string key, double& ref) {
-  return {key, [&ref](const Raw& r) { ref = as_float(r); }, [&ref] { return fmt::format("{}", ref); }};
+/// The interval a float key accepts; an infinite end means unbounded on that side (values are always finite).
+struct Interval {
+  double lo, hi;
+  bool lo_open = false, hi_open = false;
+  std::string note = "";  ///< appended to the description, e.g. what a special value means
+
+  bool contains(double v) const {
+    if (!std::isfinite(v)) return false;
+    return (lo_open ? v > lo : v >= lo) && (hi_open ? v < hi : v <= hi);
+  }
+  std::string describe() const {
+    std::string d;
+    if (std::isinf(lo) && std::isinf(hi))
+      d = "a finite number";
+    else if (std::isinf(lo))
+      d = fmt::format("a number {} {}", hi_open ? "below" : "at most", hi);
+    else if (std::isinf(hi))
+      d = fmt::format("a finite number {} {}", lo_open ? "greater than" : "at least", lo);
+    else
+      d = fmt::format("a number in {}{}, {}{}", lo_open ? '(' : '[', lo, hi, hi_open ? ')' : ']');
+    return note.empty() ? d : d + " " + note;
+  }
+};
+
+constexpr double kInf = std::numeric_limits<double>::infinity();
+
+Field float_field(std::string key, double& ref, Interval range) {
+  const std::string allowed = range.describe();
+  return {key, allowed,
+          [&ref, range, allowed](const Raw& r) {
+            const double v = as_float(r, allowed);
+            if (!range.contains(v)) throw Error(fmt::format("must be {} (got {})", allowed, v));
+            ref = v;
+          },
+          [&ref] { return fmt::format("{}", ref); }};
 }
 
 Field bool_field(std::string key, bool& ref) {
-  return {key,
+  return {key, "true or false",
           [&ref](const Raw& r) {
             if (r.kind != Raw::Boolean) type_error("true or false");
             ref = r.b;
@@ -96,7 +142,7 @@ Field bool_field(std::string key, bool& ref) {
           [&ref] { return std::string(ref ? "true" : "false"); }};
 }
 
-std::string quoted(const std::string& s) {
+std::string toml_string(const std::string& s) {
   std::string out = "\"";
   for (char ch : s) {
     if (ch == '"' || ch == '\\') out += '\\';
@@ -107,34 +153,55 @@ std::string quoted(const std::string& s) {
 
 /// A string key whose values are checked by `parse` (which throws with the list of valid values).
 template <class T>
-Field enum_field(std::string key, T& ref, std::function<T(const std::string&)> parse,
+Field enum_field(std::string key, T& ref, std::string allowed, std::function<T(const std::string&)> parse,
                  std::function<std::string(T)> name) {
-  return {key,
+  return {key, allowed,
           [&ref, parse](const Raw& r) {
             if (r.kind != Raw::Text) type_error("a string");
             ref = parse(r.s);
           },
-          [&ref, name] { return quoted(name(ref)); }};
+          [&ref, name] { return toml_string(name(ref)); }};
 }
 
-Field string_field(std::string key, std::string& ref) {
-  return {key,
-          [&ref](const Raw& r) {
-            if (r.kind != Raw::Text) type_error("a string");
-            ref = r.s;
-          },
-          [&ref] { return quoted(ref); }};
+Field string_field(std::string key, std::string& ref, std::string allowed) {
+  Field f;
+  f.key = key;
+  f.allowed = allowed;
+  f.set = [&ref](const Raw& r) {
+    if (r.kind != Raw::Text) type_error("a string");
+    ref = r.s;
+  };
+  f.show = [&ref] { return toml_string(ref); };
+  return f;
 }
+
+// Upper bounds far above any useful run, low enough that sizes and their products stay allocatable and every
+// counter fits its type.
+constexpr std::int64_t kMaxWidth = 16384, kMaxLayers = 16;
+constexpr std::int64_t kMaxLatentDim = 1024, kMaxHorizon = 10000;
+constexpr std::int64_t kMaxEnvs = 4096, kMaxThreads = 1024, kMaxEpochs = 100000, kMaxEvalEpisodes = 1000000;
+constexpr std::int64_t kMaxBatch = std::int64_t{1} << 24;           // env steps per iteration, and rollout length
+constexpr std::int64_t kMaxTotalSteps = std::int64_t{1} << 50;      // about 10^15
+constexpr std::int64_t kMaxLayerWeights = std::int64_t{1} << 26;   // one weight matrix
+constexpr std::int64_t kMaxRiccatiEntries = std::int64_t{1} << 26; // latent_dim^2 x horizon
 
 Field widths_field(std::string key, std::vector<Index>& ref) {
-  return {key,
-          [&ref](const Raw& r) {
-            if (r.kind != Raw::IntList) type_error("a list of positive integers, e.g. [64, 64]");
+  const std::string allowed =
+      fmt::format("a list of at most {} layer widths, each an integer in [1, {}], e.g. [64, 64]", kMaxLayers, kMaxWidth);
+  return {key, allowed,
+          [&ref, allowed](const Raw& r) {
+            if (r.kind != Raw::IntList) type_error(allowed);
+            if (static_cast<std::int64_t>(r.list.size()) > kMaxLayers)
+              throw Error(fmt::format("must be {} (got {} layers)", allowed, r.list.size()));
             std::vector<Index> out;
             for (std::int64_t v : r.list) {
-              if (v <= 0) type_error("a list of positive integers, e.g. [64, 64]");
+              if (v < 1 || v > kMaxWidth) throw Error(fmt::format("must be {} (got a width of {})", allowed, v));
               out.push_back(static_cast<Index>(v));
             }
+            for (std::size_t i = 1; i < out.size(); ++i)
+              if (out[i - 1] * out[i] > kMaxLayerWeights)
+                throw Error(fmt::format("layers of {} and {} make a weight matrix of more than {} entries", out[i - 1],
+                                        out[i], kMaxLayerWeights));
             ref = out;
           },
           [&ref] {
@@ -144,6 +211,14 @@ Field widths_field(std::string key, std::vector<Index>& ref) {
           }};
 }
 
+OnDivergence on_divergence_from_name(const std::string& s) {
+  if (s == "fail") return OnDivergence::Fail;
+  if (s == "stop") return OnDivergence::Stop;
+  throw Error(fmt::format("unknown divergence handling '{}' (known: fail, stop)", s));
+}
+
+std::string on_divergence_name(OnDivergence d) { return d == OnDivergence::Fail ? "fail" : "stop"; }
+
 std::vector<Field> fields(TrainConfig& c) {
   ActorCriticDef& p = c.policy;
   auto& k = c.policy.koopman;
@@ -152,71 +227,76 @@ std::vector<Field> fields(TrainConfig& c) {
     return nn::activation_from_name(s);
   };
   std::function<std::string(nn::Activation)> act_name = [](nn::Activation a) { return nn::activation_name(a); };
+  const std::string activations = "one of identity, tanh, relu, elu, sigmoid, softplus";
+  const double int_max = std::numeric_limits<int>::max();
   return {
-      string_field("env.name", c.env),
-      enum_field<PolicyKind>("policy.kind", p.kind, policy_kind_from_name, policy_kind_name),
+      string_field("env.name", c.env, "the name of a registered env"),
+      enum_field<PolicyKind>("policy.kind", p.kind, "one of mlp, koopman, koopman-residual", policy_kind_from_name,
+                             policy_kind_name),
       widths_field("policy.actor_hidden", p.actor_hidden),
       widths_field("policy.critic_hidden", p.critic_hidden),
-      enum_field<nn::Activation>("policy.activation", p.activation, act_parse, act_name),
-      float_field("policy.actor_output_gain", p.actor_output_gain),
-      float_field("policy.log_std_init", p.log_std_init),
+      enum_field<nn::Activation>("policy.activation", p.activation, activations, act_parse, act_name),
+      float_field("policy.actor_output_gain", p.actor_output_gain, {0, 100}),
+      float_field("policy.log_std_init", p.log_std_init, {-20, 20}),
       bool_field("policy.shared_log_std", p.shared_log_std),
-      float_field("policy.residual_output_gain", p.residual_output_gain),
-      int_field("koopman.latent_dim", k.latent_dim, 1),
-      int_field("koopman.horizon", k.horizon, 1),
+      float_field("policy.residual_output_gain", p.residual_output_gain, {0, 100}),
+      int_field("koopman.latent_dim", k.latent_dim, 1, kMaxLatentDim),
+      int_field("koopman.horizon", k.horizon, 1, kMaxHorizon),
       widths_field("koopman.phi_hidden", k.phi_hidden),
-      enum_field<nn::Activation>("koopman.activation", k.activation, act_parse, act_name),
+      enum_field<nn::Activation>("koopman.activation", k.activation, activations, act_parse, act_name),
       bool_field("koopman.decoder", k.decoder),
       widths_field("koopman.decoder_hidden", k.decoder_hidden),
       enum_field<koopman::GoalMode>(
-          "koopman.goal", k.goal, koopman::goal_mode_from_name,
+          "koopman.goal", k.goal, "one of latent, state, origin", koopman::goal_mode_from_name,
           [](koopman::GoalMode g) {
             return std::string(g == koopman::GoalMode::Latent ? "latent" : g == koopman::GoalMode::State ? "state" : "origin");
           }),
       bool_field("koopman.learn_r", k.learn_r),
       bool_field("koopman.full_q", k.full_q),
-      float_field("koopman.a_init_std", k.a_init_std),
-      float_field("koopman.b_init_std", k.b_init_std),
-      float_field("koopman.log_q_init", k.log_q_init),
-      float_field("koopman.log_r_init", k.log_r_init),
+      float_field("koopman.a_init_std", k.a_init_std, {-kInf, 10, false, false, "(a negative value means 1/sqrt(k))"}),
+      float_field("koopman.b_init_std", k.b_init_std, {-kInf, 10, false, false, "(a negative value means 1/sqrt(k))"}),
+      float_field("koopman.log_q_init", k.log_q_init, {-20, 20}),
+      float_field("koopman.log_r_init", k.log_r_init, {-20, 20}),
       enum_field<std::string>(
-          "train.algo", c.algo,
+          "train.algo", c.algo, "ppo",
           [](const std::string& s) {
             if (s != "ppo") throw Error(fmt::format("unknown algo '{}' (known: ppo)", s));
             return s;
           },
           [](std::string s) { return s; }),
-      int_field("train.seed", c.seed, 0),
-      int_field("train.threads", c.threads, 1),
-      int_field("train.checkpoint_every", c.checkpoint_every, 1),
-      int_field("train.eval_episodes", c.eval_episodes, 0),
-      int_field("ppo.num_envs", o.num_envs, 1),
-      int_field("ppo.num_steps", o.num_steps, 1),
-      int_field("ppo.total_steps", o.total_steps, 1),
-      float_field("ppo.learning_rate", o.learning_rate),
-      float_field("ppo.koopman_lr", o.koopman_lr),
-      float_field("ppo.residual_weight_decay", o.residual_weight_decay),
-      float_field("ppo.adam_eps", o.adam_eps),
+      int_field("train.seed", c.seed, 0, std::numeric_limits<std::int64_t>::max()),
+      int_field("train.threads", c.threads, 1, kMaxThreads),
+      int_field("train.checkpoint_every", c.checkpoint_every, 1, static_cast<std::int64_t>(int_max)),
+      int_field("train.eval_episodes", c.eval_episodes, 0, kMaxEvalEpisodes),
+      enum_field<OnDivergence>("train.on_divergence", c.on_divergence, "one of fail, stop",
+                               on_divergence_from_name, on_divergence_name),
+      int_field("ppo.num_envs", o.num_envs, 1, kMaxEnvs),
+      int_field("ppo.num_steps", o.num_steps, 1, kMaxBatch),
+      int_field("ppo.total_steps", o.total_steps, 1, kMaxTotalSteps),
+      float_field("ppo.learning_rate", o.learning_rate, {0, 1, true}),
+      float_field("ppo.koopman_lr", o.koopman_lr, {0, 1, false, false, "(0 freezes A, B, Q, R and the goal)"}),
+      float_field("ppo.residual_weight_decay", o.residual_weight_decay, {0, 1}),
+      float_field("ppo.adam_eps", o.adam_eps, {0, 1, true}),
       bool_field("ppo.anneal_lr", o.anneal_lr),
-      float_field("ppo.gamma", o.gamma),
-      float_field("ppo.gae_lambda", o.gae_lambda),
-      int_field("ppo.num_minibatches", o.num_minibatches, 1),
-      int_field("ppo.update_epochs", o.update_epochs, 1),
+      float_field("ppo.gamma", o.gamma, {0, 1}),
+      float_field("ppo.gae_lambda", o.gae_lambda, {0, 1}),
+      int_field("ppo.num_minibatches", o.num_minibatches, 1, kMaxBatch),
+      int_field("ppo.update_epochs", o.update_epochs, 1, kMaxEpochs),
       bool_field("ppo.norm_adv", o.norm_adv),
-      float_field("ppo.clip_coef", o.clip_coef),
+      float_field("ppo.clip_coef", o.clip_coef, {0, 1, true}),
       bool_field("ppo.clip_vloss", o.clip_vloss),
-      float_field("ppo.ent_coef", o.ent_coef),
-      float_field("ppo.vf_coef", o.vf_coef),
-      float_field("ppo.max_grad_norm", o.max_grad_norm),
-      float_field("ppo.target_kl", o.target_kl),
+      float_field("ppo.ent_coef", o.ent_coef, {0, kInf}),
+      float_field("ppo.vf_coef", o.vf_coef, {0, kInf}),
+      float_field("ppo.max_grad_norm", o.max_grad_norm, {-kInf, kInf, false, false, "(0 or less turns clipping off)"}),
+      float_field("ppo.target_kl", o.target_kl, {0, kInf, false, false, "(0 turns the early stop off)"}),
       bool_field("ppo.normalize_obs", o.normalize_obs),
-      float_field("ppo.obs_clip", o.obs_clip),
+      float_field("ppo.obs_clip", o.obs_clip, {0, kInf, true}),
       bool_field("ppo.scale_reward", o.scale_reward),
-      float_field("ppo.reward_clip", o.reward_clip),
+      float_field("ppo.reward_clip", o.reward_clip, {0, kInf, true}),
       bool_field("ppo.bootstrap_truncation", o.bootstrap_truncation),
-      float_field("ppo.fit_coef", o.fit_coef),
-      float_field("ppo.recons_coef", o.recons_coef),
-      float_field("ppo.matrix_norm_coef", o.matrix_norm_coef),
+      float_field("ppo.fit_coef", o.fit_coef, {0, kInf}),
+      float_field("ppo.recons_coef", o.recons_coef, {0, kInf}),
+      float_field("ppo.matrix_norm_coef", o.matrix_norm_coef, {0, kInf}),
   };
 }
 
@@ -346,6 +426,13 @@ void apply_toml(TrainConfig& c, const std::string& text, const std::string& sour
 }
 
 void apply_toml_file(TrainConfig& c, const std::string& path) {
+  // Checked before opening: a FIFO would block the open, a device or a directory would read forever or fail oddly.
+  std::error_code ec;
+  const auto status = std::filesystem::status(path, ec);
+  if (!std::filesystem::exists(status)) throw Error(fmt::format("cannot read config file {}: no such file", path));
+  if (!std::filesystem::is_regular_file(status)) throw Error(fmt::format("config file {}: not a regular file", path));
+  if (std::filesystem::file_size(path, ec) > (1u << 24))
+    throw Error(fmt::format("config file {}: larger than 16 MiB, not a koop config", path));
   std::ifstream f(path);
   if (!f) throw Error(fmt::format("cannot read config file {}", path));
   std::stringstream ss;
@@ -387,7 +474,7 @@ std::string to_toml(const TrainConfig& c) {
     out += fmt::format("{} = {}\n", f.key.substr(f.key.find('.') + 1), f.show());
     if (f.key == "env.name" && !c.env_options.empty()) {
       out += "\n[env.options]\n";
-      for (const auto& [k, v] : c.env_options) out += fmt::format("{} = {}\n", k, quoted(v));
+      for (const auto& [k, v] : c.env_options) out += fmt::format("{} = {}\n", k, toml_string(v));
     }
   }
   return out;
@@ -398,6 +485,45 @@ std::vector<std::string> config_keys() {
   std::vector<std::string> keys;
   for (const Field& f : fields(c)) keys.push_back(f.key);
   return keys;
+}
+
+std::vector<std::pair<std::string, std::string>> config_key_ranges() {
+  TrainConfig c;
+  std::vector<std::pair<std::string, std::string>> out;
+  for (const Field& f : fields(c)) out.emplace_back(f.key, f.allowed);
+  return out;
+}
+
+std::vector<std::string> differing_keys(const TrainConfig& a, const TrainConfig& b) {
+  TrainConfig ca = a, cb = b;
+  const std::vector<Field> fa = fields(ca), fb = fields(cb);
+  std::vector<std::string> out;
+  for (std::size_t i = 0; i < fa.size(); ++i)
+    if (fa[i].show() != fb[i].show()) out.push_back(fa[i].key);
+  if (a.env_options != b.env_options) out.push_back("env.options");
+  return out;
+}
+
+void validate(const TrainConfig& c) {
+  // Every key was range-checked when it was set; what is left are the limits that involve several keys.
+  const PpoConfig& o = c.ppo;
+  const std::int64_t batch = std::int64_t{o.num_envs} * o.num_steps;  // both bounded: no overflow
+  if (batch > kMaxBatch)
+    throw Error(fmt::format("ppo.num_envs x ppo.num_steps = {} x {} = {} env steps per iteration; at most {}",
+                            o.num_envs, o.num_steps, batch, kMaxBatch));
+  if (o.num_minibatches > batch || batch % o.num_minibatches != 0)
+    throw Error(fmt::format("ppo.num_minibatches = {} must divide the {} env steps of an iteration "
+                            "(ppo.num_envs x ppo.num_steps = {} x {})",
+                            o.num_minibatches, batch, o.num_envs, o.num_steps));
+  const std::int64_t iterations = o.total_steps / batch;
+  if (iterations > std::numeric_limits<int>::max())
+    throw Error(fmt::format("ppo.total_steps = {} is {} iterations of {} env steps; at most {} iterations",
+                            o.total_steps, iterations, batch, std::numeric_limits<int>::max()));
+  const auto& k = c.policy.koopman;
+  const std::int64_t riccati = std::int64_t{k.latent_dim} * k.latent_dim * k.horizon;
+  if (riccati > kMaxRiccatiEntries)
+    throw Error(fmt::format("koopman.latent_dim^2 x koopman.horizon = {}^2 x {} = {} Riccati entries; at most {}",
+                            k.latent_dim, k.horizon, riccati, kMaxRiccatiEntries));
 }
 
 }  // namespace koop::rl

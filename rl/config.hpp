@@ -1,10 +1,12 @@
 #pragma once
 // A training run's settings: built-in defaults, then the env's shipped config (configs/NAME.toml), then the user's
-// --config file, then --set key=value overrides. Every key is known in advance: an unknown key or a wrong type
-// is an error naming the file and line.
+// --config file, then --set key=value overrides. Every key is known in advance, with the range of values it
+// accepts: an unknown key, a wrong type or a value out of range is an error naming the file, the line, the key and
+// the range, before anything is narrowed into the type that stores it.
 
 #include <cstdint>
 #include <string>
+#include <utility>
 #include <vector>
 
 #include "envs/registry.hpp"
@@ -12,6 +14,11 @@
 #include "rl/ppo.hpp"
 
 namespace koop::rl {
+
+/// What the trainer does when the policy diverges (a non-finite parameter or action, or a rollout that fails on
+/// one). Either way the run ends there, its checkpoints hold its last finite state and summary.json the cause;
+/// `fail` makes `koop train` exit with status 3, `stop` with 0 (for sweeps that count a diverged run as a result).
+enum class OnDivergence { Fail, Stop };
 
 struct TrainConfig {
   TrainConfig() { policy.kind = PolicyKind::Koopman; }  // koop's default job: a Koopman policy on the walker
@@ -25,6 +32,7 @@ struct TrainConfig {
   int threads = 1;              ///< env-stepping threads
   int checkpoint_every = 10;    ///< iterations between checkpoints
   int eval_episodes = 10;       ///< deterministic episodes for the summary at the end (0: none)
+  OnDivergence on_divergence = OnDivergence::Fail;
 };
 
 /// Applies a TOML document; `source` (a path, or "<built-in NAME>") names it in errors.
@@ -37,6 +45,14 @@ void apply_override(TrainConfig& c, const std::string& assignment);
 std::string to_toml(const TrainConfig& c);
 /// Every key, "section.name", in the order to_toml writes them.
 std::vector<std::string> config_keys();
+/// Every key with the values it accepts ("an integer in [1, 4096]"), in the order of config_keys().
+std::vector<std::pair<std::string, std::string>> config_key_ranges();
+/// Checks the limits that involve several keys (each key's own range is checked when it is set): the steps of an
+/// iteration, their split into minibatches, the iteration count, the Riccati recursion's size. Throws koop::Error
+/// naming the keys.
+void validate(const TrainConfig& c);
+/// The keys whose values differ between two configs ("env.options" for any env option), in config_keys() order.
+std::vector<std::string> differing_keys(const TrainConfig& a, const TrainConfig& b);
 /// The shipped default config of an env (configs/NAME.toml, compiled in), or "" if there is none.
 std::string builtin_config(const std::string& env);
 /// Names of the shipped configs.

@@ -1,5 +1,7 @@
 #include "rl/normalize.hpp"
 
+#include <cmath>
+
 #include <fmt/format.h>
 
 #include "tape/error.hpp"
@@ -37,11 +39,16 @@ void RunningMeanStd::save(nn::Archive& a, const std::string& prefix) const {
 void RunningMeanStd::load(const nn::Archive& a, const std::string& prefix) {
   const Matrix<double>& mean = a.get<double>(prefix + "mean");
   const Matrix<double>& var = a.get<double>(prefix + "var");
-  if (mean.rows() != mean_.rows() || var.rows() != var_.rows())
+  const Matrix<double>& count = a.get<double>(prefix + "count");
+  if (mean.rows() != mean_.rows() || var.rows() != var_.rows() || mean.cols() != 1 || var.cols() != 1)
     throw Error(fmt::format("'{}' has dimension {} in the file but {} here", prefix, mean.rows(), mean_.rows()));
+  if (count.size() != 1 || !(count(0, 0) > 0) || !std::isfinite(count(0, 0)))
+    throw Error(fmt::format("'{}count' must be one positive finite number", prefix));
+  if (!mean.allFinite() || !var.allFinite() || (var.array() < 0).any())
+    throw Error(fmt::format("'{}' holds a non-finite mean or a negative variance", prefix));
   mean_ = mean.col(0);
   var_ = var.col(0);
-  count_ = a.get<double>(prefix + "count")(0, 0);
+  count_ = count(0, 0);
 }
 
 ObsNormalizer::ObsNormalizer(Eigen::Index dim, double clip, bool enabled) : rms_(dim), clip_(clip), enabled_(enabled) {}
@@ -85,7 +92,7 @@ void RewardScaler::save(nn::Archive& a, const std::string& prefix) const {
 void RewardScaler::load(const nn::Archive& a, const std::string& prefix) {
   rms_.load(a, prefix);
   const Matrix<double>& r = a.get<double>(prefix + "returns");
-  if (r.rows() != returns_.rows())
+  if (r.rows() != returns_.rows() || r.cols() != 1 || !r.allFinite())
     throw Error(fmt::format("'{}returns' is for {} envs, this run has {}", prefix, r.rows(), returns_.rows()));
   returns_ = r.col(0);
 }

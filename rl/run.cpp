@@ -1,5 +1,10 @@
 #include "rl/run.hpp"
 
+#include <unistd.h>
+
+#include <cmath>
+#include <cstring>
+
 #include <fmt/format.h>
 
 #include "nn/params.hpp"
@@ -20,15 +25,54 @@ std::unique_ptr<ActorCritic<float>> make_policy(const TrainConfig& c, const envs
   return std::make_unique<ActorCritic<float>>(policy_def(c, spec), rng);
 }
 
-/// Checks that a checkpoint was written for this env and policy kind before anything is loaded.
+void check_format(const nn::Archive& a, const std::string& path) {
+  for (const char* text : {"meta/format", "meta/env", "meta/policy", "meta/config"})
+    if (!a.has(text)) throw Error(fmt::format("{}: not a koop training checkpoint (no {})", path, text));
+  if (a.get_text("meta/format") != "koop-checkpoint") throw Error(fmt::format("{}: not a koop training checkpoint", path));
+}
+
+/// The config a checkpoint was written with.
+TrainConfig stored_config(const nn::Archive& a, const std::string& path) {
+  TrainConfig c;
+  apply_toml(c, a.get_text("meta/config"), path + " (stored config)");
+  validate(c);
+  return c;
+}
+
+/// Checks that a checkpoint was written for this env, policy kind and config before anything is loaded.
 void check_meta(const nn::Archive& a, const std::string& path, const TrainConfig& c) {
-  if (!a.has("meta/format") || a.get_text("meta/format") != "koop-checkpoint")
-    throw Error(fmt::format("{}: not a koop training checkpoint", path));
+  check_format(a, path);
   const std::string env = a.get_text("meta/env"), policy = a.get_text("meta/policy");
   if (env != c.env) throw Error(fmt::format("{}: checkpoint is for env {}, this run is {}", path, env, c.env));
   if (policy != policy_kind_name(c.policy.kind))
     throw Error(fmt::format("{}: checkpoint holds a {} policy, this run uses {}", path, policy,
                             policy_kind_name(c.policy.kind)));
+  TrainConfig stored = stored_config(a, path);
+  stored.ppo.total_steps = c.ppo.total_steps;  // the two settings a resume may change
+  stored.threads = c.threads;
+  const std::vector<std::string> diff = differing_keys(stored, c);
+  if (!diff.empty())
+    throw Error(fmt::format("{}: checkpoint was written with another {} than this run's", path, diff.front()));
+}
+
+/// Every number a run stores is finite, except a best return that was never set (-inf).
+void check_finite(const nn::Archive& a, const std::string& path) {
+  for (const std::string& name : a.names()) {
+    bool finite = true;
+    if (a.has_matrix<float>(name)) finite = a.get<float>(name).allFinite();
+    if (a.has_matrix<double>(name)) {
+      const Matrix<double>& m = a.get<double>(name);
+      finite = name == "trainer/best_return" ? !m.array().isNaN().any() && !(m.array() == INFINITY).any() : m.allFinite();
+    }
+    if (!finite) throw Error(fmt::format("{}: entry '{}' holds a non-finite number", path, name));
+  }
+}
+
+/// A 1x1 double entry, or a clear error.
+double scalar(const nn::Archive& a, const std::string& name, const std::string& path) {
+  const Matrix<double>& m = a.get<double>(name);
+  if (m.size() != 1) throw Error(fmt::format("{}: entry '{}' should hold one number, it holds {}x{}", path, name, m.rows(), m.cols()));
+  return m(0, 0);
 }
 
 /// Each env's current episode as the random state it started from and the actions applied since, so that a
@@ -60,19 +104,41 @@ void load_env_state(const nn::Archive& a, envs::VecEnv& env) {
   env.restore(st);
 }
 
+/// Refuses rollout buffers that cannot fit in this machine's memory, before anything is allocated.
+void check_buffer_memory(const TrainConfig& c, const envs::EnvSpec& spec) {
+  const double batch = static_cast<double>(c.ppo.num_envs) * c.ppo.num_steps;
+  // Per step: observations and next observations, actions (raw and clipped) and a few scalars in float; rewards,
+  // values and episode flags in double.
+  const double bytes = batch * ((2.0 * spec.obs_dim + 2.0 * spec.act_dim + 6) * 4 + 5 * 8);
+  const long pages = ::sysconf(_SC_PHYS_PAGES), page = ::sysconf(_SC_PAGESIZE);
+  if (pages <= 0 || page <= 0) return;
+  const double memory = static_cast<double>(pages) * static_cast<double>(page);
+  if (bytes > memory / 2)
+    throw Error(fmt::format("ppo.num_envs x ppo.num_steps = {} x {}: the rollout buffers need {:.1f} GiB, more than "
+                            "half of this machine's {:.1f} GiB",
+                            c.ppo.num_envs, c.ppo.num_steps, bytes / (1 << 30), memory / (1 << 30)));
+}
+
 }  // namespace
 
 std::unique_ptr<Run> make_run(const TrainConfig& config) {
+  validate(config);
   auto run = std::make_unique<Run>();
   run->config = config;
-  envs::VecEnvDef vd{config.env, config.env_options, config.ppo.num_envs, config.threads};
-  run->env = std::make_unique<envs::VecEnv>(vd);
-  run->policy = make_policy(config, run->env->spec());
-  run->ppo = std::make_unique<Ppo>(*run->env, *run->policy, config.ppo, config.seed);
+  try {
+    envs::VecEnvDef vd{config.env, config.env_options, config.ppo.num_envs, config.threads};
+    run->env = std::make_unique<envs::VecEnv>(vd);
+    check_buffer_memory(config, run->env->spec());
+    run->policy = make_policy(config, run->env->spec());
+    run->ppo = std::make_unique<Ppo>(*run->env, *run->policy, config.ppo, config.seed);
+  } catch (const std::bad_alloc&) {
+    throw Error("the run's settings need more memory than this machine can allocate (see ppo.num_envs, "
+                "ppo.num_steps and the layer widths)");
+  }
   return run;
 }
 
-void save_checkpoint(const std::string& path, Run& run, const TrainerState& state) {
+nn::Archive checkpoint_archive(Run& run, const TrainerState& state) {
   nn::Archive a;
   a.put_text("meta/format", "koop-checkpoint");
   a.put_text("meta/env", run.config.env);
@@ -86,42 +152,94 @@ void save_checkpoint(const std::string& path, Run& run, const TrainerState& stat
   Matrix<double> recent(static_cast<Index>(state.recent_returns.size()), 1);
   for (std::size_t i = 0; i < state.recent_returns.size(); ++i) recent(static_cast<Index>(i), 0) = state.recent_returns[i];
   a.put<double>("trainer/recent_returns", recent);
-  a.save(path);
+  return a;
+}
+
+void save_checkpoint(const std::string& path, Run& run, const TrainerState& state) {
+  checkpoint_archive(run, state).save(path);
+}
+
+std::string divergence_cause(ActorCritic<float>& policy) {
+  for (const Param<float>* p : policy.params())
+    if (!p->value.allFinite()) return fmt::format("parameter {} is not finite", p->name);
+  const ActorCriticDef& d = policy.def();
+  Matrix<float> obs(3, d.obs_dim), mean(3, d.act_dim), values(3, 1);
+  obs.row(0).setZero();  // the mean observation, and a standard deviation either side of it
+  obs.row(1).setOnes();
+  obs.row(2).setConstant(-1);
+  try {
+    policy.mean_batch(obs, mean);
+    policy.value_batch(obs, values);
+  } catch (const Error& e) {
+    return fmt::format("the policy cannot act ({})", e.what());
+  }
+  if (!mean.allFinite()) return "the policy's action is not finite";
+  const Matrix<float> std_dev = policy.std_dev();
+  if (!std_dev.allFinite() || (std_dev.array() <= 0).any()) return "the policy's action std is not a positive finite number";
+  if (!values.allFinite()) return "the value function is not finite";
+  return "";
 }
 
 TrainerState load_checkpoint(const std::string& path, Run& run) {
   const nn::Archive a = nn::Archive::load(path);
   check_meta(a, path, run.config);
+  TrainerState s;
   try {
+    // Values that pass the checksum can still be absurd (a crafted or buggy file): check them before loading.
+    check_finite(a, path);
+    const std::int64_t iteration = a.get_int("ppo/iteration");
+    if (iteration < 0 || iteration > run.ppo->num_iterations())
+      throw Error(fmt::format("the checkpoint is at iteration {}, outside this run's 0 to {} ({} steps in iterations "
+                              "of {}: ppo.total_steps must cover the steps already done)",
+                              iteration, run.ppo->num_iterations(), run.config.ppo.total_steps,
+                              run.ppo->steps_per_iteration()));
+    // xoshiro's all-zero state yields only zeros (the normal sampler would never return); the cached normal must
+    // be a finite number.
+    std::uint64_t words = 0;
+    for (int i = 0; i < 4; ++i) words |= static_cast<std::uint64_t>(a.get_int(fmt::format("ppo/rng/{}", i)));
+    const auto spare_bits = static_cast<std::uint64_t>(a.get_int("ppo/rng/4"));
+    double spare = 0;
+    std::memcpy(&spare, &spare_bits, sizeof spare);
+    if (words == 0 || !std::isfinite(spare)) throw Error("the checkpoint's random state is not one koop writes");
+    s.elapsed_seconds = scalar(a, "trainer/elapsed", path);
+    s.best_return = scalar(a, "trainer/best_return", path);
+    if (s.elapsed_seconds < 0) throw Error("the checkpoint's elapsed time is negative");
+    const Matrix<double>& recent = a.get<double>("trainer/recent_returns");
+    if (recent.cols() != 1 || recent.rows() > 1000)
+      throw Error(fmt::format("entry 'trainer/recent_returns' is {}x{}, not a short column", recent.rows(), recent.cols()));
+    for (Index i = 0; i < recent.rows(); ++i) s.recent_returns.push_back(recent(i, 0));
     nn::load_params(a, run.policy->params());
     run.ppo->load(a);
     load_env_state(a, *run.env);
   } catch (const Error& e) {
     throw Error(fmt::format("{}: {}", path, e.what()));
+  } catch (const envs::EnvError& e) {
+    throw Error(fmt::format("{}: {}", path, e.what()));
   }
-  TrainerState s;
-  s.elapsed_seconds = a.get<double>("trainer/elapsed")(0, 0);
-  s.best_return = a.get<double>("trainer/best_return")(0, 0);
-  const Matrix<double>& recent = a.get<double>("trainer/recent_returns");
-  for (Index i = 0; i < recent.rows(); ++i) s.recent_returns.push_back(recent(i, 0));
+  const std::string cause = divergence_cause(*run.policy);
+  if (!cause.empty()) throw Error(fmt::format("{}: the checkpoint's policy cannot be used: {}", path, cause));
   return s;
 }
 
 LoadedPolicy load_policy(const std::string& path) {
   const nn::Archive a = nn::Archive::load(path);
-  if (!a.has("meta/format") || a.get_text("meta/format") != "koop-checkpoint")
-    throw Error(fmt::format("{}: not a koop training checkpoint", path));
+  check_format(a, path);
   LoadedPolicy p;
-  apply_toml(p.config, a.get_text("meta/config"), path + " (stored config)");
-  p.spec = envs::make_env(p.config.env, p.config.env_options)->spec();
-  p.policy = make_policy(p.config, p.spec);
-  p.obs_norm = std::make_unique<ObsNormalizer>(p.spec.obs_dim, p.config.ppo.obs_clip, p.config.ppo.normalize_obs);
+  p.config = stored_config(a, path);
   try {
+    p.spec = envs::make_env(p.config.env, p.config.env_options)->spec();
+    p.policy = make_policy(p.config, p.spec);
+    p.obs_norm = std::make_unique<ObsNormalizer>(p.spec.obs_dim, p.config.ppo.obs_clip, p.config.ppo.normalize_obs);
+    check_finite(a, path);
     nn::load_params(a, p.policy->params());
     p.obs_norm->load(a, "obs_norm/");
   } catch (const Error& e) {
     throw Error(fmt::format("{}: {}", path, e.what()));
+  } catch (const envs::EnvError& e) {
+    throw Error(fmt::format("{}: {}", path, e.what()));
   }
+  const std::string cause = divergence_cause(*p.policy);
+  if (!cause.empty()) throw Error(fmt::format("{}: the checkpoint's policy cannot be used: {}", path, cause));
   return p;
 }
 

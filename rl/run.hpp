@@ -28,11 +28,18 @@ struct TrainerState {
   std::vector<double> recent_returns;  ///< the window the progress display and "best" use
 };
 
+/// A checkpoint of the run as it is now: the config, the policy, the learner, the envs and `state`.
+nn::Archive checkpoint_archive(Run& run, const TrainerState& state);
 /// Writes a checkpoint atomically.
 void save_checkpoint(const std::string& path, Run& run, const TrainerState& state);
-/// Restores a checkpoint into a run built from the same config; throws koop::Error if it belongs to another env
-/// or policy shape (nothing is changed then).
+/// Restores a checkpoint into a run built from the same config (only ppo.total_steps and train.threads may
+/// differ); throws koop::Error if it belongs to another env, policy or config, or holds a value no run writes
+/// (a non-finite number, an iteration outside the run) — nothing is changed then.
 TrainerState load_checkpoint(const std::string& path, Run& run);
+
+/// Why `policy` cannot be used — its first non-finite parameter, or a non-finite action, std or value on probe
+/// observations — or "" if it acts finitely.
+std::string divergence_cause(ActorCritic<float>& policy);
 
 /// A trained policy for evaluation or rendering: its config, the policy and the frozen observation statistics.
 struct LoadedPolicy {
@@ -42,7 +49,8 @@ struct LoadedPolicy {
   std::unique_ptr<ObsNormalizer> obs_norm;
 };
 
-/// Reads a checkpoint's policy; throws koop::Error naming the file if it is not a koop checkpoint.
+/// Reads a checkpoint's policy; throws koop::Error naming the file if it is not a koop checkpoint or its policy
+/// does not act finitely.
 LoadedPolicy load_policy(const std::string& path);
 
 }  // namespace koop::rl

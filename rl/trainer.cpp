@@ -10,6 +10,7 @@
 
 #include "nn/atomic_write.hpp"
 #include "rl/run.hpp"
+#include "rl/run_dir.hpp"
 
 namespace koop::rl {
 
@@ -70,26 +71,13 @@ void truncate_metrics(const fs::path& path, int rows) {
   nn::write_file_atomically(path.string(), kept);
 }
 
-/// Checks the run directory before anything is written: an existing run needs --resume or --force.
-void prepare_dir(const TrainerOptions& o) {
-  const fs::path dir(o.out_dir);
-  std::error_code ec;
-  if (fs::exists(dir, ec) && !fs::is_directory(dir, ec))
-    throw Error(fmt::format("--out {}: exists and is not a directory", o.out_dir));
-  const bool holds_run = fs::exists(dir / "config.toml") || fs::exists(dir / "metrics.csv");
-  if (o.resume) {
-    if (!fs::exists(dir / "checkpoints" / "latest.koop"))
-      throw Error(fmt::format("--resume {}: no checkpoint there (checkpoints/latest.koop is missing)", o.out_dir));
-    return;
+std::string json_string(const std::string& text) {
+  std::string out = "\"";
+  for (char ch : text) {
+    if (ch == '"' || ch == '\\') out += '\\';
+    if (static_cast<unsigned char>(ch) >= 0x20) out += ch;
   }
-  if (holds_run && !o.force)
-    throw Error(fmt::format("--out {}: holds another run; use --resume {} to continue it or --force to replace it",
-                            o.out_dir, o.out_dir));
-  fs::create_directories(dir / "checkpoints", ec);
-  if (ec) throw Error(fmt::format("--out {}: cannot create the directory ({})", o.out_dir, ec.message()));
-  const fs::path probe = dir / ".koop-write-test";
-  if (!std::ofstream(probe)) throw Error(fmt::format("--out {}: the directory is not writable", o.out_dir));
-  fs::remove(probe, ec);
+  return out + "\"";
 }
 
 std::string summary_json(const TrainSummary& s) {
@@ -97,16 +85,20 @@ std::string summary_json(const TrainSummary& s) {
   return fmt::format(
       "{{\n  \"iterations\": {},\n  \"env_steps\": {},\n  \"wall_seconds\": {},\n  \"steps_per_second\": {},\n"
       "  \"best_return\": {},\n  \"final_return\": {},\n  \"interrupted\": {},\n  \"skipped_updates\": {},\n"
-      "  \"eval_episodes\": {},\n  \"eval_mean_return\": {},\n  \"eval_std_return\": {},\n  \"eval_mean_length\": {}\n}}\n",
+      "  \"eval_episodes\": {},\n  \"eval_mean_return\": {},\n  \"eval_std_return\": {},\n  \"eval_mean_length\": {},\n"
+      "  \"diverged\": {},\n  \"divergence\": {}\n}}\n",
       s.iterations, s.env_steps, num(s.wall_seconds), num(s.steps_per_second), num(s.best_return), num(s.final_return),
       s.interrupted ? "true" : "false", s.skipped_updates, s.eval.returns.size(), num(s.eval.mean_return),
-      num(s.eval.std_return), num(s.eval.mean_length));
+      num(s.eval.std_return), num(s.eval.mean_length), s.diverged ? "true" : "false", json_string(s.divergence));
 }
 
-bool params_finite(Run& run) {
-  for (const Param<float>* p : run.policy->params())
-    if (!p->value.allFinite()) return false;
-  return true;
+/// Checks a written checkpoint the way koop eval reads it: it must load and act finitely.
+void verify_checkpoint(const fs::path& path) {
+  try {
+    load_policy(path.string());
+  } catch (const Error& e) {
+    throw Error(fmt::format("internal error: the checkpoint this run wrote does not load: {}", e.what()));
+  }
 }
 
 }  // namespace
@@ -120,14 +112,23 @@ TrainConfig load_run_config(const std::string& dir) {
 }
 
 TrainSummary train(const TrainConfig& config, const TrainerOptions& options, const IterationCallback& on_iteration) {
-  prepare_dir(options);
+  // Settings and sizes are checked (and the envs and buffers made) before the directory is touched.
+  std::unique_ptr<Run> run = make_run(config);
+  const RunDirLock lock =
+      open_run_dir(options.out_dir, options.resume ? "--resume" : "--out", options.resume, options.force);
   const fs::path dir(options.out_dir), latest = dir / "checkpoints" / "latest.koop",
                  best = dir / "checkpoints" / "best.koop", metrics = dir / "metrics.csv";
-  std::unique_ptr<Run> run = make_run(config);
+  Ppo& ppo = *run->ppo;
   TrainerState state;
   if (options.resume) {
     state = load_checkpoint(latest.string(), *run);
-    truncate_metrics(metrics, run->ppo->iteration());
+    const std::int64_t done = std::int64_t{ppo.iteration()} * ppo.steps_per_iteration();
+    if (ppo.iteration() == ppo.num_iterations())
+      throw Error(fmt::format("--resume {}: the run already did all its {} steps; give a larger --steps to extend it",
+                              options.out_dir, done));
+    truncate_metrics(metrics, ppo.iteration());
+    // The settings a resume may change (the total steps, the threads) are the run's settings from now on.
+    nn::write_file_atomically((dir / "config.toml").string(), to_toml(config));
   } else {
     for (const char* stale : {"metrics.csv", "summary.json"}) fs::remove(dir / stale);
     fs::remove(best);
@@ -141,6 +142,8 @@ TrainSummary train(const TrainConfig& config, const TrainerOptions& options, con
       }
       return h + "\n";
     }());
+    // A checkpoint of the start, so that a run killed before its first periodic one can still be resumed.
+    save_checkpoint(latest.string(), *run, state);
   }
   std::ofstream csv(metrics, std::ios::app);
   if (!csv) throw Error(fmt::format("cannot append to {}", metrics.string()));
@@ -150,13 +153,33 @@ TrainSummary train(const TrainConfig& config, const TrainerOptions& options, con
   const auto session_start = std::chrono::steady_clock::now();
   const double elapsed_before = state.elapsed_seconds;
   const std::int64_t steps_before = run->ppo->iteration() * run->ppo->steps_per_iteration();
-  Ppo& ppo = *run->ppo;
+  bool best_written = fs::exists(best);
   while (ppo.iteration() < ppo.num_iterations()) {
     if (options.stop && options.stop->load()) {
       summary.interrupted = true;
       break;
     }
-    IterationStats s = ppo.iterate();
+    // The state this iteration's rollout acts with: what "best" saves when the rollout's episodes set a record,
+    // and what "latest" falls back to if the update diverges.
+    nn::Archive before = checkpoint_archive(*run, state);
+    IterationStats s;
+    std::string diverged;
+    try {
+      s = ppo.iterate();
+    } catch (const Error& e) {
+      diverged = fmt::format("the iteration failed: {}", e.what());
+    } catch (const envs::EnvError& e) {
+      diverged = fmt::format("the iteration failed: {}", e.what());
+    }
+    if (diverged.empty() && options.inspect) options.inspect(*run);
+    if (diverged.empty()) diverged = divergence_cause(*run->policy);
+    if (!diverged.empty()) {
+      summary.diverged = true;
+      summary.divergence = fmt::format("iteration {}: {}", ppo.iteration() + (s.iteration == 0 ? 1 : 0), diverged);
+      if (s.iteration != 0) csv << metrics_row(s, state.elapsed_seconds, 0) << std::flush;
+      before.save(latest.string());  // the last finite state
+      break;
+    }
     const double session = std::chrono::duration<double>(std::chrono::steady_clock::now() - session_start).count();
     state.elapsed_seconds = elapsed_before + session;
     for (double r : s.episode_returns) {
@@ -179,19 +202,20 @@ TrainSummary train(const TrainConfig& config, const TrainerOptions& options, con
     csv << metrics_row(s, state.elapsed_seconds, p.steps_per_second) << std::flush;
     if (!csv) throw Error(fmt::format("cannot append to {}", metrics.string()));
 
-    // Checkpoints: never from non-finite parameters; "best" by the rolling mean return.
+    // Checkpoints: "best" by the rolling mean return, holding the parameters that earned it; only finite states
+    // reach here.
     const bool last = ppo.iteration() == ppo.num_iterations();
     const bool improved = state.recent_returns.size() >= std::min<std::size_t>(kRecentWindow, 5) &&
                           p.recent_return > state.best_return;
-    if (params_finite(*run)) {
-      if (improved) {
-        state.best_return = p.recent_return;
-        save_checkpoint(best.string(), *run, state);
-      }
-      const bool stopping = options.stop && options.stop->load();
-      if (last || stopping || ppo.iteration() % config.checkpoint_every == 0)
-        save_checkpoint(latest.string(), *run, state);
+    if (improved) {
+      state.best_return = p.recent_return;
+      before.put<double>("trainer/best_return", Matrix<double>::Constant(1, 1, state.best_return));
+      before.save(best.string());
+      best_written = true;
     }
+    const bool stopping = options.stop && options.stop->load();
+    if (last || stopping || ppo.iteration() % config.checkpoint_every == 0)
+      save_checkpoint(latest.string(), *run, state);
     summary.final_return = p.recent_return;
     if (on_iteration) on_iteration(s, p);
   }
@@ -201,10 +225,16 @@ TrainSummary train(const TrainConfig& config, const TrainerOptions& options, con
   const double session = std::chrono::duration<double>(std::chrono::steady_clock::now() - session_start).count();
   summary.steps_per_second = static_cast<double>(summary.env_steps - steps_before) / std::max(session, 1e-9);
   summary.best_return = std::isfinite(state.best_return) ? state.best_return : NAN;
-  if (!summary.interrupted && config.eval_episodes > 0) {
+  if (!summary.interrupted && !summary.diverged && config.eval_episodes > 0) {
     std::unique_ptr<envs::Env> eval_env = envs::make_env(config.env, config.env_options);
     summary.eval = evaluate(*eval_env, *run->policy, ppo.obs_normalizer(), config.eval_episodes, true,
                             config.seed + 1000003);
+  }
+  // Name only checkpoints that exist and that koop eval can use.
+  for (const fs::path& ckpt : {latest, best}) {
+    if (ckpt == best && !best_written) continue;
+    verify_checkpoint(ckpt);
+    summary.checkpoints.push_back(fs::relative(ckpt, dir).string());
   }
   nn::write_file_atomically((dir / "summary.json").string(), summary_json(summary));
   return summary;

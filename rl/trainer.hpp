@@ -9,6 +9,7 @@
 #include "rl/config.hpp"
 #include "rl/evaluate.hpp"
 #include "rl/ppo.hpp"
+#include "rl/run.hpp"
 
 namespace koop::rl {
 
@@ -17,6 +18,9 @@ struct TrainerOptions {
   bool force = false;   ///< replace a run already in out_dir
   bool resume = false;  ///< continue the run in out_dir from its latest checkpoint
   const std::atomic<bool>* stop = nullptr;  ///< set (e.g. by SIGINT) to stop after the current iteration
+  /// Called with the run after each iteration's update, before the run is checked and saved (tests use it to
+  /// break a run on purpose).
+  std::function<void(Run&)> inspect;
 };
 
 /// Where the run is, for progress displays.
@@ -37,15 +41,21 @@ struct TrainSummary {
   double final_return = NAN;
   bool interrupted = false;
   int skipped_updates = 0;
-  EvalResult eval;  ///< deterministic episodes after training (empty if eval_episodes is 0 or interrupted)
+  bool diverged = false;  ///< the policy diverged; the run ended there, its checkpoints hold its last finite state
+  std::string divergence;  ///< the iteration and the cause, when diverged
+  EvalResult eval;  ///< deterministic episodes after training (empty if eval_episodes is 0, interrupted or diverged)
+  std::vector<std::string> checkpoints;  ///< the checkpoints written, relative to out_dir; each loads and acts finitely
   std::string out_dir;
 };
 
 /// Called after every iteration.
 using IterationCallback = std::function<void(const IterationStats&, const TrainProgress&)>;
 
-/// Trains according to `config` into options.out_dir. Throws koop::Error for bad input (an existing run without
-/// --force or --resume, an unwritable directory, a checkpoint that does not fit) before touching any file.
+/// Trains according to `config` into options.out_dir, which it holds locked for the whole run. Throws koop::Error
+/// for bad input (settings out of range, a directory that is not a run's or is in use, an existing run without
+/// --force or --resume, a checkpoint that does not fit) before touching any file. A resume continues the
+/// checkpoint's run with `config`, which may differ from it only in ppo.total_steps (the new length of the run,
+/// at least the steps already done) and train.threads; config.toml then records the new values.
 TrainSummary train(const TrainConfig& config, const TrainerOptions& options, const IterationCallback& on_iteration);
 
 /// The resolved config of the run in `dir` (for --resume).

@@ -2,11 +2,16 @@
 
 #include <doctest/doctest.h>
 
+#include <algorithm>
 #include <filesystem>
+#include <functional>
+#include <limits>
 #include <fstream>
 #include <sstream>
 
 #include "rl/run.hpp"
+#include "nn/archive.hpp"
+#include "rl/run_dir.hpp"
 #include "rl/trainer.hpp"
 
 using namespace koop;
@@ -86,9 +91,13 @@ TEST_CASE("an existing run is not overwritten without --force, and a resume need
   train(small(PolicyKind::Mlp), o, nullptr);
   const auto before = fs::last_write_time(dir.path / "metrics.csv");
   CHECK_THROWS_WITH_AS(train(small(PolicyKind::Mlp), o, nullptr), doctest::Contains("holds another run"), Error);
+  TrainerOptions r;
+  r.out_dir = dir.str();  // a finished run is not resumed again without more steps
+  r.resume = true;
+  CHECK_THROWS_WITH_AS(train(small(PolicyKind::Mlp), r, nullptr), doctest::Contains("already did all its"), Error);
   CHECK(fs::last_write_time(dir.path / "metrics.csv") == before);
   TempDir empty("empty");
-  TrainerOptions r;
+  fs::create_directories(empty.path);
   r.out_dir = empty.str();
   r.resume = true;
   CHECK_THROWS_WITH_AS(train(small(PolicyKind::Mlp), r, nullptr), doctest::Contains("no checkpoint"), Error);
@@ -146,7 +155,221 @@ TEST_CASE("a checkpoint of another env or policy is refused") {
   TrainConfig bigger = small(PolicyKind::Mlp);
   bigger.policy.actor_hidden = {32};
   std::unique_ptr<Run> run2 = make_run(bigger);
-  CHECK_THROWS_WITH_AS(load_checkpoint(ckpt, *run2), doctest::Contains("in the file"), Error);
+  CHECK_THROWS_WITH_AS(load_checkpoint(ckpt, *run2), doctest::Contains("another policy.actor_hidden"), Error);
   std::ofstream(dir.path / "junk.koop") << "junk";
   CHECK_THROWS_WITH_AS(load_policy((dir.path / "junk.koop").string()), doctest::Contains("not a koop archive"), Error);
+}
+
+namespace {
+
+std::string read_file(const fs::path& p) {
+  std::ifstream in(p);
+  std::stringstream ss;
+  ss << in.rdbuf();
+  return ss.str();
+}
+
+void touch_file(const fs::path& p, const std::string& text = "x") {
+  fs::create_directories(p.parent_path());
+  std::ofstream(p) << text;
+}
+
+}  // namespace
+
+TEST_CASE("a run owns its directory: a live run is never joined or replaced") {
+  TempDir dir("lock");
+  fs::create_directories(dir.path);
+  RunDirLock held(dir.str());  // as a live run in another process holds it (flock locks exclude per open file)
+  for (bool resume : {false, true})
+    for (bool force : {false, true}) {
+      CAPTURE(resume);
+      CAPTURE(force);
+      TrainerOptions o;
+      o.out_dir = dir.str();
+      o.resume = resume;
+      o.force = force;
+      CHECK_THROWS_WITH_AS(train(small(PolicyKind::Mlp), o, nullptr), doctest::Contains("another koop run (pid "),
+                           Error);
+    }
+  CHECK_FALSE(fs::exists(dir.path / "config.toml"));
+}
+
+TEST_CASE("every koop result counts as a run; files that hold no result do not; foreign and unsafe targets are refused") {
+  TrainConfig c = small(PolicyKind::Mlp);
+  c.ppo.total_steps = 2 * 128;
+  c.eval_episodes = 0;
+  for (const char* result : {"metrics.csv", "summary.json", "checkpoints/latest.koop", "checkpoints/best.koop"}) {
+    CAPTURE(result);
+    TempDir dir("artefact");
+    touch_file(dir.path / result, "iteration\n1\n");
+    TrainerOptions o;
+    o.out_dir = dir.str();
+    CHECK_THROWS_WITH_AS(train(c, o, nullptr), doctest::Contains("holds another run"), Error);
+    CHECK(read_file(dir.path / result) == "iteration\n1\n");
+    o.force = true;
+    CHECK_NOTHROW(train(c, o, nullptr));
+  }
+  // A run killed before it produced anything (config, header, lock, a temporary file) restarts without --force,
+  // and the temporary files of killed writes are removed.
+  for (const char* leftover : {"config.toml", "metrics.csv", ".koop-lock", "config.toml.tmp.123", "checkpoints",
+                               "checkpoints/latest.koop.tmp.99"}) {
+    CAPTURE(leftover);
+    TempDir dir("leftover");
+    if (std::string(leftover) == "checkpoints")
+      fs::create_directories(dir.path / leftover);
+    else
+      touch_file(dir.path / leftover, "iteration\n");
+    TrainerOptions o;
+    o.out_dir = dir.str();
+    CHECK_NOTHROW(train(c, o, nullptr));
+    for (const fs::directory_entry& e : fs::recursive_directory_iterator(dir.path))
+      CHECK(e.path().filename().string().find(".tmp.") == std::string::npos);
+  }
+  TempDir foreign("foreign");
+  touch_file(foreign.path / "notes.txt");
+  TrainerOptions o;
+  o.out_dir = foreign.str();
+  CHECK_THROWS_WITH_AS(train(c, o, nullptr), doctest::Contains("not a koop run"), Error);
+  o.force = true;
+  CHECK_THROWS_WITH_AS(train(c, o, nullptr), doctest::Contains("not a koop run"), Error);
+  CHECK(fs::directory_iterator(foreign.path) != fs::directory_iterator());
+  CHECK_FALSE(fs::exists(foreign.path / "config.toml"));
+  o.out_dir = "/";
+  CHECK_THROWS_WITH_AS(train(c, o, nullptr), doctest::Contains("filesystem root"), Error);
+  o.out_dir = (foreign.path / "notes.txt").string();
+  CHECK_THROWS_WITH_AS(train(c, o, nullptr), doctest::Contains("not a directory"), Error);
+  for (const char* wrong : {"metrics.csv", "config.toml", "checkpoints/latest.koop"}) {
+    CAPTURE(wrong);
+    TempDir dir("nonregular");
+    fs::create_directories(dir.path / wrong);  // a directory where koop keeps a file
+    TrainerOptions f;
+    f.out_dir = dir.str();
+    f.force = true;
+    CHECK_THROWS_WITH_AS(train(c, f, nullptr), doctest::Contains("is not a regular file"), Error);
+  }
+}
+
+TEST_CASE("a run killed before its first periodic checkpoint resumes to the same result") {
+  TrainConfig c = small(PolicyKind::Mlp);
+  c.checkpoint_every = 1000;
+  TempDir straight("kill-straight"), killed("kill");
+  TrainerOptions a;
+  a.out_dir = straight.str();
+  train(c, a, nullptr);
+  TrainerOptions b;
+  b.out_dir = killed.str();
+  struct Killed {};
+  CHECK_THROWS_AS(train(c, b, [](const IterationStats& s, const TrainProgress&) {
+                    if (s.iteration == 3) throw Killed{};  // the process dies: nothing after this runs
+                  }),
+                  Killed);
+  CHECK(fs::exists(killed.path / "checkpoints/latest.koop"));
+  TrainerOptions again = b;
+  CHECK_THROWS_WITH_AS(train(c, again, nullptr), doctest::Contains("--resume"), Error);
+  TrainerOptions r = b;
+  r.resume = true;
+  train(c, r, nullptr);
+  CHECK(metrics_without_times(killed.path / "metrics.csv") == metrics_without_times(straight.path / "metrics.csv"));
+}
+
+TEST_CASE("a resume with a new total extends the run and records the new total") {
+  TrainConfig c = small(PolicyKind::Mlp);
+  c.eval_episodes = 0;
+  TempDir dir("extend");
+  TrainerOptions o;
+  o.out_dir = dir.str();
+  train(c, o, nullptr);
+  TrainConfig longer = load_run_config(dir.str());
+  longer.ppo.total_steps = 12 * 4 * 128;  // 12 iterations instead of 8
+  TrainerOptions r = o;
+  r.resume = true;
+  TrainSummary s = train(longer, r, nullptr);
+  CHECK(s.iterations == 12);
+  CHECK(load_run_config(dir.str()).ppo.total_steps == 12 * 4 * 128);
+  CHECK(metrics_without_times(dir.path / "metrics.csv").size() == 12);
+  TrainConfig shorter = longer;
+  shorter.ppo.total_steps = 4 * 4 * 128;
+  CHECK_THROWS_WITH_AS(train(shorter, r, nullptr), doctest::Contains("ppo.total_steps must cover"), Error);
+  TrainConfig other = longer;
+  other.ppo.gamma = 0.5;
+  other.ppo.total_steps = 16 * 4 * 128;
+  CHECK_THROWS_WITH_AS(train(other, r, nullptr), doctest::Contains("another ppo.gamma"), Error);
+  CHECK(load_run_config(dir.str()).ppo.total_steps == 12 * 4 * 128);
+}
+
+TEST_CASE("divergence of every policy kind is caught with its cause; every checkpoint named loads and acts") {
+  // Each way a policy breaks: a non-finite parameter, and finite parameters whose action or std is not finite.
+  struct Fault {
+    const char* what;
+    std::function<void(Run&)> apply;
+    const char* cause;
+  };
+  auto first_named = [](Run& run, const std::string& suffix) -> Param<float>& {
+    for (Param<float>* p : run.policy->params())
+      if (p->name.size() >= suffix.size() && p->name.compare(p->name.size() - suffix.size(), suffix.size(), suffix) == 0)
+        return *p;
+    FAIL("no parameter named *" << suffix);
+    throw 0;
+  };
+  for (PolicyKind kind : {PolicyKind::Mlp, PolicyKind::Koopman, PolicyKind::KoopmanResidual}) {
+    const std::vector<Fault> faults = {
+        {"nan weight", [](Run& run) {
+           Param<float>& p = *run.policy->params().front();
+           p.value(0, 0) = NAN;
+           p.touch();
+         }, "is not finite"},
+        {"huge log-std", [&](Run& run) {
+           Param<float>& p = first_named(run, "log_std");
+           p.value.setConstant(1000);
+           p.touch();
+         }, "std"},
+        {"largest finite actor weights", [&](Run& run) {
+           for (Param<float>* p : run.policy->params())
+             if (p->name.rfind("actor.", 0) == 0) {
+               p->value.setConstant(std::numeric_limits<float>::max());
+               p->touch();
+             }
+         }, "act"},
+    };
+    for (const Fault& f : faults) {
+      CAPTURE(policy_kind_name(kind));
+      CAPTURE(std::string(f.what));
+      TrainConfig c = small(kind);
+      TempDir dir("diverge");
+      TrainerOptions o;
+      o.out_dir = dir.str();
+      o.inspect = [&](Run& run) {
+        if (run.ppo->iteration() == 6) f.apply(run);
+      };
+      TrainSummary s = train(c, o, nullptr);
+      CHECK(s.diverged);
+      CHECK(s.divergence.find("iteration 6") != std::string::npos);
+      CHECK(s.divergence.find(f.cause) != std::string::npos);
+      CHECK(s.eval.returns.empty());
+      CHECK(read_file(dir.path / "summary.json").find("\"diverged\": true") != std::string::npos);
+      REQUIRE_FALSE(s.checkpoints.empty());
+      for (const std::string& ckpt : s.checkpoints) {
+        CAPTURE(ckpt);
+        LoadedPolicy p = load_policy((dir.path / ckpt).string());
+        CHECK(divergence_cause(*p.policy).empty());
+      }
+      // latest holds the last finite state: the start of the iteration that diverged.
+      CHECK(nn::Archive::load((dir.path / "checkpoints/latest.koop").string()).get_int("ppo/iteration") == 5);
+    }
+  }
+}
+
+TEST_CASE("the best checkpoint holds the parameters whose rollout earned the best return") {
+  TrainConfig c = small(PolicyKind::Mlp);
+  TempDir dir("best");
+  TrainerOptions o;
+  o.out_dir = dir.str();
+  TrainSummary s = train(c, o, nullptr);
+  REQUIRE(std::find(s.checkpoints.begin(), s.checkpoints.end(), "checkpoints/best.koop") != s.checkpoints.end());
+  const nn::Archive best = nn::Archive::load((dir.path / "checkpoints/best.koop").string());
+  const std::int64_t at = best.get_int("ppo/iteration");
+  // It is the state at the start of the record iteration, which the run's own metrics identify: the iteration
+  // whose rolling mean return is the best, one after the checkpoint's iteration counter.
+  CHECK(best.get<double>("trainer/best_return")(0, 0) == doctest::Approx(s.best_return));
+  CHECK(at < s.iterations);
 }

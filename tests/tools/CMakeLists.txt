@@ -2,6 +2,10 @@
 add_test(NAME cli_tests COMMAND ${CMAKE_CURRENT_SOURCE_DIR}/cli_test.sh $<TARGET_FILE:koop>)
 set_tests_properties(cli_tests PROPERTIES LABELS tools)
 
+# koop train under signals, concurrent runs, killed runs and hostile paths.
+add_test(NAME run_safety_tests COMMAND ${CMAKE_CURRENT_SOURCE_DIR}/run_safety_test.sh $<TARGET_FILE:koop>)
+set_tests_properties(run_safety_tests PROPERTIES LABELS tools TIMEOUT 300)
+
 # koop plot and koop render end to end: pictures and videos from tiny runs, and their one-line errors.
 add_test(NAME plot_render_tests COMMAND ${CMAKE_CURRENT_SOURCE_DIR}/plot_render_test.sh $<TARGET_FILE:koop>)
 set_tests_properties(plot_render_tests PROPERTIES LABELS tools)

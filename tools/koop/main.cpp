@@ -1,6 +1,7 @@
 // The `koop` command line: one binary, one subcommand per job. Bad input is one line on stderr and exit 2.
 
 #include <iostream>
+#include <new>
 
 #include "envs/env.hpp"
 #include "tape/error.hpp"
@@ -31,6 +32,9 @@ int main(int argc, char** argv) {
     return 2;
   } catch (const koop::envs::EnvError& e) {
     std::cerr << "koop: " << e.what() << "\n";
+    return 2;
+  } catch (const std::bad_alloc&) {
+    std::cerr << "koop: out of memory (the settings ask for more than this machine can allocate)\n";
     return 2;
   } catch (const std::exception& e) {
     std::cerr << "koop: internal error: " << e.what() << "\n";

@@ -1,5 +1,6 @@
 // `koop train`: trains a policy from the command line, with a progress bar on a terminal and plain lines
-// otherwise; Ctrl-C stops after the current iteration and saves a checkpoint.
+// otherwise; Ctrl-C, and the SIGTERM and SIGHUP that schedulers, `timeout` and a closed terminal send, stop after
+// the current iteration and save a checkpoint.
 
 #include <unistd.h>
 
@@ -31,11 +32,45 @@ struct TrainArgs {
 };
 
 std::atomic<bool> g_stop{false};
+std::atomic<int> g_signal{0};
 
-extern "C" void on_sigint(int) {
-  if (g_stop.exchange(true)) std::_Exit(130);  // a second Ctrl-C aborts at once
-  const char msg[] = "\nkoop: stopping after this iteration and saving a checkpoint (Ctrl-C again to abort)\n";
+constexpr int kStopSignals[] = {SIGINT, SIGTERM, SIGHUP};
+
+extern "C" void on_stop_signal(int sig) {
+  if (g_stop.exchange(true)) std::_Exit(128 + sig);  // a second signal aborts at once
+  g_signal = sig;
+  const char msg[] = "\nkoop: stopping after this iteration and saving a checkpoint (signal again to abort)\n";
   [[maybe_unused]] auto n = ::write(STDERR_FILENO, msg, sizeof msg - 1);
+}
+
+/// Routes the stop signals to on_stop_signal (or back to their defaults).
+void handle_stop_signals(bool on) {
+  struct sigaction sa {};
+  sa.sa_handler = on ? on_stop_signal : SIG_DFL;
+  sigemptyset(&sa.sa_mask);
+  for (int sig : kStopSignals) ::sigaction(sig, &sa, nullptr);
+}
+
+/// Says how ppo.total_steps rounds to whole iterations, when it does.
+void note_rounding(const rl::TrainConfig& c) {
+  const std::int64_t batch = std::int64_t{c.ppo.num_envs} * c.ppo.num_steps;
+  const std::int64_t iterations = std::max<std::int64_t>(1, c.ppo.total_steps / batch);
+  if (iterations * batch == c.ppo.total_steps) return;
+  std::cout << fmt::format("koop train: {} steps are not a whole number of iterations of {} (ppo.num_envs x "
+                           "ppo.num_steps = {} x {}): training {} steps in {} iteration{}\n",
+                           c.ppo.total_steps, batch, c.ppo.num_envs, c.ppo.num_steps, iterations * batch, iterations,
+                           iterations == 1 ? "" : "s");
+}
+
+/// Sets `key` from a command-line flag through the config's own range check, so that a flag and --set accept and
+/// refuse the same values; the error names the flag.
+void set_from_flag(rl::TrainConfig& c, const char* flag, const std::string& key, std::int64_t value) {
+  try {
+    rl::apply_override(c, fmt::format("{}={}", key, value));
+  } catch (const Error& e) {
+    const std::string msg = e.what();
+    throw Error(fmt::format("{} {}: {}", flag, value, msg.substr(msg.find(": ") + 2)));
+  }
 }
 
 /// The env a config file names, so that the env's own defaults can go underneath the file.
@@ -51,8 +86,9 @@ rl::TrainConfig build_config(const TrainArgs& a) {
     if (!a.env.empty() || !a.policy.empty() || !a.config.empty() || !a.sets.empty() || a.seed >= 0 || a.envs > 0)
       throw Error("train: --resume continues a run with its own settings; only --steps and --threads may change");
     rl::TrainConfig c = rl::load_run_config(a.resume);
-    if (a.steps > 0) c.ppo.total_steps = a.steps;
-    if (a.threads > 0) c.threads = a.threads;
+    if (a.steps > 0) set_from_flag(c, "--steps", "ppo.total_steps", a.steps);
+    if (a.threads > 0) set_from_flag(c, "--threads", "train.threads", a.threads);
+    rl::validate(c);
     return c;
   }
   rl::TrainConfig c;
@@ -69,12 +105,13 @@ rl::TrainConfig build_config(const TrainArgs& a) {
   if (!a.env.empty()) c.env = a.env;
   if (!a.policy.empty()) c.policy.kind = rl::policy_kind_from_name(a.policy);
   if (!a.algo.empty() && a.algo != "ppo") throw Error(fmt::format("train: unknown algo '{}' (known: ppo)", a.algo));
-  if (a.steps > 0) c.ppo.total_steps = a.steps;
-  if (a.seed >= 0) c.seed = static_cast<std::uint64_t>(a.seed);
-  if (a.envs > 0) c.ppo.num_envs = a.envs;
-  if (a.threads > 0) c.threads = a.threads;
+  if (a.steps > 0) set_from_flag(c, "--steps", "ppo.total_steps", a.steps);
+  if (a.seed >= 0) set_from_flag(c, "--seed", "train.seed", a.seed);
+  if (a.envs > 0) set_from_flag(c, "--envs", "ppo.num_envs", a.envs);
+  if (a.threads > 0) set_from_flag(c, "--threads", "train.threads", a.threads);
   for (const std::string& s : a.sets) rl::apply_override(c, s);
   envs::make_env(c.env, c.env_options);  // unknown options fail here, before any file is written
+  rl::validate(c);
   return c;
 }
 
@@ -118,8 +155,8 @@ class Progress {
 
 int run_train(const TrainArgs& a) {
   if (a.list_keys) {
-    for (const std::string& k : rl::config_keys()) std::cout << k << "\n";
-    std::cout << "env.options.NAME\n";
+    for (const auto& [key, allowed] : rl::config_key_ranges()) std::cout << fmt::format("{:<30} {}\n", key, allowed);
+    std::cout << fmt::format("{:<30} {}\n", "env.options.NAME", "an option of the env (see envs/README.md)");
     return 0;
   }
   const rl::TrainConfig config = build_config(a);
@@ -131,18 +168,19 @@ int run_train(const TrainArgs& a) {
                                         : a.out);
   o.force = a.force;
   o.stop = &g_stop;
-  std::signal(SIGINT, on_sigint);
+  handle_stop_signals(true);
   if (!a.quiet)
     std::cout << fmt::format("koop train: {} with a {} policy, {} steps, {} envs, seed {} -> {}\n", config.env,
                              rl::policy_kind_name(config.policy.kind), config.ppo.total_steps, config.ppo.num_envs,
                              config.seed, o.out_dir)
               << std::flush;
+  note_rounding(config);
   Progress progress(a.quiet);
   rl::TrainSummary s = rl::train(config, o, [&](const rl::IterationStats&, const rl::TrainProgress& p) {
     progress.update(p);
   });
   progress.finish();
-  std::signal(SIGINT, SIG_DFL);
+  handle_stop_signals(false);
   auto ret = [](double v) { return std::isfinite(v) ? fmt::format("{:.1f}", v) : std::string("-"); };
   std::cout << fmt::format("{} {} steps in {} ({} steps/s){}\n", s.interrupted ? "stopped after" : "trained",
                            s.env_steps, duration(s.wall_seconds), si(s.steps_per_second),
@@ -151,11 +189,19 @@ int run_train(const TrainArgs& a) {
   if (!s.eval.returns.empty())
     std::cout << fmt::format("  evaluation, {} deterministic episodes: {} +- {:.1f}, length {:.0f}\n",
                              s.eval.returns.size(), ret(s.eval.mean_return), s.eval.std_return, s.eval.mean_length);
-  std::cout << fmt::format("  results in {}: config.toml, metrics.csv, checkpoints/latest.koop, checkpoints/best.koop, "
-                           "summary.json\n",
-                           o.out_dir);
-  if (s.interrupted) std::cout << fmt::format("  continue with: koop train --resume {}\n", o.out_dir);
-  return s.interrupted ? 130 : 0;
+  std::string files = "config.toml, metrics.csv";
+  for (const std::string& c : s.checkpoints) files += ", " + c;
+  std::cout << fmt::format("  results in {}: {}, summary.json\n", o.out_dir, files);
+  if (s.diverged) {
+    std::cerr << fmt::format("koop: the policy diverged at {}; the checkpoints hold the last finite state\n",
+                             s.divergence);
+    return config.on_divergence == rl::OnDivergence::Fail ? 3 : 0;
+  }
+  if (s.interrupted) {
+    std::cout << fmt::format("  continue with: koop train --resume {}\n", o.out_dir);
+    return 128 + (g_signal.load() ? g_signal.load() : SIGINT);
+  }
+  return 0;
 }
 
 }  // namespace

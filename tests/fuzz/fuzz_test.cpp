@@ -1,0 +1,326 @@
+// Mutation fuzzing of the config loader and the checkpoint reader, deterministic from a fixed seed. The property
+// for every input: koop::Error or success — never another exception, a crash, a hang or undefined behaviour (the
+// sanitizer build runs this too) — and what is accepted is usable: a config reads back to itself, a checkpoint's
+// policy acts finitely and its run goes on.
+
+#include <doctest/doctest.h>
+
+#include <unistd.h>
+
+#include <algorithm>
+#include <chrono>
+#include <cstdlib>
+#include <cstring>
+#include <filesystem>
+#include <fstream>
+#include <sstream>
+
+#include "nn/archive.hpp"
+#include "rl/run.hpp"
+#include "rl/trainer.hpp"
+
+using namespace koop;
+using namespace koop::rl;
+namespace fs = std::filesystem;
+
+namespace {
+
+using Clock = std::chrono::steady_clock;
+
+/// How long and how many cases each target runs: a few seconds by default, more when asked.
+struct Budget {
+  double seconds = 3;
+  long iterations = 4000;
+  Budget() {
+    if (const char* s = std::getenv("KOOP_FUZZ_SECONDS")) seconds = std::atof(s);
+    if (const char* n = std::getenv("KOOP_FUZZ_ITERATIONS")) iterations = std::atol(n);
+  }
+};
+
+std::string read_file(const fs::path& p) {
+  std::ifstream in(p, std::ios::binary);
+  std::stringstream ss;
+  ss << in.rdbuf();
+  return ss.str();
+}
+
+std::vector<std::string> corpus(const std::string& kind) {
+  std::vector<std::string> out;
+  std::vector<fs::path> files;
+  for (const fs::directory_entry& e : fs::directory_iterator(fs::path(KOOP_FUZZ_CORPUS) / kind)) files.push_back(e.path());
+  std::sort(files.begin(), files.end());  // directory order is not fixed; the fuzz sequence must be
+  for (const fs::path& p : files) out.push_back(read_file(p));
+  return out;
+}
+
+/// Byte-level mutations, plus insertions from a dictionary of tokens that matter to the format.
+class Mutator {
+ public:
+  /// Up to `max_steps` mutations per input; a binary format with a rigid layout wants few, a text format more.
+  Mutator(std::uint64_t seed, std::vector<std::string> dictionary, int max_steps)
+      : rng_(seed), dict_(std::move(dictionary)), max_steps_(max_steps) {}
+
+  std::string mutate(std::string s, const std::vector<std::string>& others) {
+    const int n = 1 + static_cast<int>(rng_.below(static_cast<std::uint64_t>(max_steps_)));
+    for (int i = 0; i < n; ++i) step(s, others);
+    return s;
+  }
+
+ private:
+  std::size_t pos(const std::string& s) { return s.empty() ? 0 : rng_.below(s.size() + 1); }
+
+  void step(std::string& s, const std::vector<std::string>& others) {
+    static const unsigned char interesting[] = {0, 1, 0x7f, 0x80, 0xff, '\n', '"', '[', ']', '=', '-', '9'};
+    switch (rng_.below(8)) {
+      case 0:  // flip a bit
+        if (!s.empty()) s[rng_.below(s.size())] ^= static_cast<char>(1u << rng_.below(8));
+        break;
+      case 1:  // an interesting byte
+        if (!s.empty()) s[rng_.below(s.size())] = static_cast<char>(interesting[rng_.below(std::size(interesting))]);
+        break;
+      case 2: {  // delete a range
+        if (s.empty()) break;
+        const std::size_t at = rng_.below(s.size()), len = 1 + rng_.below(std::min<std::size_t>(16, s.size() - at));
+        s.erase(at, len);
+        break;
+      }
+      case 3:  // insert a token
+        s.insert(pos(s), dict_[rng_.below(dict_.size())]);
+        break;
+      case 4: {  // duplicate a range
+        if (s.empty()) break;
+        const std::size_t at = rng_.below(s.size()), len = 1 + rng_.below(std::min<std::size_t>(64, s.size() - at));
+        s.insert(pos(s), s.substr(at, len));
+        break;
+      }
+      case 5: {  // overwrite 8 bytes with an extreme 64-bit value (integers, sizes, doubles)
+        static const std::uint64_t extremes[] = {0, ~0ull, 1ull << 63, (1ull << 63) - 1, 1ull << 32, 0x7ff0000000000000ull,
+                                                 0x7ff8000000000000ull, 0x7fefffffffffffffull};
+        if (s.size() < 8) break;
+        const std::uint64_t v = extremes[rng_.below(std::size(extremes))];
+        std::memcpy(s.data() + rng_.below(s.size() - 7), &v, 8);
+        break;
+      }
+      case 6: {  // splice with another input
+        if (others.empty()) break;
+        const std::string& o = others[rng_.below(others.size())];
+        if (o.empty()) break;
+        const std::size_t cut = pos(s), from = rng_.below(o.size());
+        s = s.substr(0, cut) + o.substr(from, 1 + rng_.below(std::min<std::size_t>(128, o.size() - from)));
+        break;
+      }
+      default:  // truncate
+        s.resize(pos(s));
+        break;
+    }
+  }
+
+  Rng rng_;
+  std::vector<std::string> dict_;
+  int max_steps_;
+};
+
+std::vector<std::string> toml_dictionary() {
+  std::vector<std::string> d = {"[env]\n", "[policy]\n", "[koopman]\n", "[train]\n", "[ppo]\n", "[env.options]\n", " = ",
+                                "\"", "'''", "nan", "+inf", "-inf", "1e400", "9223372036854775807",
+                                "-9223372036854775808", "4294967296", "2147483648", "0", "-1", "0.0", "[1, 2]", "[]",
+                                "true", "false", "{ a = 1 }", "\n", "#", ".", ","};
+  for (const std::string& key : config_keys()) d.push_back(key.substr(key.find('.') + 1) + " = ");
+  return d;
+}
+
+/// The config loader on `text`: an Error, or a config that validates and reads back to itself.
+void check_config_text(const std::string& text) {
+  TrainConfig c;
+  try {
+    apply_toml(c, text, "fuzz.toml");
+    validate(c);
+  } catch (const Error&) {
+    return;
+  }
+  TrainConfig back;
+  apply_toml(back, to_toml(c), "resolved");
+  CHECK(to_toml(back) == to_toml(c));
+}
+
+/// A tiny run whose checkpoints are a few kilobytes.
+TrainConfig tiny(PolicyKind kind) {
+  TrainConfig c;
+  apply_toml(c, builtin_config("Pendulum"), "Pendulum");
+  c.policy.kind = kind;
+  c.policy.actor_hidden = {4};
+  c.policy.critic_hidden = {4};
+  c.policy.koopman.latent_dim = 2;
+  c.policy.koopman.phi_hidden = {4};
+  c.policy.koopman.decoder_hidden = {4};
+  c.ppo.num_steps = 16;
+  c.ppo.total_steps = 4 * 16;
+  c.ppo.num_minibatches = 1;
+  c.ppo.update_epochs = 1;
+  c.eval_episodes = 0;
+  return c;
+}
+
+/// Replaces the trailing checksum so that a mutation reaches the parser behind it.
+void fix_checksum(std::string& bytes) {
+  if (bytes.size() < 8) return;
+  std::uint64_t h = 0xcbf29ce484222325ull;
+  for (std::size_t i = 0; i < bytes.size() - 8; ++i)
+    h = (h ^ static_cast<unsigned char>(bytes[i])) * 0x100000001b3ull;
+  std::memcpy(bytes.data() + bytes.size() - 8, &h, 8);
+}
+
+/// How deep the cases got: a fuzzer whose inputs all fail the first check tests nothing.
+struct Depth {
+  long parsed = 0, policies = 0, resumed = 0;
+};
+
+/// The checkpoint readers on `bytes`: each an Error, or a policy that acts finitely and a run that goes on.
+void check_checkpoint_bytes(const std::string& bytes, const fs::path& file, Depth& depth) {
+  try {
+    nn::Archive::from_bytes(bytes, "fuzz.koop");
+  } catch (const Error&) {
+    return;
+  }
+  ++depth.parsed;
+  { std::ofstream(file, std::ios::binary) << bytes; }
+  try {
+    LoadedPolicy p = load_policy(file.string());
+    CHECK(divergence_cause(*p.policy).empty());
+    ++depth.policies;
+  } catch (const Error&) {
+  }
+  for (PolicyKind kind : {PolicyKind::Mlp, PolicyKind::Koopman}) {
+    std::unique_ptr<Run> run = make_run(tiny(kind));
+    try {
+      load_checkpoint(file.string(), *run);
+    } catch (const Error&) {
+      continue;
+    }
+    ++depth.resumed;
+    // Accepted: the run must go on. An iteration may still fail on what the file held, but only with an error.
+    try {
+      run->ppo->iterate();
+    } catch (const Error&) {
+    } catch (const envs::EnvError&) {
+    }
+  }
+}
+
+struct TempDir {
+  TempDir() : path(fs::temp_directory_path() / ("koop-fuzz-" + std::to_string(::getpid()))) {
+    fs::remove_all(path);
+    fs::create_directories(path);
+  }
+  ~TempDir() { fs::remove_all(path); }
+  fs::path path;
+};
+
+}  // namespace
+
+TEST_CASE("fuzz: the TOML config loader") {
+  std::vector<std::string> seeds = corpus("config");
+  REQUIRE(seeds.size() >= 3);
+  seeds.push_back(to_toml(TrainConfig()));
+  for (const std::string& name : builtin_config_names()) seeds.push_back(builtin_config(name));
+  for (const std::string& s : seeds) check_config_text(s);
+  Mutator m(0xc0ffee, toml_dictionary(), 6);
+  const Budget budget;
+  const auto t0 = Clock::now();
+  long cases = 0;
+  for (; cases < budget.iterations; ++cases) {
+    if (std::chrono::duration<double>(Clock::now() - t0).count() > budget.seconds) break;
+    const std::string input = m.mutate(seeds[static_cast<std::size_t>(cases) % seeds.size()], seeds);
+    INFO("case " << cases << ":\n" << input);
+    try {
+      check_config_text(input);
+    } catch (const std::exception& e) {
+      FAIL("not a koop::Error: " << e.what());
+    }
+  }
+  MESSAGE(cases << " config cases");
+  CHECK(cases >= std::min<long>(budget.iterations, 100));
+}
+
+TEST_CASE("fuzz: the checkpoint reader") {
+  TempDir tmp;
+  std::vector<std::string> seeds = corpus("checkpoint");
+  REQUIRE(seeds.size() >= 2);
+  // Fresh checkpoints of this build too, so that the corpus never falls behind the format.
+  for (PolicyKind kind : {PolicyKind::Mlp, PolicyKind::KoopmanResidual}) {
+    TrainerOptions o;
+    o.out_dir = (tmp.path / ("run-" + policy_kind_name(kind))).string();
+    train(tiny(kind), o, nullptr);
+    seeds.push_back(read_file(fs::path(o.out_dir) / "checkpoints/latest.koop"));
+  }
+  Mutator m(0xbadc0de, {"KOOPARCH", std::string(8, '\0'), std::string(8, '\xff'), "meta/config", "ppo/iteration",
+                        "koop-checkpoint", "[ppo]\nnum_envs = 0\n"},
+            1);
+  const Budget budget;
+  const auto t0 = Clock::now();
+  const fs::path file = tmp.path / "case.koop";
+  long cases = 0;
+  Rng coin(7);
+  Depth depth;
+  for (; cases < budget.iterations; ++cases) {
+    if (std::chrono::duration<double>(Clock::now() - t0).count() > budget.seconds) break;
+    std::string input = m.mutate(seeds[static_cast<std::size_t>(cases) % seeds.size()], seeds);
+    if (coin.uniform() < 0.8) fix_checksum(input);
+    INFO("case " << cases << " (" << input.size() << " bytes)");
+    try {
+      check_checkpoint_bytes(input, file, depth);
+    } catch (const std::exception& e) {
+      FAIL("not a koop::Error: " << e.what());
+    }
+  }
+  MESSAGE(cases << " checkpoint cases: " << depth.parsed << " parsed, " << depth.policies << " policies loaded, "
+                << depth.resumed << " runs resumed");
+  CHECK(cases >= std::min<long>(budget.iterations, 50));
+  CHECK(depth.parsed > cases / 10);  // the checksum fix-up lets most mutations reach the parser
+}
+
+TEST_CASE("every field of a checkpoint, set to an absurd value, is refused or harmless") {
+  TempDir tmp;
+  for (PolicyKind kind : {PolicyKind::Mlp, PolicyKind::Koopman}) {
+    CAPTURE(policy_kind_name(kind));
+    TrainerOptions o;
+    o.out_dir = (tmp.path / "run").string();
+    o.force = true;
+    train(tiny(kind), o, nullptr);
+    const nn::Archive good = nn::Archive::load((fs::path(o.out_dir) / "checkpoints/latest.koop").string());
+    const fs::path file = tmp.path / "field.koop";
+    Depth depth;
+    for (const std::string& name : good.names()) {
+      CAPTURE(name);
+      std::vector<nn::Archive> variants;
+      auto variant = [&](auto&& change) {
+        nn::Archive a = good;
+        change(a);
+        variants.push_back(std::move(a));
+      };
+      if (good.has_matrix<float>(name) || good.has_matrix<double>(name)) {
+        for (double v : std::initializer_list<double>{NAN, INFINITY, -INFINITY, 1e300, -1e300, 0.0, -1.0}) {
+          variant([&](nn::Archive& a) {
+            if (good.has_matrix<float>(name))
+              a.put<float>(name, Matrix<float>::Constant(good.get<float>(name).rows(), good.get<float>(name).cols(),
+                                                          static_cast<float>(v)));
+            else
+              a.put<double>(name, Matrix<double>::Constant(good.get<double>(name).rows(), good.get<double>(name).cols(), v));
+          });
+        }
+        variant([&](nn::Archive& a) { a.put<double>(name, Matrix<double>(0, 0)); });
+        variant([&](nn::Archive& a) { a.put<float>(name, Matrix<float>::Ones(3, 7)); });
+      } else if (good.has(name)) {
+        try {
+          good.get_int(name);
+          for (std::int64_t v : {std::int64_t{-1}, std::int64_t{0}, std::int64_t{1} << 40, INT64_MIN, INT64_MAX})
+            variant([&](nn::Archive& a) { a.put_int(name, v); });
+        } catch (const Error&) {
+          for (const char* t : {"", "garbage", "[ppo]\nnum_envs = 100000\n"})
+            variant([&](nn::Archive& a) { a.put_text(name, t); });
+        }
+      }
+      for (const nn::Archive& a : variants) check_checkpoint_bytes(a.to_bytes(), file, depth);
+    }
+  }
+}

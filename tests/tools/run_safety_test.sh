@@ -1,0 +1,106 @@
+#!/usr/bin/env bash
+# koop train as schedulers, shells and careless paths meet it: every stop signal saves, concurrent runs into one
+# directory are refused, killed runs resume, hostile paths are one line and exit 2, never a hang.
+# Usage: run_safety_test.sh PATH/TO/koop
+set -u
+koop=$1
+# shellcheck source=lib.sh
+source "$(dirname "$0")/lib.sh"
+
+# A run that goes on for minutes unless stopped: small, fast iterations of Pendulum.
+long=(train --env Pendulum --policy mlp --envs 1 --steps 10000000 --set ppo.num_steps=256 --set ppo.num_minibatches=1
+      --set ppo.update_epochs=1 --set train.eval_episodes=0 --quiet)
+
+# wait_rows DIR N: waits (at most 60 s) until DIR/metrics.csv holds N data rows.
+wait_rows() {
+  for _ in $(seq 600); do
+    [ -f "$1/metrics.csv" ] && [ "$(($(wc -l <"$1/metrics.csv") - 1))" -ge "$2" ] && return 0
+    sleep 0.1
+  done
+  fail "no $2 metric rows in $1 after 60 s"
+  return 1
+}
+
+# ----- every stop signal stops after the iteration, saves a resumable checkpoint and exits 128 + signal -----
+for sig in INT TERM HUP; do
+  run="$tmp/sig-$sig"
+  "$koop" "${long[@]}" --out "$run" >"$tmp/sig.out" 2>&1 &
+  pid=$!
+  wait_rows "$run" 2
+  kill -s "$sig" "$pid"
+  wait "$pid"
+  got=$?
+  expected=$((128 + $(kill -l "$sig")))
+  [ "$got" -eq "$expected" ] || fail "SIG$sig: exit $got, expected $expected: $(cat "$tmp/sig.out")"
+  grep -q "continue with: koop train --resume $run" "$tmp/sig.out" || fail "SIG$sig: no resume hint"
+  grep -q '"interrupted": true' "$run/summary.json" || fail "SIG$sig: summary.json does not say interrupted"
+  "$koop" eval --checkpoint "$run/checkpoints/latest.koop" --episodes 1 >/dev/null 2>&1 ||
+    fail "SIG$sig: the saved checkpoint does not evaluate"
+done
+
+# ----- a resume with a new total: finishes there, and config.toml records it -----
+run="$tmp/sig-TERM"
+done_rows=$(($(wc -l <"$run/metrics.csv") - 1))
+"$koop" train --resume "$run" --steps $(((done_rows + 2) * 256)) --quiet >"$tmp/resume.out" 2>&1 ||
+  fail "resume with --steps failed: $(cat "$tmp/resume.out")"
+[ "$(($(wc -l <"$run/metrics.csv") - 1))" -eq $((done_rows + 2)) ] || fail "resume --steps: wrong number of rows"
+grep -q "^total_steps = $(((done_rows + 2) * 256))$" "$run/config.toml" || fail "config.toml lacks the new total"
+expect_error 2 "resume of a finished run" -- train --resume "$run"
+expect_error 2 "resume to fewer steps than done" -- train --resume "$run" --steps 256
+
+# ----- two runs into one directory: the second is refused in one line, with or without --force -----
+run="$tmp/shared"
+"$koop" "${long[@]}" --set train.checkpoint_every=100000 --out "$run" >/dev/null 2>&1 &
+pid=$!
+wait_rows "$run" 1
+rows_before=$(wc -l <"$run/metrics.csv")
+expect_error 2 "a second run into a live run's directory" -- "${long[@]}" --out "$run"
+grep -q "another koop run (pid $pid)" "$tmp/err" || fail "concurrent run: the message does not name the holder: $(cat "$tmp/err")"
+expect_error 2 "--force into a live run's directory" -- "${long[@]}" --out "$run" --force
+expect_error 2 "--resume of a live run" -- train --resume "$run"
+sleep 0.5
+[ "$(wc -l <"$run/metrics.csv")" -gt "$rows_before" ] || fail "the live run stopped writing rows after a refused --force"
+kill -9 "$pid"
+wait "$pid" 2>/dev/null
+
+# ----- a run killed hard (before any periodic checkpoint) resumes; temporary files of killed writes go -----
+touch "$run/metrics.csv.tmp.4242" "$run/checkpoints/latest.koop.tmp.4243"
+expect_error 2 "restart of a killed run without --force" -- "${long[@]}" --out "$run"
+grep -q -- "--resume" "$tmp/err" || fail "killed run: the message does not offer --resume"
+"$koop" train --resume "$run" --steps 2560 --quiet >"$tmp/resume.out" 2>&1 ||
+  fail "resume of a killed run failed: $(cat "$tmp/resume.out")"
+ls "$run" "$run/checkpoints" | grep -q "\.tmp\." && fail "temporary files of killed writes are left behind"
+
+# ----- unsafe and foreign targets -----
+expect_error 2 "the filesystem root as --out" -- train --env Pendulum --out /
+mkdir -p "$tmp/foreign" && echo notes >"$tmp/foreign/notes.txt"
+expect_error 2 "a directory of other files" -- train --env Pendulum --out "$tmp/foreign" --force
+[ "$(ls "$tmp/foreign")" = "notes.txt" ] || fail "a refused train wrote into a foreign directory"
+expect_error 2 "a file as --out" -- train --env Pendulum --out "$tmp/foreign/notes.txt"
+
+# ----- non-regular files where koop expects a checkpoint, a config or a run's file: one line, never a hang -----
+mkfifo "$tmp/fifo"
+for path in "$tmp" /dev/zero /dev/null "$tmp/fifo"; do
+  expect_error 2 "eval --checkpoint $path" -- eval --checkpoint "$path"
+  expect_error 2 "train --config $path" -- train --env Pendulum --config "$path" --out "$tmp/never"
+done
+[ -e "$tmp/never" ] && fail "a refused train created its --out"
+mkdir -p "$tmp/odd/checkpoints/latest.koop"
+cp "$tmp/sig-INT/config.toml" "$tmp/odd/config.toml"
+expect_error 2 "resume where latest.koop is a directory" -- train --resume "$tmp/odd"
+rm -r "$tmp/odd/checkpoints/latest.koop" && mkfifo "$tmp/odd/checkpoints/latest.koop"
+expect_error 2 "resume where latest.koop is a FIFO" -- train --resume "$tmp/odd"
+
+# ----- --steps that are not whole iterations say what is trained -----
+"$koop" train --env Pendulum --policy mlp --envs 1 --steps 3000 --set ppo.num_steps=2048 --set ppo.num_minibatches=8 \
+  --set train.eval_episodes=0 --out "$tmp/rounded" >"$tmp/rounded.out" 2>&1 || fail "a rounded run failed"
+grep -q "training 2048 steps in 1 iteration" "$tmp/rounded.out" || fail "no note on rounding: $(cat "$tmp/rounded.out")"
+
+# ----- an out-of-range setting: one line naming the key and its range, nothing written -----
+expect_error 2 "a wrapping integer setting" -- train --env Pendulum --set train.checkpoint_every=4294967296 --out "$tmp/never"
+grep -q "train.checkpoint_every' must be an integer in \[1, 2147483647\]" "$tmp/err" || fail "range message: $(cat "$tmp/err")"
+expect_error 2 "NaN as a setting" -- train --env Pendulum --set ppo.gamma=nan --out "$tmp/never"
+expect_error 2 "a huge --steps" -- train --env Pendulum --steps 9223372036854775807 --out "$tmp/never"
+[ -e "$tmp/never" ] && fail "a refused train created its --out"
+
+finish "run safety"
