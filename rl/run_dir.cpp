@@ -20,6 +20,7 @@ namespace fs = std::filesystem;
 namespace {
 
 constexpr const char* kLockName = ".koop-lock";
+constexpr const char* kWriteProbe = ".koop-write-test";
 
 /// A temporary file that nn::write_file_atomically leaves behind when it is killed: "NAME.tmp.PID".
 bool is_stale_temp(const std::string& file, const std::string& artefact) {
@@ -70,7 +71,8 @@ RunDirLock::~RunDirLock() {
 
 const std::vector<std::string>& run_artefacts() {
   static const std::vector<std::string> names = {"config.toml", "metrics.csv", "summary.json", kLockName,
-                                                 "checkpoints", "checkpoints/latest.koop", "checkpoints/best.koop"};
+                                                 kWriteProbe,   "checkpoints", "checkpoints/latest.koop",
+                                                 "checkpoints/best.koop"};
   return names;
 }
 
@@ -147,7 +149,7 @@ RunDirLock open_run_dir(const std::string& dir, const std::string& flag, bool re
       for (const std::string& a : run_artefacts())
         if (is_stale_temp(name, fs::path(a).filename().string())) fs::remove(e.path(), ec);
     }
-  const fs::path probe = d / ".koop-write-test";
+  const fs::path probe = d / kWriteProbe;
   if (!std::ofstream(probe)) throw Error(fmt::format("{}: the directory is not writable", where));
   fs::remove(probe, ec);
   return lock;

@@ -86,10 +86,15 @@ std::string summary_json(const TrainSummary& s) {
       "{{\n  \"iterations\": {},\n  \"env_steps\": {},\n  \"wall_seconds\": {},\n  \"steps_per_second\": {},\n"
       "  \"best_return\": {},\n  \"final_return\": {},\n  \"interrupted\": {},\n  \"skipped_updates\": {},\n"
       "  \"eval_episodes\": {},\n  \"eval_mean_return\": {},\n  \"eval_std_return\": {},\n  \"eval_mean_length\": {},\n"
-      "  \"diverged\": {},\n  \"divergence\": {}\n}}\n",
+      "  \"diverged\": {},\n  \"divergence\": {},\n  \"checkpoints\": [{}]\n}}\n",
       s.iterations, s.env_steps, num(s.wall_seconds), num(s.steps_per_second), num(s.best_return), num(s.final_return),
       s.interrupted ? "true" : "false", s.skipped_updates, s.eval.returns.size(), num(s.eval.mean_return),
-      num(s.eval.std_return), num(s.eval.mean_length), s.diverged ? "true" : "false", json_string(s.divergence));
+      num(s.eval.std_return), num(s.eval.mean_length), s.diverged ? "true" : "false", json_string(s.divergence),
+      [&] {
+        std::string list;
+        for (const std::string& c : s.checkpoints) list += (list.empty() ? "" : ", ") + json_string(c);
+        return list;
+      }());
 }
 
 /// Checks a written checkpoint the way koop eval reads it: it must load and act finitely.
@@ -130,9 +135,11 @@ TrainSummary train(const TrainConfig& config, const TrainerOptions& options, con
     // The settings a resume may change (the total steps, the threads) are the run's settings from now on.
     nn::write_file_atomically((dir / "config.toml").string(), to_toml(config));
   } else {
-    for (const char* stale : {"metrics.csv", "summary.json"}) fs::remove(dir / stale);
-    fs::remove(best);
-    fs::remove(latest);
+    std::error_code ec;
+    for (const fs::path& stale : {dir / "metrics.csv", dir / "summary.json", best, latest}) {
+      fs::remove(stale, ec);
+      if (ec) throw Error(fmt::format("--out {}: cannot replace {} ({})", options.out_dir, stale.string(), ec.message()));
+    }
     nn::write_file_atomically((dir / "config.toml").string(), to_toml(config));
     nn::write_file_atomically(metrics.string(), [] {
       std::string h;

@@ -103,4 +103,9 @@ expect_error 2 "NaN as a setting" -- train --env Pendulum --set ppo.gamma=nan --
 expect_error 2 "a huge --steps" -- train --env Pendulum --steps 9223372036854775807 --out "$tmp/never"
 [ -e "$tmp/never" ] && fail "a refused train created its --out"
 
+# ----- every env under random, saturating and extreme actions: no exception, no non-finite output -----
+"$koop" envcheck --steps 2000 >"$tmp/envcheck.out" 2>&1 || fail "envcheck failed: $(cat "$tmp/envcheck.out")"
+grep -q "BipedalWalker .* ok" "$tmp/envcheck.out" || fail "envcheck does not cover BipedalWalker: $(cat "$tmp/envcheck.out")"
+expect_error 2 "envcheck of an unknown env" -- envcheck --env NoSuchEnv
+
 finish "run safety"

@@ -22,5 +22,7 @@ void add_bench(CLI::App& app, Runner& run);
 void add_plot(CLI::App& app, Runner& run);
 /// `koop render`: draws a policy's rollout to PNG frames, a GIF or an MP4.
 void add_render(CLI::App& app, Runner& run);
+/// `koop envcheck`: drives envs with hostile actions and counts non-finite output.
+void add_envcheck(CLI::App& app, Runner& run);
 
 }  // namespace koop::cli

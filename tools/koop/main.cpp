@@ -18,6 +18,7 @@ int main(int argc, char** argv) {
   koop::cli::add_bench(app, run);
   koop::cli::add_plot(app, run);
   koop::cli::add_render(app, run);
+  koop::cli::add_envcheck(app, run);
   try {
     app.parse(argc, argv);
   } catch (const CLI::ParseError& e) {
