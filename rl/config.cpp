@@ -183,6 +183,7 @@ constexpr std::int64_t kMaxEnvs = 4096, kMaxThreads = 1024, kMaxEpochs = 100000,
 constexpr std::int64_t kMaxBatch = std::int64_t{1} << 24;           // env steps per iteration, and rollout length
 constexpr std::int64_t kMaxTotalSteps = std::int64_t{1} << 50;      // about 10^15
 constexpr std::int64_t kMaxLayerWeights = std::int64_t{1} << 26;   // one weight matrix
+constexpr double kMaxCoef = 1e6;  // loss coefficients: a larger one overflows the float loss
 constexpr std::int64_t kMaxRiccatiEntries = std::int64_t{1} << 26; // latent_dim^2 x horizon
 
 Field widths_field(std::string key, std::vector<Index>& ref) {
@@ -276,7 +277,7 @@ std::vector<Field> fields(TrainConfig& c) {
       float_field("ppo.learning_rate", o.learning_rate, {0, 1, true}),
       float_field("ppo.koopman_lr", o.koopman_lr, {0, 1, false, false, "(0 freezes A, B, Q, R and the goal)"}),
       float_field("ppo.residual_weight_decay", o.residual_weight_decay, {0, 1}),
-      float_field("ppo.adam_eps", o.adam_eps, {0, 1, true}),
+      float_field("ppo.adam_eps", o.adam_eps, {1e-30, 1}),  // float: smaller would round to 0
       bool_field("ppo.anneal_lr", o.anneal_lr),
       float_field("ppo.gamma", o.gamma, {0, 1}),
       float_field("ppo.gae_lambda", o.gae_lambda, {0, 1}),
@@ -285,8 +286,8 @@ std::vector<Field> fields(TrainConfig& c) {
       bool_field("ppo.norm_adv", o.norm_adv),
       float_field("ppo.clip_coef", o.clip_coef, {0, 1, true}),
       bool_field("ppo.clip_vloss", o.clip_vloss),
-      float_field("ppo.ent_coef", o.ent_coef, {0, kInf}),
-      float_field("ppo.vf_coef", o.vf_coef, {0, kInf}),
+      float_field("ppo.ent_coef", o.ent_coef, {0, kMaxCoef}),
+      float_field("ppo.vf_coef", o.vf_coef, {0, kMaxCoef}),
       float_field("ppo.max_grad_norm", o.max_grad_norm, {-kInf, kInf, false, false, "(0 or less turns clipping off)"}),
       float_field("ppo.target_kl", o.target_kl, {0, kInf, false, false, "(0 turns the early stop off)"}),
       bool_field("ppo.normalize_obs", o.normalize_obs),
@@ -294,9 +295,9 @@ std::vector<Field> fields(TrainConfig& c) {
       bool_field("ppo.scale_reward", o.scale_reward),
       float_field("ppo.reward_clip", o.reward_clip, {0, kInf, true}),
       bool_field("ppo.bootstrap_truncation", o.bootstrap_truncation),
-      float_field("ppo.fit_coef", o.fit_coef, {0, kInf}),
-      float_field("ppo.recons_coef", o.recons_coef, {0, kInf}),
-      float_field("ppo.matrix_norm_coef", o.matrix_norm_coef, {0, kInf}),
+      float_field("ppo.fit_coef", o.fit_coef, {0, kMaxCoef}),
+      float_field("ppo.recons_coef", o.recons_coef, {0, kMaxCoef}),
+      float_field("ppo.matrix_norm_coef", o.matrix_norm_coef, {0, kMaxCoef}),
   };
 }
 

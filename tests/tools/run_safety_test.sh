@@ -91,6 +91,10 @@ expect_error 2 "resume where latest.koop is a directory" -- train --resume "$tmp
 rm -r "$tmp/odd/checkpoints/latest.koop" && mkfifo "$tmp/odd/checkpoints/latest.koop"
 expect_error 2 "resume where latest.koop is a FIFO" -- train --resume "$tmp/odd"
 
+mkdir -p "$tmp/fifo-run" && cp "$tmp/sig-INT/config.toml" "$tmp/fifo-run/" && mkfifo "$tmp/fifo-run/metrics.csv"
+expect_error 2 "plot of a run whose metrics.csv is a FIFO" -- plot "$tmp/fifo-run" -o "$tmp/never.png"
+expect_error 2 "render of a FIFO checkpoint" -- render --checkpoint "$tmp/fifo" -o "$tmp/never.gif"
+
 # ----- --steps that are not whole iterations say what is trained -----
 "$koop" train --env Pendulum --policy mlp --envs 1 --steps 3000 --set ppo.num_steps=2048 --set ppo.num_minibatches=8 \
   --set train.eval_episodes=0 --out "$tmp/rounded" >"$tmp/rounded.out" 2>&1 || fail "a rounded run failed"

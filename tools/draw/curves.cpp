@@ -3,6 +3,7 @@
 #include <algorithm>
 #include <charconv>
 #include <cmath>
+#include <filesystem>
 #include <fstream>
 #include <numeric>
 #include <sstream>
@@ -52,6 +53,10 @@ const std::vector<double>* Table::column(const std::string& name) const {
 }
 
 Table read_csv(const std::string& path) {
+  // Checked before opening: a FIFO would block the open, a device would read forever.
+  std::error_code ec;
+  if (std::filesystem::exists(path, ec) && !std::filesystem::is_regular_file(path, ec))
+    throw Error(path + ": not a regular file");
   std::ifstream in(path, std::ios::binary);
   if (!in) throw Error("cannot read " + path);
   std::stringstream buffer;
