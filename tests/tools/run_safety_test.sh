@@ -106,6 +106,9 @@ grep -q "train.checkpoint_every' must be an integer in \[1, 2147483647\]" "$tmp/
 expect_error 2 "NaN as a setting" -- train --env Pendulum --set ppo.gamma=nan --out "$tmp/never"
 expect_error 2 "a huge --steps" -- train --env Pendulum --steps 9223372036854775807 --out "$tmp/never"
 [ -e "$tmp/never" ] && fail "a refused train created its --out"
+"$koop" train --list-keys >"$tmp/keys" || fail "--list-keys failed"
+grep -q "^ppo.gamma  *a number in \[0, 1\]$" "$tmp/keys" || fail "--list-keys does not give the ranges: $(head -3 "$tmp/keys")"
+awk 'NF < 2 { bad = 1 } END { exit bad }' "$tmp/keys" || fail "--list-keys has a key without its range"
 
 # ----- every env under random, saturating and extreme actions: no exception, no non-finite output -----
 "$koop" envcheck --steps 2000 >"$tmp/envcheck.out" 2>&1 || fail "envcheck failed: $(cat "$tmp/envcheck.out")"

@@ -37,8 +37,9 @@ std::atomic<int> g_signal{0};
 constexpr int kStopSignals[] = {SIGINT, SIGTERM, SIGHUP};
 
 extern "C" void on_stop_signal(int sig) {
+  int none = 0;
+  g_signal.compare_exchange_strong(none, sig);  // the first signal gives the exit status
   if (g_stop.exchange(true)) std::_Exit(128 + sig);  // a second signal aborts at once
-  g_signal = sig;
   const char msg[] = "\nkoop: stopping after this iteration and saving a checkpoint (signal again to abort)\n";
   [[maybe_unused]] auto n = ::write(STDERR_FILENO, msg, sizeof msg - 1);
 }
