@@ -182,7 +182,7 @@ constexpr std::int64_t kMaxLatentDim = 1024, kMaxHorizon = 10000;
 constexpr std::int64_t kMaxEnvs = 4096, kMaxThreads = 1024, kMaxEpochs = 100000, kMaxEvalEpisodes = 1000000;
 constexpr std::int64_t kMaxBatch = std::int64_t{1} << 24;           // env steps per iteration, and rollout length
 constexpr std::int64_t kMaxTotalSteps = std::int64_t{1} << 50;      // about 10^15
-constexpr std::int64_t kMaxLayerWeights = std::int64_t{1} << 26;   // one weight matrix
+constexpr std::int64_t kMaxNetworkWeights = std::int64_t{1} << 26;  // the weights of one network's hidden layers
 constexpr double kMaxCoef = 1e6;  // loss coefficients: a larger one overflows the float loss
 constexpr std::int64_t kMaxRiccatiEntries = std::int64_t{1} << 26; // latent_dim^2 x horizon
 
@@ -199,10 +199,10 @@ Field widths_field(std::string key, std::vector<Index>& ref) {
               if (v < 1 || v > kMaxWidth) throw Error(fmt::format("must be {} (got a width of {})", allowed, v));
               out.push_back(static_cast<Index>(v));
             }
-            for (std::size_t i = 1; i < out.size(); ++i)
-              if (out[i - 1] * out[i] > kMaxLayerWeights)
-                throw Error(fmt::format("layers of {} and {} make a weight matrix of more than {} entries", out[i - 1],
-                                        out[i], kMaxLayerWeights));
+            std::int64_t weights = 0;  // between hidden layers; each factor is bounded, so the sum cannot overflow
+            for (std::size_t i = 1; i < out.size(); ++i) weights += out[i - 1] * out[i];
+            if (weights > kMaxNetworkWeights)
+              throw Error(fmt::format("must be layers of at most {} weights in all (got {})", kMaxNetworkWeights, weights));
             ref = out;
           },
           [&ref] {

@@ -25,6 +25,7 @@ std::unique_ptr<ActorCritic<float>> make_policy(const TrainConfig& c, const envs
   return std::make_unique<ActorCritic<float>>(policy_def(c, spec), rng);
 }
 
+/// Checks that an archive is a koop training checkpoint with its meta entries.
 void check_format(const nn::Archive& a, const std::string& path) {
   for (const char* text : {"meta/format", "meta/env", "meta/policy", "meta/config"})
     if (!a.has(text)) throw Error(fmt::format("{}: not a koop training checkpoint (no {})", path, text));
@@ -35,7 +36,11 @@ void check_format(const nn::Archive& a, const std::string& path) {
 TrainConfig stored_config(const nn::Archive& a, const std::string& path) {
   TrainConfig c;
   apply_toml(c, a.get_text("meta/config"), path + " (stored config)");
-  validate(c);
+  try {
+    validate(c);
+  } catch (const Error& e) {
+    throw Error(fmt::format("{} (stored config): {}", path, e.what()));
+  }
   return c;
 }
 
@@ -56,7 +61,7 @@ void check_meta(const nn::Archive& a, const std::string& path, const TrainConfig
 }
 
 /// Every number a run stores is finite, except a best return that was never set (-inf).
-void check_finite(const nn::Archive& a, const std::string& path) {
+void check_finite(const nn::Archive& a) {
   for (const std::string& name : a.names()) {
     bool finite = true;
     if (a.has_matrix<float>(name)) finite = a.get<float>(name).allFinite();
@@ -64,14 +69,14 @@ void check_finite(const nn::Archive& a, const std::string& path) {
       const Matrix<double>& m = a.get<double>(name);
       finite = name == "trainer/best_return" ? !m.array().isNaN().any() && !(m.array() == INFINITY).any() : m.allFinite();
     }
-    if (!finite) throw Error(fmt::format("{}: entry '{}' holds a non-finite number", path, name));
+    if (!finite) throw Error(fmt::format("entry '{}' holds a non-finite number", name));
   }
 }
 
 /// A 1x1 double entry, or a clear error.
-double scalar(const nn::Archive& a, const std::string& name, const std::string& path) {
+double scalar(const nn::Archive& a, const std::string& name) {
   const Matrix<double>& m = a.get<double>(name);
-  if (m.size() != 1) throw Error(fmt::format("{}: entry '{}' should hold one number, it holds {}x{}", path, name, m.rows(), m.cols()));
+  if (m.size() != 1) throw Error(fmt::format("entry '{}' should hold one number, it holds {}x{}", name, m.rows(), m.cols()));
   return m(0, 0);
 }
 
@@ -186,7 +191,7 @@ TrainerState load_checkpoint(const std::string& path, Run& run) {
   TrainerState s;
   try {
     // Values that pass the checksum can still be absurd (a crafted or buggy file): check them before loading.
-    check_finite(a, path);
+    check_finite(a);
     const std::int64_t iteration = a.get_int("ppo/iteration");
     if (iteration < 0 || iteration > run.ppo->num_iterations())
       throw Error(fmt::format("the checkpoint is at iteration {}, outside this run's 0 to {} ({} steps in iterations "
@@ -201,8 +206,8 @@ TrainerState load_checkpoint(const std::string& path, Run& run) {
     double spare = 0;
     std::memcpy(&spare, &spare_bits, sizeof spare);
     if (words == 0 || !std::isfinite(spare)) throw Error("the checkpoint's random state is not one koop writes");
-    s.elapsed_seconds = scalar(a, "trainer/elapsed", path);
-    s.best_return = scalar(a, "trainer/best_return", path);
+    s.elapsed_seconds = scalar(a, "trainer/elapsed");
+    s.best_return = scalar(a, "trainer/best_return");
     if (s.elapsed_seconds < 0) throw Error("the checkpoint's elapsed time is negative");
     const Matrix<double>& recent = a.get<double>("trainer/recent_returns");
     if (recent.cols() != 1 || recent.rows() > 1000)
@@ -230,7 +235,7 @@ LoadedPolicy load_policy(const std::string& path) {
     p.spec = envs::make_env(p.config.env, p.config.env_options)->spec();
     p.policy = make_policy(p.config, p.spec);
     p.obs_norm = std::make_unique<ObsNormalizer>(p.spec.obs_dim, p.config.ppo.obs_clip, p.config.ppo.normalize_obs);
-    check_finite(a, path);
+    check_finite(a);
     nn::load_params(a, p.policy->params());
     p.obs_norm->load(a, "obs_norm/");
   } catch (const Error& e) {

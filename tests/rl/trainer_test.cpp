@@ -156,6 +156,15 @@ TEST_CASE("a checkpoint of another env or policy is refused") {
   bigger.policy.actor_hidden = {32};
   std::unique_ptr<Run> run2 = make_run(bigger);
   CHECK_THROWS_WITH_AS(load_checkpoint(ckpt, *run2), doctest::Contains("another policy.actor_hidden"), Error);
+  nn::Archive nan_param = nn::Archive::load(ckpt);
+  const std::string first = "param/" + run2->policy->params().front()->name;
+  Matrix<float> w = nan_param.get<float>(first);
+  w(0, 0) = NAN;
+  nan_param.put<float>(first, w);
+  const std::string crafted = (dir.path / "crafted.koop").string();
+  nan_param.save(crafted);
+  const std::string expected = crafted + ": entry '" + first + "' holds a non-finite number";
+  CHECK_THROWS_WITH_AS(load_policy(crafted), doctest::Contains(expected.c_str()), Error);
   std::ofstream(dir.path / "junk.koop") << "junk";
   CHECK_THROWS_WITH_AS(load_policy((dir.path / "junk.koop").string()), doctest::Contains("not a koop archive"), Error);
 }
