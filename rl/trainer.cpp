@@ -232,7 +232,8 @@ TrainSummary train(const TrainConfig& config, const TrainerOptions& options, con
   const double session = std::chrono::duration<double>(std::chrono::steady_clock::now() - session_start).count();
   summary.steps_per_second = static_cast<double>(summary.env_steps - steps_before) / std::max(session, 1e-9);
   summary.best_return = std::isfinite(state.best_return) ? state.best_return : NAN;
-  if (!summary.interrupted && !summary.diverged && config.eval_episodes > 0) {
+  const bool stop_requested = options.stop && options.stop->load();  // a signal during the last iteration: no eval
+  if (!summary.interrupted && !summary.diverged && !stop_requested && config.eval_episodes > 0) {
     std::unique_ptr<envs::Env> eval_env = envs::make_env(config.env, config.env_options);
     summary.eval = evaluate(*eval_env, *run->policy, ppo.obs_normalizer(), config.eval_episodes, true,
                             config.seed + 1000003);

@@ -43,7 +43,7 @@ struct TrainSummary {
   int skipped_updates = 0;
   bool diverged = false;  ///< the policy diverged; the run ended there, its checkpoints hold its last finite state
   std::string divergence;  ///< the iteration and the cause, when diverged
-  EvalResult eval;  ///< deterministic episodes after training (empty if eval_episodes is 0, interrupted or diverged)
+  EvalResult eval;  ///< deterministic episodes after training (none if eval_episodes is 0, on a stop or a divergence)
   std::vector<std::string> checkpoints;  ///< the checkpoints written, relative to out_dir; each loads and acts finitely
   std::string out_dir;
 };
