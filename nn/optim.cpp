@@ -9,6 +9,8 @@ namespace koop::nn {
 
 namespace {
 
+constexpr std::int64_t kMaxSteps = std::int64_t{1} << 53;  // a step count from a file, far beyond any run
+
 template <class S>
 std::vector<std::vector<Matrix<S>>> zeros_like(const std::vector<ParamGroup<S>>& groups) {
   std::vector<std::vector<Matrix<S>>> out;
@@ -108,7 +110,8 @@ template <class S>
 void Adam<S>::load_state(const Archive& a, const std::string& prefix) {
   check_state(a, this->groups_, prefix, {"m", "v"});
   const std::int64_t steps = a.get_int(prefix + "steps");
-  if (steps < 0) throw Error(fmt::format("'{}steps' is negative ({})", prefix, steps));
+  if (steps < 0 || steps > kMaxSteps)
+    throw Error(fmt::format("'{}steps' is {}, outside 0 to {}", prefix, steps, kMaxSteps));
   for (std::size_t gi = 0; gi < this->groups_.size(); ++gi)
     for (const Param<S>* p : this->groups_[gi].params)
       if ((a.get<S>(fmt::format("{}v/{}", prefix, p->name)).array() < 0).any())
@@ -157,7 +160,8 @@ template <class S>
 void Sgd<S>::load_state(const Archive& a, const std::string& prefix) {
   check_state(a, this->groups_, prefix, {"velocity"});
   const std::int64_t steps = a.get_int(prefix + "steps");
-  if (steps < 0) throw Error(fmt::format("'{}steps' is negative ({})", prefix, steps));
+  if (steps < 0 || steps > kMaxSteps)
+    throw Error(fmt::format("'{}steps' is {}, outside 0 to {}", prefix, steps, kMaxSteps));
   this->steps_ = steps;
   for (std::size_t gi = 0; gi < this->groups_.size(); ++gi)
     for (std::size_t k = 0; k < this->groups_[gi].params.size(); ++k)

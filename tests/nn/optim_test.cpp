@@ -1,6 +1,7 @@
 #include <doctest/doctest.h>
 
 #include <cmath>
+#include <limits>
 
 #include "approx.hpp"
 #include "nn/optim.hpp"
@@ -129,4 +130,22 @@ TEST_CASE("a linear schedule goes from start to end and stays there") {
   CHECK(s.at(10) == 0.0);
   CHECK(s.at(50) == 0.0);
   CHECK(s.at(-3) == 1.0);
+}
+
+TEST_CASE("optimiser state with a step count or moment no run produces is refused, leaving the state as it was") {
+  Param<double> p("p", Md{{1.0, 2.0}});
+  Adam<double> a({{"g", {&p}, 0.1}}, {});
+  p.grad = Md{{0.3, -0.2}};
+  a.step();
+  Archive good;
+  a.save_state(good);
+  for (std::int64_t steps : {std::int64_t{-1}, std::numeric_limits<std::int64_t>::max()}) {
+    Archive bad = good;
+    bad.put_int("optim/steps", steps);
+    CHECK_THROWS_WITH_AS(a.load_state(bad), doctest::Contains("'optim/steps'"), Error);
+  }
+  Archive negative = good;
+  negative.put<double>("optim/v/p", Md{{-1.0, 1.0}});
+  CHECK_THROWS_WITH_AS(a.load_state(negative), doctest::Contains("negative second moment"), Error);
+  CHECK(a.steps() == 1);
 }
