@@ -50,7 +50,10 @@ class Reader {
   template <class S>
   Matrix<S> matrix() {
     auto rows = pod<std::int64_t>(), cols = pod<std::int64_t>();
-    if (rows < 0 || cols < 0 || (cols > 0 && rows > static_cast<std::int64_t>(end_) / cols))
+    // Each dimension is bounded by the file's size too: an empty 0 x 2^62 matrix holds no bytes, but a loop over its
+    // columns would never end.
+    const auto bytes = static_cast<std::int64_t>(end_);
+    if (rows < 0 || cols < 0 || rows > bytes || cols > bytes || (cols > 0 && rows > bytes / cols))
       throw Error(fmt::format("{}: corrupt archive (a matrix claims {}x{} entries)", source_, rows, cols));
     Matrix<S> m(rows, cols);
     const auto n = static_cast<std::size_t>(rows * cols) * sizeof(S);

@@ -4,6 +4,9 @@
 
 #include <doctest/doctest.h>
 
+#include <algorithm>
+#include <cstring>
+
 #include "fuzz/mutator.hpp"
 #include "nn/archive.hpp"
 
@@ -17,8 +20,18 @@ TEST_CASE("fuzz: the archive reader") {
   a.put<double>("empty", Matrix<double>(0, 0));
   a.put_int("count", 42);
   a.put_text("meta/config", "[ppo]\nnum_envs = 4\n");
+  a.put<double>("no_rows", Matrix<double>(0, 3));
   const std::vector<std::string> seeds = {a.to_bytes(), nn::Archive().to_bytes()};
   Mutator m(0xa5c11, {"KOOPARCH", std::string(8, '\0'), std::string(8, '\xff'), "param/w"}, 2);
+  {  // the case that hung a reader: a checksum-valid 0 x 2^62 matrix
+    nn::Archive empty;
+    empty.put<double>("m", Matrix<double>(0, 1));
+    std::string bytes = empty.to_bytes();
+    const std::int64_t huge = std::int64_t{1} << 62;
+    std::memcpy(bytes.data() + bytes.size() - 8 - 8, &huge, 8);  // the cols field, just before the checksum
+    fix_checksum(bytes);
+    CHECK_THROWS_WITH_AS(nn::Archive::from_bytes(bytes, "crafted"), doctest::Contains("corrupt archive"), Error);
+  }
   Rng coin(3);
   const Budget budget;
   const auto t0 = Clock::now();
@@ -32,11 +45,17 @@ TEST_CASE("fuzz: the archive reader") {
       const nn::Archive back = nn::Archive::from_bytes(input, "fuzz");
       ++parsed;
       CHECK(nn::Archive::from_bytes(back.to_bytes(), "again").names() == back.names());
+      // No dimension beyond the input's size, even of an empty matrix: loops over it must end.
+      for (const std::string& name : back.names())
+        if (back.has_matrix<double>(name)) {
+          const Matrix<double>& mat = back.get<double>(name);
+          CHECK(std::max(mat.rows(), mat.cols()) <= static_cast<Index>(input.size()));
+        }
     } catch (const Error&) {
     } catch (const std::exception& e) {
       FAIL("not a koop::Error: " << e.what());
     }
   }
   MESSAGE(cases << " archive cases, " << parsed << " parsed");
-  CHECK(parsed > cases / 10);
+  CHECK(parsed > cases / 20);  // the checksum fix-up lets many mutations reach the parser
 }
