@@ -1,6 +1,7 @@
 #include "nn/archive.hpp"
 
 #include <cstring>
+#include <filesystem>
 #include <fstream>
 #include <sstream>
 
@@ -49,7 +50,10 @@ class Reader {
   template <class S>
   Matrix<S> matrix() {
     auto rows = pod<std::int64_t>(), cols = pod<std::int64_t>();
-    if (rows < 0 || cols < 0 || (cols > 0 && rows > static_cast<std::int64_t>(end_) / cols))
+    // Each dimension is bounded by the file's size too: an empty 0 x 2^62 matrix holds no bytes, but a loop over its
+    // columns would never end.
+    const auto bytes = static_cast<std::int64_t>(end_);
+    if (rows < 0 || cols < 0 || rows > bytes || cols > bytes || (cols > 0 && rows > bytes / cols))
       throw Error(fmt::format("{}: corrupt archive (a matrix claims {}x{} entries)", source_, rows, cols));
     Matrix<S> m(rows, cols);
     const auto n = static_cast<std::size_t>(rows * cols) * sizeof(S);
@@ -104,6 +108,12 @@ const Archive::Entry& Archive::find(const std::string& name) const {
   auto it = entries_.find(name);
   if (it == entries_.end()) throw Error(fmt::format("archive has no entry '{}'", name));
   return it->second;
+}
+
+template <class S>
+bool Archive::has_matrix(const std::string& name) const {
+  auto it = entries_.find(name);
+  return it != entries_.end() && it->second.kind == (std::is_same_v<S, float> ? Kind::F32 : Kind::F64);
 }
 
 template <class S>
@@ -201,6 +211,14 @@ Archive Archive::from_bytes(const std::string& bytes, const std::string& source)
 void Archive::save(const std::string& path) const { write_file_atomically(path, to_bytes()); }
 
 Archive Archive::load(const std::string& path) {
+  // Checked before opening: a FIFO would block the open, a device or a directory would read forever or fail oddly.
+  std::error_code ec;
+  const auto status = std::filesystem::status(path, ec);
+  if (!std::filesystem::exists(status)) throw Error(fmt::format("cannot read {}: no such file", path));
+  if (!std::filesystem::is_regular_file(status)) throw Error(fmt::format("{}: not a regular file", path));
+  constexpr std::uintmax_t kMaxBytes = std::uintmax_t{1} << 32;
+  const std::uintmax_t size = std::filesystem::file_size(path, ec);
+  if (!ec && size > kMaxBytes) throw Error(fmt::format("{}: {} bytes, larger than any koop archive", path, size));
   std::ifstream f(path, std::ios::binary);
   if (!f) throw Error(fmt::format("cannot read {}", path));
   std::ostringstream ss;
@@ -210,6 +228,8 @@ Archive Archive::load(const std::string& path) {
 
 template void Archive::put<float>(const std::string&, const Matrix<float>&);
 template void Archive::put<double>(const std::string&, const Matrix<double>&);
+template bool Archive::has_matrix<float>(const std::string&) const;
+template bool Archive::has_matrix<double>(const std::string&) const;
 template const Matrix<float>& Archive::get<float>(const std::string&) const;
 template const Matrix<double>& Archive::get<double>(const std::string&) const;
 

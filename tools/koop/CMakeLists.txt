@@ -1,5 +1,5 @@
 add_executable(koop main.cpp train_cmd.cpp eval_cmd.cpp gradcheck_cmd.cpp bench_cmd.cpp plot_cmd.cpp render_cmd.cpp
-                    sweep_cmd.cpp sweep_grid.cpp)
+                    envcheck_cmd.cpp sweep_cmd.cpp sweep_grid.cpp)
 find_package(tomlplusplus REQUIRED)
 target_link_libraries(koop PRIVATE koop::tape koop::nn koop::koopman koop::rl koop_bench koop_draw CLI11::CLI11
                                    tomlplusplus::tomlplusplus)

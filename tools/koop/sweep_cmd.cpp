@@ -48,7 +48,7 @@ struct SweepArgs {
 };
 
 volatile std::sig_atomic_t g_stop_signal = 0;
-extern "C" void on_stop_signal(int sig) { g_stop_signal = sig; }
+extern "C" void on_sweep_stop_signal(int sig) { g_stop_signal = sig; }
 
 /// This process's share of the grid: rank and size under mpirun, else 0 of 1.
 class Ranks {
@@ -193,7 +193,7 @@ int sweep(SweepArgs& a) {
             << std::flush;
 
   struct sigaction sa {};
-  sa.sa_handler = on_stop_signal;  // no SA_RESTART: waitpid returns to notice the signal
+  sa.sa_handler = on_sweep_stop_signal;  // no SA_RESTART: waitpid returns to notice the signal
   sigemptyset(&sa.sa_mask);
   for (int sig : {SIGINT, SIGTERM, SIGHUP}) sigaction(sig, &sa, nullptr);
 
