@@ -72,6 +72,45 @@ RiccatiTerms<double> solve(Tape<double>& t, const Lqr& p, int horizon) {
                          t.constant(Md(p.q * p.g)), horizon);
 }
 
+/// One side of a fused-vs-composed comparison: values, parameter gradients and guard counters.
+struct RiccatiSide {
+  std::vector<Md> values, grads;
+  GuardStats stats;
+};
+
+/// Runs the one-node solver (fused) or the composed recursion on A, B, Q, R, Qg, with the inputs whose bit is
+/// set in `constant` as tape constants, and backpropagates <seeds, (K0, k0, S0, s0)> unless every input is constant.
+RiccatiSide run_riccati(bool fused, Param<double>* const (&params)[5], unsigned constant, int horizon,
+                        const Md (&seeds)[4]) {
+  for (Param<double>* x : params) x->zero_grad();
+  Tape<double> t;
+  RiccatiSolver<double> solver;
+  Var<double> in[5];
+  for (int i = 0; i < 5; ++i) in[i] = (constant >> i) & 1 ? t.constant(params[i]->value) : t.param(*params[i]);
+  RiccatiTerms<double> out = fused ? solver(in[0], in[1], in[2], in[3], in[4], horizon)
+                                   : riccati<double>(in[0], in[1], in[2], in[3], in[4], horizon);
+  RiccatiSide side;
+  side.values = {out.K0.value(), out.k0.value(), out.S0.value(), out.s0.value()};
+  Var<double> loss = add(add(sum(mul(out.K0, t.constant(seeds[0]))), sum(mul(out.k0, t.constant(seeds[1])))),
+                         add(sum(mul(out.S0, t.constant(seeds[2]))), sum(mul(out.s0, t.constant(seeds[3])))));
+  if (constant != 31) t.backward(loss);
+  for (Param<double>* x : params) side.grads.push_back(x->grad);
+  side.stats = t.guard_stats();
+  return side;
+}
+
+/// Values to 1e-12, gradients to 1e-9 (relative to their size) and identical guard counters.
+void check_same(const RiccatiSide& composed, const RiccatiSide& fused) {
+  for (std::size_t i = 0; i < composed.values.size(); ++i)
+    CHECK_MAT_NEAR(composed.values[i], fused.values[i], 1e-12 * (1 + composed.values[i].cwiseAbs().maxCoeff()));
+  for (std::size_t i = 0; i < composed.grads.size(); ++i)
+    CHECK_MAT_NEAR(composed.grads[i], fused.grads[i], 1e-9 * (1 + composed.grads[i].cwiseAbs().maxCoeff()));
+  CHECK(composed.stats.solves == fused.stats.solves);
+  CHECK(composed.stats.regularized == fused.stats.regularized);
+  CHECK(composed.stats.clipped == fused.stats.clipped);
+  CHECK(composed.stats.non_finite == fused.stats.non_finite);
+}
+
 }  // namespace
 
 TEST_CASE("with phi the identity, the policy is the first control of the brute-force T-step LQR") {
@@ -231,35 +270,14 @@ TEST_CASE("the one-node solver equals the recursion composed of tape ops: values
       p.r(0, 0) = 1e-14;
     }
     Param<double> a("a", p.a), b("b", p.b), q("q", p.q), r("r", p.r), qg("qg", Md(p.q * p.g));
-    const std::vector<Param<double>*> params{&a, &b, &q, &r, &qg};
+    Param<double>* const params[5] = {&a, &b, &q, &r, &qg};
     const Md seed_k = rng.normal_matrix<double>(m, k), seed_kff = rng.normal_matrix<double>(m, 1);
     const Md seed_s = rng.normal_matrix<double>(k, k), seed_sv = rng.normal_matrix<double>(k, 1);
-    auto run = [&](bool fused, std::vector<Md>& values, std::vector<Md>& grads, GuardStats& stats) {
-      for (Param<double>* x : params) x->zero_grad();
-      Tape<double> t;
-      RiccatiSolver<double> solver;
-      Var<double> in[5] = {t.param(a), t.param(b), t.param(q), t.param(r), t.param(qg)};
-      RiccatiTerms<double> out = fused ? solver(in[0], in[1], in[2], in[3], in[4], horizon)
-                                       : riccati<double>(in[0], in[1], in[2], in[3], in[4], horizon);
-      values = {out.K0.value(), out.k0.value(), out.S0.value(), out.s0.value()};
-      Var<double> loss = add(add(sum(mul(out.K0, t.constant(seed_k))), sum(mul(out.k0, t.constant(seed_kff)))),
-                             add(sum(mul(out.S0, t.constant(seed_s))), sum(mul(out.s0, t.constant(seed_sv)))));
-      t.backward(loss);
-      grads.clear();
-      for (Param<double>* x : params) grads.push_back(x->grad);
-      stats = t.guard_stats();
-    };
-    std::vector<Md> v1, g1, v2, g2;
-    GuardStats s1, s2;
-    run(false, v1, g1, s1);
-    run(true, v2, g2, s2);
-    for (std::size_t i = 0; i < v1.size(); ++i) CHECK_MAT_NEAR(v1[i], v2[i], 1e-12 * (1 + v1[i].cwiseAbs().maxCoeff()));
-    for (std::size_t i = 0; i < g1.size(); ++i) CHECK_MAT_NEAR(g1[i], g2[i], 1e-9 * (1 + g1[i].cwiseAbs().maxCoeff()));
-    CHECK(s1.solves == s2.solves);
-    CHECK(s1.regularized == s2.regularized);
-    CHECK(s1.clipped == s2.clipped);
-    CHECK(s1.non_finite == s2.non_finite);
-    if (guarded) CHECK(s2.regularized > 0);
+    const Md seeds[4] = {seed_k, seed_kff, seed_s, seed_sv};
+    const RiccatiSide composed = run_riccati(false, params, 0, horizon, seeds);
+    const RiccatiSide fused = run_riccati(true, params, 0, horizon, seeds);
+    check_same(composed, fused);
+    if (guarded) CHECK(fused.stats.regularized > 0);
   }
 }
 
@@ -278,38 +296,14 @@ TEST_CASE("the one-node solver equals the composed recursion when any subset of 
       p.r(0, 0) = 1e-14;
     }
     Param<double> a("a", p.a), b("b", p.b), q("q", p.q), r("r", p.r), qg("qg", Md(p.q * p.g));
-    Param<double>* params[5] = {&a, &b, &q, &r, &qg};
+    Param<double>* const params[5] = {&a, &b, &q, &r, &qg};
     const Md seed_k = rng.normal_matrix<double>(m, k), seed_s = rng.normal_matrix<double>(k, k);
     const Md seed_kff = rng.normal_matrix<double>(m, 1), seed_sv = rng.normal_matrix<double>(k, 1);
-    auto run = [&](bool fused, std::vector<Md>& values, std::vector<Md>& grads, GuardStats& stats) {
-      for (Param<double>* x : params) x->zero_grad();
-      Tape<double> t;
-      RiccatiSolver<double> solver;
-      Var<double> in[5];
-      for (int i = 0; i < 5; ++i) in[i] = (subset >> i) & 1 ? t.constant(params[i]->value) : t.param(*params[i]);
-      RiccatiTerms<double> out = fused ? solver(in[0], in[1], in[2], in[3], in[4], horizon)
-                                       : riccati<double>(in[0], in[1], in[2], in[3], in[4], horizon);
-      values = {out.K0.value(), out.k0.value(), out.S0.value(), out.s0.value()};
-      Var<double> loss = add(add(sum(mul(out.K0, t.constant(seed_k))), sum(mul(out.k0, t.constant(seed_kff)))),
-                             add(sum(mul(out.S0, t.constant(seed_s))), sum(mul(out.s0, t.constant(seed_sv)))));
-      if (subset != 31) t.backward(loss);
-      grads.clear();
-      for (Param<double>* x : params) grads.push_back(x->grad);
-      stats = t.guard_stats();
-    };
-    std::vector<Md> v1, g1, v2, g2;
-    GuardStats s1, s2;
-    run(false, v1, g1, s1);
-    run(true, v2, g2, s2);
-    for (std::size_t i = 0; i < v1.size(); ++i) CHECK_MAT_NEAR(v1[i], v2[i], 1e-12 * (1 + v1[i].cwiseAbs().maxCoeff()));
-    for (int i = 0; i < 5; ++i) {
-      CHECK_MAT_NEAR(g1[static_cast<std::size_t>(i)], g2[static_cast<std::size_t>(i)],
-                     1e-9 * (1 + g1[static_cast<std::size_t>(i)].cwiseAbs().maxCoeff()));
-      if ((subset >> i) & 1) CHECK(g2[static_cast<std::size_t>(i)].cwiseAbs().maxCoeff() == 0.0);
-    }
-    CHECK(s1.solves == s2.solves);
-    CHECK(s1.regularized == s2.regularized);
-    CHECK(s1.clipped == s2.clipped);
-    CHECK(s1.non_finite == s2.non_finite);
+    const Md seeds[4] = {seed_k, seed_kff, seed_s, seed_sv};
+    const RiccatiSide composed = run_riccati(false, params, static_cast<unsigned>(subset), horizon, seeds);
+    const RiccatiSide fused = run_riccati(true, params, static_cast<unsigned>(subset), horizon, seeds);
+    check_same(composed, fused);
+    for (int i = 0; i < 5; ++i)
+      if ((subset >> i) & 1) CHECK(fused.grads[static_cast<std::size_t>(i)].cwiseAbs().maxCoeff() == 0.0);
   }
 }
