@@ -11,7 +11,8 @@ if(NOT CMAKE_BUILD_TYPE AND NOT CMAKE_CONFIGURATION_TYPES)
 endif()
 
 option(KOOP_SANITIZE "Build with AddressSanitizer and UndefinedBehaviorSanitizer" OFF)
-option(KOOP_NATIVE "Tune for the build machine (-march=native)" OFF)
+option(KOOP_NATIVE "Tune for the build machine (-march=native); programs using koop then need the same flags" OFF)
+option(KOOP_WERROR "Treat warnings in koop's own code as errors (on in CI and tools/setup.sh)" OFF)
 option(KOOP_BUILD_TESTS "Build the doctest suites" ON)
 
 include(cmake/KoopTarget.cmake)
@@ -19,17 +20,31 @@ if(KOOP_BUILD_TESTS)
   enable_testing()  # before any add_subdirectory: tools/examples registers its programs as tests too
 endif()
 
+# What the libraries need; koopConfig.cmake finds the same for a program built against an installed koop.
 find_package(Eigen3 3.4 REQUIRED NO_MODULE)
 find_package(fmt REQUIRED)
+find_package(Threads REQUIRED)
+find_package(box2d REQUIRED)
+find_package(tomlplusplus REQUIRED)
+include(cmake/KoopBullet.cmake)
+if(NOT KOOP_BULLET_FOUND)
+  message(FATAL_ERROR "koop: Bullet's double-precision libraries were not found (Debian: apt-get install libbullet-dev)")
+endif()
 
 # Each library folder is a target; they are added in dependency order (DESIGN.md section 2).
-foreach(dir tape nn koopman envs rl)
-  if(EXISTS ${CMAKE_CURRENT_SOURCE_DIR}/${dir}/CMakeLists.txt)
-    add_subdirectory(${dir})
-  endif()
+foreach(dir core tape nn koopman envs rl)
+  add_subdirectory(${dir})
 endforeach()
 
+# koop::koop: every library at once.
+add_library(koop_all INTERFACE)
+target_link_libraries(koop_all INTERFACE koop_rl)
+set_target_properties(koop_all PROPERTIES EXPORT_NAME koop)
+add_library(koop::koop ALIAS koop_all)
+install(TARGETS koop_all EXPORT koopTargets)
+
 add_subdirectory(tools)
+include(cmake/KoopPackage.cmake)
 
 if(KOOP_BUILD_TESTS)
   add_subdirectory(tests)

@@ -1,24 +1,53 @@
-# Settings shared by every koop target: warnings as errors for our own code, optional sanitizers.
+# Settings shared by every koop target: warnings (errors with KOOP_WERROR), the flags that fix the ABI, include
+# roots that make the layering of DESIGN.md section 2 real, and the install rules of the library folders.
+include(GNUInstallDirs)
 
 if(KOOP_SANITIZE)
   add_compile_options(-fsanitize=address,undefined -fno-omit-frame-pointer -fno-sanitize-recover=undefined)
   add_link_options(-fsanitize=address,undefined)
 endif()
 
+# The flags that decide how Eigen lays out its types. They travel with koop::core as usage requirements (and in
+# koop.pc), and core/abi_config.hpp records what they give, so a program built otherwise is refused at compile time.
+set(KOOP_ABI_FLAGS "")
 if(KOOP_NATIVE)
   # AVX2/FMA where the machine has them. AVX-512 is left out: GCC 12 reports false maybe-uninitialized warnings
-  # inside its AVX-512 intrinsics as Eigen uses them, and 256-bit vectors already take most of the gain. GCC 12
-  # also misreads Eigen's 256-bit loads of small fixed-size vectors as out of bounds (-Warray-bounds).
-  add_compile_options(-march=native -mno-avx512f -Wno-array-bounds)
+  # inside its AVX-512 intrinsics as Eigen uses them, and 256-bit vectors already take most of the gain.
+  set(KOOP_ABI_FLAGS -march=native -mno-avx512f)
 endif()
 
-# koop_target(<target>): warnings as errors and the repository root on the include path.
+# koop_target(<target>): koop's warnings on a target of ours.
 function(koop_target target)
-  target_compile_options(${target} PRIVATE -Wall -Wextra -Wpedantic -Werror)
-  get_target_property(type ${target} TYPE)
-  if(type STREQUAL "INTERFACE_LIBRARY")
-    target_include_directories(${target} INTERFACE ${PROJECT_SOURCE_DIR})
-  else()
-    target_include_directories(${target} PUBLIC ${PROJECT_SOURCE_DIR})
+  target_compile_options(${target} PRIVATE -Wall -Wextra -Wpedantic)
+  if(KOOP_WERROR)
+    target_compile_options(${target} PRIVATE -Werror)
   endif()
+  if(KOOP_NATIVE)
+    # GCC 12 misreads Eigen's 256-bit loads of small fixed-size vectors as out of bounds.
+    target_compile_options(${target} PRIVATE -Wno-array-bounds)
+  endif()
+endfunction()
+
+# koop_include_root(<target> <folder> <PUBLIC|PRIVATE>): makes "folder/x.hpp" includable by the target (and, PUBLIC,
+# by what links it) through a directory that holds that one folder, so a target sees only the folders it links.
+function(koop_include_root target folder scope)
+  set(root ${PROJECT_BINARY_DIR}/include-roots/${folder})
+  if(NOT EXISTS ${root}/${folder})
+    file(MAKE_DIRECTORY ${root})
+    file(CREATE_LINK ${PROJECT_SOURCE_DIR}/${folder} ${root}/${folder} SYMBOLIC)
+  endif()
+  target_include_directories(${target} ${scope} $<BUILD_INTERFACE:${root}>)
+endfunction()
+
+# koop_library(<target> <folder>): a library folder of koop: warnings, its include root, and its install rules
+# (the library, its headers under include/koop/<folder>, and its place in the exported koop:: targets).
+function(koop_library target folder)
+  koop_target(${target})
+  koop_include_root(${target} ${folder} PUBLIC)
+  target_include_directories(${target} PUBLIC $<INSTALL_INTERFACE:${CMAKE_INSTALL_INCLUDEDIR}/koop>)
+  add_library(koop::${folder} ALIAS ${target})
+  set_target_properties(${target} PROPERTIES EXPORT_NAME ${folder})
+  install(TARGETS ${target} EXPORT koopTargets ARCHIVE DESTINATION ${CMAKE_INSTALL_LIBDIR})
+  install(DIRECTORY ${PROJECT_SOURCE_DIR}/${folder}/ DESTINATION ${CMAKE_INSTALL_INCLUDEDIR}/koop/${folder}
+          FILES_MATCHING PATTERN "*.hpp")
 endfunction()

@@ -4,21 +4,21 @@
 // validating and clipping actions, counting steps, catching physics blow-ups — so a concrete env only writes its
 // dynamics in on_reset/on_step.
 
-#include <Eigen/Core>
-
 #include <cstdint>
-#include <stdexcept>
 #include <string>
 
+#include "core/eigen.hpp"
+#include "core/error.hpp"
 #include "envs/rng.hpp"
 #include "envs/scene.hpp"
 
 namespace koop::envs {
 
-/// Every bad-input failure in envs/: wrong action size, NaN actions, unknown names or options, misuse.
-class EnvError : public std::runtime_error {
+/// Every bad-input failure in envs/: wrong action size, NaN actions, unknown names or options, misuse. A koop::Error,
+/// so one handler catches what any layer throws.
+class EnvError : public Error {
  public:
-  using std::runtime_error::runtime_error;
+  using Error::Error;
 };
 
 /// What an env looks like from outside.

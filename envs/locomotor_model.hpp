@@ -3,7 +3,7 @@
 // bodies made of capsules and spheres, each hanging on one joint from its parent. locomotor_world.cpp turns it into
 // a btMultiBody; half_cheetah.cpp and ant.cpp write the two robots down.
 
-#include <Eigen/Core>
+#include "core/eigen.hpp"
 
 #include <string>
 #include <vector>

@@ -1,17 +1,12 @@
 #pragma once
 // The envs' own random generator: a splitmix64 stream, fixed on every platform (std:: distributions are not),
-// cheap to copy and to reseed. envs/ may not include tape/, so it does not share tape/rng.hpp.
+// cheap to copy and to reseed: an env holds one word of random state, where koop::Rng holds six.
 
 #include <cstdint>
 
-namespace koop::envs {
+#include "core/rng.hpp"
 
-/// The splitmix64 finaliser: a bijective scramble of 64 bits.
-constexpr std::uint64_t mix64(std::uint64_t z) {
-  z = (z ^ (z >> 30)) * 0xbf58476d1ce4e5b9ull;
-  z = (z ^ (z >> 27)) * 0x94d049bb133111ebull;
-  return z ^ (z >> 31);
-}
+namespace koop::envs {
 
 /// The seed of copy `index` in a family of envs seeded `seed`: distinct streams that depend on nothing else.
 constexpr std::uint64_t stream_seed(std::uint64_t seed, std::uint64_t index) {

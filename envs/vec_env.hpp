@@ -4,7 +4,7 @@
 // is seeded stream_seed(s, i) and later episodes continue its own stream, so every result is the same for any
 // thread count.
 
-#include <Eigen/Core>
+#include "core/eigen.hpp"
 
 #include <memory>
 #include <vector>

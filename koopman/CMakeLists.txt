@@ -1,4 +1,3 @@
 add_library(koop_koopman riccati.cpp koopman_lqr.cpp residual.cpp gradcheck_koopman.cpp)
-add_library(koop::koopman ALIAS koop_koopman)
-target_link_libraries(koop_koopman PUBLIC koop::nn)
-koop_target(koop_koopman)
+target_link_libraries(koop_koopman PUBLIC koop_nn)
+koop_library(koop_koopman koopman)

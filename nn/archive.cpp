@@ -7,7 +7,7 @@
 
 #include <fmt/format.h>
 
-#include "nn/atomic_write.hpp"
+#include "core/atomic_file.hpp"
 
 namespace koop::nn {
 

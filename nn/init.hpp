@@ -1,7 +1,7 @@
 #pragma once
 // Weight initialisers. Weights are in x out (a layer computes x W + b for a batch x of N x in rows).
 
-#include "tape/rng.hpp"
+#include "core/rng.hpp"
 #include "tape/tape.hpp"
 
 namespace koop::nn {

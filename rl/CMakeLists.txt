@@ -1,5 +1,3 @@
-find_package(tomlplusplus REQUIRED)
-
 # The shipped configs/*.toml, compiled in.
 file(GLOB_RECURSE koop_configs CONFIGURE_DEPENDS ${PROJECT_SOURCE_DIR}/configs/*.toml)
 set(embedded ${CMAKE_CURRENT_BINARY_DIR}/embedded_configs.cpp)
@@ -10,6 +8,5 @@ add_custom_command(OUTPUT ${embedded}
   COMMENT "Embedding configs/*.toml")
 
 add_library(koop_rl normalize.cpp gae.cpp actor_critic.cpp ppo.cpp config.cpp evaluate.cpp run.cpp run_dir.cpp trainer.cpp ${embedded})
-add_library(koop::rl ALIAS koop_rl)
-target_link_libraries(koop_rl PUBLIC koop::koopman koop::envs PRIVATE tomlplusplus::tomlplusplus)
-koop_target(koop_rl)
+target_link_libraries(koop_rl PUBLIC koop_koopman koop_envs PRIVATE tomlplusplus::tomlplusplus)
+koop_library(koop_rl rl)

@@ -4,7 +4,7 @@
 
 #include <fmt/format.h>
 
-#include "tape/error.hpp"
+#include "core/error.hpp"
 
 namespace koop::rl {
 

@@ -3,7 +3,7 @@
 // observations are standardised by a running mean and variance and clipped to +-clip; rewards are divided by the
 // running standard deviation of the discounted return and clipped.
 
-#include <Eigen/Core>
+#include "core/eigen.hpp"
 
 #include <string>
 

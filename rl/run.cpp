@@ -218,8 +218,6 @@ TrainerState load_checkpoint(const std::string& path, Run& run) {
     load_env_state(a, *run.env);
   } catch (const Error& e) {
     throw Error(fmt::format("{}: {}", path, e.what()));
-  } catch (const envs::EnvError& e) {
-    throw Error(fmt::format("{}: {}", path, e.what()));
   }
   const std::string cause = divergence_cause(*run.policy);
   if (!cause.empty()) throw Error(fmt::format("{}: the checkpoint's policy cannot be used: {}", path, cause));
@@ -239,8 +237,6 @@ LoadedPolicy load_policy(const std::string& path) {
     nn::load_params(a, p.policy->params());
     p.obs_norm->load(a, "obs_norm/");
   } catch (const Error& e) {
-    throw Error(fmt::format("{}: {}", path, e.what()));
-  } catch (const envs::EnvError& e) {
     throw Error(fmt::format("{}: {}", path, e.what()));
   }
   const std::string cause = divergence_cause(*p.policy);

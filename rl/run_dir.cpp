@@ -11,7 +11,7 @@
 
 #include <fmt/format.h>
 
-#include "tape/error.hpp"
+#include "core/error.hpp"
 
 namespace koop::rl {
 
@@ -22,7 +22,7 @@ namespace {
 constexpr const char* kLockName = ".koop-lock";
 constexpr const char* kWriteProbe = ".koop-write-test";
 
-/// A temporary file that nn::write_file_atomically leaves behind when it is killed: "NAME.tmp.PID".
+/// A temporary file that write_file_atomically leaves behind when it is killed: "NAME.tmp.PID".
 bool is_stale_temp(const std::string& file, const std::string& artefact) {
   const std::string prefix = artefact + ".tmp.";
   if (file.size() <= prefix.size() || file.compare(0, prefix.size(), prefix) != 0) return false;

@@ -8,7 +8,7 @@
 
 #include <fmt/format.h>
 
-#include "nn/atomic_write.hpp"
+#include "core/atomic_file.hpp"
 #include "rl/run.hpp"
 #include "rl/run_dir.hpp"
 
@@ -72,7 +72,7 @@ void truncate_metrics(const fs::path& path, int rows) {
   std::string line, kept;
   for (int i = 0; i <= rows && std::getline(in, line); ++i) kept += line + "\n";
   in.close();
-  nn::write_file_atomically(path.string(), kept);
+  write_file_atomically(path.string(), kept);
 }
 
 std::string json_string(const std::string& text) {
@@ -146,15 +146,15 @@ TrainSummary train(const TrainConfig& config, const TrainerOptions& options, con
                               options.out_dir, done));
     truncate_metrics(metrics, ppo.iteration());
     // The settings a resume may change (the total steps, the threads) are the run's settings from now on.
-    nn::write_file_atomically((dir / "config.toml").string(), to_toml(config));
+    write_file_atomically((dir / "config.toml").string(), to_toml(config));
   } else {
     std::error_code ec;
     for (const fs::path& stale : {dir / "metrics.csv", dir / "summary.json", best, latest}) {
       fs::remove(stale, ec);
       if (ec) throw Error(fmt::format("--out {}: cannot replace {} ({})", options.out_dir, stale.string(), ec.message()));
     }
-    nn::write_file_atomically((dir / "config.toml").string(), to_toml(config));
-    nn::write_file_atomically(metrics.string(), [] {
+    write_file_atomically((dir / "config.toml").string(), to_toml(config));
+    write_file_atomically(metrics.string(), [] {
       std::string h;
       for (std::size_t i = 0; i < kColumns.size(); ++i) {
         if (i) h += ',';
@@ -187,8 +187,6 @@ TrainSummary train(const TrainConfig& config, const TrainerOptions& options, con
     try {
       s = ppo.iterate();
     } catch (const Error& e) {
-      diverged = fmt::format("the iteration failed: {}", e.what());
-    } catch (const envs::EnvError& e) {
       diverged = fmt::format("the iteration failed: {}", e.what());
     }
     if (diverged.empty() && options.inspect) options.inspect(*run);
@@ -257,7 +255,7 @@ TrainSummary train(const TrainConfig& config, const TrainerOptions& options, con
     verify_checkpoint(ckpt);
     summary.checkpoints.push_back(fs::relative(ckpt, dir).string());
   }
-  nn::write_file_atomically((dir / "summary.json").string(), summary_json(summary));
+  write_file_atomically((dir / "summary.json").string(), summary_json(summary));
   return summary;
 }
 

@@ -9,6 +9,5 @@ add_library(koop_tape
   gradcheck.cpp
   gradcheck_ops.cpp
 )
-add_library(koop::tape ALIAS koop_tape)
-target_link_libraries(koop_tape PUBLIC Eigen3::Eigen fmt::fmt)
-koop_target(koop_tape)
+target_link_libraries(koop_tape PUBLIC koop_core fmt::fmt)
+koop_library(koop_tape tape)

@@ -7,7 +7,7 @@
 #include <string_view>
 #include <vector>
 
-#include "tape/rng.hpp"
+#include "core/rng.hpp"
 #include "tape/tape.hpp"
 
 namespace koop {

@@ -2,7 +2,7 @@
 // The reverse-mode tape: one node per matrix, nodes recorded in creation order (a topological order), storage
 // from an arena that reset() rewinds. See DESIGN.md section 3 and tape/README.md.
 
-#include <Eigen/Core>
+#include "core/eigen.hpp"
 
 #include <cstdint>
 #include <initializer_list>
@@ -15,7 +15,7 @@
 #include <vector>
 
 #include "tape/arena.hpp"
-#include "tape/error.hpp"
+#include "core/error.hpp"
 
 namespace koop {
 

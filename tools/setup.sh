@@ -23,13 +23,13 @@ fi
 jobs=$(nproc)
 if [ "${1:-}" = "--sanitize" ]; then
   shift
-  cmake -S . -B build-asan -DKOOP_SANITIZE=ON -DCMAKE_BUILD_TYPE=RelWithDebInfo >/dev/null
+  cmake -S . -B build-asan -DKOOP_SANITIZE=ON -DKOOP_WERROR=ON -DCMAKE_BUILD_TYPE=RelWithDebInfo >/dev/null
   if (($#)); then
     for target in "$@"; do cmake --build build-asan -j"$jobs" --target "$target"; done
   else
     cmake --build build-asan -j"$jobs"
   fi
 else
-  cmake -S . -B build -DCMAKE_BUILD_TYPE=Release -DKOOP_NATIVE=ON >/dev/null
+  cmake -S . -B build -DCMAKE_BUILD_TYPE=Release -DKOOP_NATIVE=ON -DKOOP_WERROR=ON >/dev/null
   cmake --build build -j"$jobs"
 fi

@@ -116,7 +116,6 @@ void check_checkpoint_bytes(const std::string& bytes, const fs::path& file, Dept
     try {
       run->ppo->iterate();
     } catch (const Error&) {
-    } catch (const envs::EnvError&) {
     }
   }
 }

@@ -11,7 +11,7 @@
 #include <string>
 #include <vector>
 
-#include "tape/rng.hpp"
+#include "core/rng.hpp"
 
 namespace koop::fuzz {
 

@@ -4,7 +4,7 @@
 
 #include "approx.hpp"
 #include "rl/normalize.hpp"
-#include "tape/rng.hpp"
+#include "core/rng.hpp"
 
 using namespace koop;
 using namespace koop::rl;

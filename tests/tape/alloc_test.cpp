@@ -5,7 +5,7 @@
 
 #include "alloc_counter.hpp"
 #include "tape/ops.hpp"
-#include "tape/rng.hpp"
+#include "core/rng.hpp"
 
 using namespace koop;
 

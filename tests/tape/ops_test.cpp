@@ -9,7 +9,7 @@
 
 #include "approx.hpp"
 #include "tape/ops.hpp"
-#include "tape/rng.hpp"
+#include "core/rng.hpp"
 
 using namespace koop;
 

@@ -8,7 +8,7 @@
 #include "approx.hpp"
 #include "tape/gradcheck.hpp"
 #include "tape/ops.hpp"
-#include "tape/rng.hpp"
+#include "core/rng.hpp"
 
 using namespace koop;
 using Md = Matrix<double>;

@@ -25,7 +25,7 @@
 
 #include "envs/registry.hpp"
 #include "envs/vec_env.hpp"
-#include "tape/error.hpp"
+#include "core/error.hpp"
 #include "tools/bench/harness.hpp"
 
 namespace koop::bench {

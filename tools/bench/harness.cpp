@@ -8,8 +8,8 @@
 
 #include <fmt/format.h>
 
-#include "nn/atomic_write.hpp"
-#include "tape/error.hpp"
+#include "core/atomic_file.hpp"
+#include "core/error.hpp"
 
 namespace koop::bench {
 
@@ -92,7 +92,7 @@ void write_json(const std::string& path, const std::vector<std::vector<JsonField
       out += fmt::format("{}\"{}\": {}", k ? ", " : "", records[i][k].key, records[i][k].text);
     out += i + 1 < records.size() ? "},\n" : "}\n";
   }
-  nn::write_file_atomically(path, out + "]\n");
+  write_file_atomically(path, out + "]\n");
 }
 
 }  // namespace koop::bench

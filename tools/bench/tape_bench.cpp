@@ -12,7 +12,7 @@
 #include <fmt/format.h>
 
 #include "tape/ops.hpp"
-#include "tape/rng.hpp"
+#include "core/rng.hpp"
 #include "tools/bench/harness.hpp"
 
 namespace koop::bench {

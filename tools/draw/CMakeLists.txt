@@ -3,7 +3,6 @@ find_package(PkgConfig REQUIRED)
 pkg_check_modules(CAIRO REQUIRED IMPORTED_TARGET cairo)
 
 add_library(koop_draw STATIC
-  atomic_file.cpp
   curves.cpp
   figure.cpp
   picture.cpp
@@ -12,5 +11,6 @@ add_library(koop_draw STATIC
   ticks.cpp
   video.cpp
 )
-target_link_libraries(koop_draw PUBLIC PkgConfig::CAIRO fmt::fmt)
+target_link_libraries(koop_draw PUBLIC koop::envs PkgConfig::CAIRO fmt::fmt)
 koop_target(koop_draw)
+koop_include_root(koop_draw tools PUBLIC)

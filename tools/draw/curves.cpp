@@ -8,7 +8,7 @@
 #include <numeric>
 #include <sstream>
 
-#include "tape/error.hpp"
+#include "core/error.hpp"
 
 namespace koop::draw {
 

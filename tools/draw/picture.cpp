@@ -6,8 +6,8 @@
 #include <cctype>
 #include <cstdio>
 
-#include "tape/error.hpp"
-#include "tools/draw/atomic_file.hpp"
+#include "core/error.hpp"
+#include "core/atomic_file.hpp"
 #include "tools/draw/cairo_handles.hpp"
 
 namespace koop::draw {

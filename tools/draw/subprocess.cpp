@@ -9,7 +9,7 @@
 #include <csignal>
 #include <cstring>
 
-#include "tape/error.hpp"
+#include "core/error.hpp"
 
 extern char** environ;
 

@@ -9,8 +9,8 @@
 
 #include <fmt/format.h>
 
-#include "tape/error.hpp"
-#include "tools/draw/atomic_file.hpp"
+#include "core/error.hpp"
+#include "core/atomic_file.hpp"
 #include "tools/draw/picture.hpp"
 #include "tools/draw/subprocess.hpp"
 

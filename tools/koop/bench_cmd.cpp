@@ -5,7 +5,7 @@
 
 #include <fmt/format.h>
 
-#include "tape/error.hpp"
+#include "core/error.hpp"
 #include "tools/bench/harness.hpp"
 #include "tools/koop/commands.hpp"
 

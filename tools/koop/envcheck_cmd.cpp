@@ -12,7 +12,7 @@
 
 #include "envs/registry.hpp"
 #include "envs/vec_env.hpp"
-#include "tape/error.hpp"
+#include "core/error.hpp"
 #include "tools/koop/commands.hpp"
 #include "tools/koop/format.hpp"
 

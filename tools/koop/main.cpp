@@ -4,7 +4,7 @@
 #include <new>
 
 #include "envs/env.hpp"
-#include "tape/error.hpp"
+#include "core/error.hpp"
 #include "tools/koop/commands.hpp"
 
 int main(int argc, char** argv) {
@@ -30,9 +30,6 @@ int main(int argc, char** argv) {
   try {
     return run ? run() : 2;
   } catch (const koop::Error& e) {
-    std::cerr << "koop: " << e.what() << "\n";
-    return 2;
-  } catch (const koop::envs::EnvError& e) {
     std::cerr << "koop: " << e.what() << "\n";
     return 2;
   } catch (const std::bad_alloc&) {

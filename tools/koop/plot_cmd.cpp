@@ -14,7 +14,7 @@
 
 #include "rl/config.hpp"
 #include "rl/trainer.hpp"
-#include "tape/error.hpp"
+#include "core/error.hpp"
 #include "tools/draw/curves.hpp"
 #include "tools/draw/figure.hpp"
 #include "tools/draw/picture.hpp"

@@ -15,8 +15,8 @@
 #include "envs/registry.hpp"
 #include "rl/evaluate.hpp"
 #include "rl/run.hpp"
-#include "tape/error.hpp"
-#include "tape/rng.hpp"
+#include "core/error.hpp"
+#include "core/rng.hpp"
 #include "tools/draw/cairo_handles.hpp"
 #include "tools/draw/picture.hpp"
 #include "tools/draw/scene_painter.hpp"
@@ -194,8 +194,6 @@ int run_render(const RenderArgs& a) {
     }
     const std::string msg = e.what();
     throw Error(msg.rfind("render: ", 0) == 0 ? msg : "render: " + msg);
-  } catch (const envs::EnvError& e) {
-    throw Error(std::string("render: ") + e.what());
   }
 }
 

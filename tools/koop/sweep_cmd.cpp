@@ -25,8 +25,8 @@
 #include <mpi.h>
 #endif
 
-#include "nn/atomic_write.hpp"
-#include "tape/error.hpp"
+#include "core/atomic_file.hpp"
+#include "core/error.hpp"
 #include "tools/koop/commands.hpp"
 #include "tools/koop/format.hpp"
 #include "tools/koop/sweep_grid.hpp"
@@ -163,8 +163,8 @@ int sweep(SweepArgs& a) {
   };
   auto write_summary = [&](const std::vector<SweepResult>& res) {
     const std::string table = summary_table(res);
-    nn::write_file_atomically((root / "summary.md").string(), table);
-    nn::write_file_atomically((root / "summary.csv").string(), summary_csv(res));
+    write_file_atomically((root / "summary.md").string(), table);
+    write_file_atomically((root / "summary.csv").string(), summary_csv(res));
     std::cout << table << std::flush;
   };
   if (a.report) {
@@ -177,7 +177,7 @@ int sweep(SweepArgs& a) {
   fs::create_directories(root / "runs", ec);
   fs::create_directories(root / "logs", ec);
   if (ec) throw Error(fmt::format("sweep: cannot create {} ({})", a.out, ec.message()));
-  if (ranks.rank() == 0) nn::write_file_atomically(stored.string(), grid_toml(a.grid));
+  if (ranks.rank() == 0) write_file_atomically(stored.string(), grid_toml(a.grid));
 
   std::vector<const SweepRun*> todo;
   int skipped = 0;

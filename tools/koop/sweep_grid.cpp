@@ -12,7 +12,7 @@
 
 #include <fmt/format.h>
 
-#include "tape/error.hpp"
+#include "core/error.hpp"
 
 namespace koop::cli {
 

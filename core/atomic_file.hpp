@@ -1,11 +1,13 @@
 #pragma once
-// Output that appears whole or not at all: bytes go to a temporary name next to the target, and only commit()
-// renames them onto it, so a failed or interrupted plot or render never leaves a half-written file.
+// Output that appears whole or not at all: bytes go to a temporary name beside the target ("NAME.tmp.PID", the pid
+// keeps two processes writing one target apart), and only commit() renames them onto it, so a failed or interrupted
+// write never leaves a half-written checkpoint, log, result, plot or video.
 
 #include <cstdio>
 #include <string>
+#include <string_view>
 
-namespace koop::draw {
+namespace koop {
 
 /// A file written under a temporary name in its target's directory; commit() moves it onto the target.
 class AtomicFile {
@@ -29,6 +31,10 @@ class AtomicFile {
   std::FILE* file_ = nullptr;
   bool committed_ = false;
 };
+
+/// Writes `bytes` to `path` through an AtomicFile; throws koop::Error naming `path` on failure, leaving any previous
+/// file at `path` as it was.
+void write_file_atomically(const std::string& path, std::string_view bytes);
 
 /// A directory that appears whole or not at all: filled under a temporary name, renamed onto `path` by commit().
 class AtomicDir {
@@ -54,4 +60,4 @@ class AtomicDir {
 /// The message of `errno` (strerror).
 std::string errno_text();
 
-}  // namespace koop::draw
+}  // namespace koop

@@ -1,5 +1,6 @@
-#include "tools/draw/atomic_file.hpp"
+#include "core/atomic_file.hpp"
 
+#include <fcntl.h>
 #include <sys/stat.h>
 #include <unistd.h>
 
@@ -9,16 +10,15 @@
 #include <filesystem>
 #include <system_error>
 
-#include "tape/error.hpp"
+#include "core/error.hpp"
 
 namespace fs = std::filesystem;
 
-namespace koop::draw {
+namespace koop {
 
 namespace {
 
-/// `base` less the umask: what open() or mkdir() would give; mkstemp's 0600 and mkdtemp's 0700 are too private
-/// for pictures.
+/// `base` less the umask: what mkdir() would give; mkdtemp's 0700 is too private for frames.
 mode_t less_umask(mode_t base) {
   const mode_t mask = ::umask(0);
   ::umask(mask);
@@ -38,11 +38,9 @@ std::string errno_text() { return std::strerror(errno); }
 AtomicFile::AtomicFile(std::string path) : path_(std::move(path)) {
   std::error_code ec;
   if (fs::is_directory(path_, ec)) throw Error("cannot write " + path_ + ": it is a directory");
-  std::string pattern = path_ + ".tmp-XXXXXX";
-  const int fd = ::mkstemp(pattern.data());
+  temp_ = path_ + ".tmp." + std::to_string(static_cast<long>(::getpid()));
+  const int fd = ::open(temp_.c_str(), O_WRONLY | O_CREAT | O_TRUNC | O_CLOEXEC, 0666);
   if (fd < 0) throw Error("cannot write " + path_ + ": " + errno_text());
-  temp_ = pattern;
-  ::fchmod(fd, less_umask(0666));
   file_ = ::fdopen(fd, "wb");
   if (!file_) {
     ::close(fd);
@@ -63,6 +61,13 @@ void AtomicFile::commit() {
   if (!written || close_status != 0) throw Error("cannot write " + path_ + ": " + errno_text());
   if (std::rename(temp_.c_str(), path_.c_str()) != 0) throw Error("cannot write " + path_ + ": " + errno_text());
   committed_ = true;
+}
+
+void write_file_atomically(const std::string& path, std::string_view bytes) {
+  AtomicFile out(path);
+  if (std::fwrite(bytes.data(), 1, bytes.size(), out.stream()) != bytes.size())
+    throw Error("cannot write " + path + ": " + errno_text());
+  out.commit();
 }
 
 AtomicDir::AtomicDir(std::string path) : path_(without_trailing_slash(std::move(path))) {
@@ -92,4 +97,4 @@ void AtomicDir::commit() {
   committed_ = true;
 }
 
-}  // namespace koop::draw
+}  // namespace koop

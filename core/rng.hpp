@@ -8,10 +8,18 @@
 #include <cstdint>
 #include <numbers>
 
-#include "tape/tape.hpp"
+#include "core/eigen.hpp"
 
 namespace koop {
 
+/// The splitmix64 finaliser: a bijective scramble of 64 bits, the seeding step of every koop random stream.
+constexpr std::uint64_t mix64(std::uint64_t z) {
+  z = (z ^ (z >> 30)) * 0xbf58476d1ce4e5b9ull;
+  z = (z ^ (z >> 27)) * 0x94d049bb133111ebull;
+  return z ^ (z >> 31);
+}
+
+/// The training side's generator: parameter initialisation, minibatch order, action sampling, test inputs.
 class Rng {
  public:
   /// A generator whose whole stream is fixed by `seed`.
@@ -21,10 +29,7 @@ class Rng {
   void reseed(std::uint64_t seed) {
     for (auto& s : state_) {
       seed += 0x9e3779b97f4a7c15ull;
-      std::uint64_t z = seed;
-      z = (z ^ (z >> 30)) * 0xbf58476d1ce4e5b9ull;
-      z = (z ^ (z >> 27)) * 0x94d049bb133111ebull;
-      s = z ^ (z >> 31);
+      s = mix64(seed);
     }
     has_spare_ = false;
   }
@@ -78,18 +83,20 @@ class Rng {
 
   /// A rows x cols matrix of N(0, stddev^2) entries.
   template <class S>
-  Matrix<S> normal_matrix(Index rows, Index cols, double stddev = 1.0) {
-    Matrix<S> m(rows, cols);
-    for (Index j = 0; j < cols; ++j)
-      for (Index i = 0; i < rows; ++i) m(i, j) = static_cast<S>(stddev * normal());
+  Eigen::Matrix<S, Eigen::Dynamic, Eigen::Dynamic> normal_matrix(Eigen::Index rows, Eigen::Index cols,
+                                                                 double stddev = 1.0) {
+    Eigen::Matrix<S, Eigen::Dynamic, Eigen::Dynamic> m(rows, cols);
+    for (Eigen::Index j = 0; j < cols; ++j)
+      for (Eigen::Index i = 0; i < rows; ++i) m(i, j) = static_cast<S>(stddev * normal());
     return m;
   }
   /// A rows x cols matrix of U(lo, hi) entries.
   template <class S>
-  Matrix<S> uniform_matrix(Index rows, Index cols, double lo, double hi) {
-    Matrix<S> m(rows, cols);
-    for (Index j = 0; j < cols; ++j)
-      for (Index i = 0; i < rows; ++i) m(i, j) = static_cast<S>(uniform(lo, hi));
+  Eigen::Matrix<S, Eigen::Dynamic, Eigen::Dynamic> uniform_matrix(Eigen::Index rows, Eigen::Index cols, double lo,
+                                                                  double hi) {
+    Eigen::Matrix<S, Eigen::Dynamic, Eigen::Dynamic> m(rows, cols);
+    for (Eigen::Index j = 0; j < cols; ++j)
+      for (Eigen::Index i = 0; i < rows; ++i) m(i, j) = static_cast<S>(uniform(lo, hi));
     return m;
   }
 
