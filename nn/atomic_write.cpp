@@ -28,8 +28,9 @@ void write_file_atomically(const std::string& path, std::string_view bytes) {
   std::error_code ec;
   std::filesystem::rename(tmp, path, ec);
   if (ec) {
+    const std::string why = ec.message();  // before remove() reuses ec
     std::filesystem::remove(tmp, ec);
-    throw Error(fmt::format("cannot write {}: {}", path, ec.message()));
+    throw Error(fmt::format("cannot write {}: {}", path, why));
   }
 }
 
