@@ -69,6 +69,10 @@ class ActorCritic {
 
   /// The Koopman module for Koopman kinds (null for mlp): its auxiliary losses join the PPO objective.
   koopman::KoopmanLqr<S>* koopman() { return koopman_ ? koopman_.get() : residual_ ? &residual_->koopman : nullptr; }
+  /// The mlp kind's mean network (null for the Koopman kinds), for code that reads the weights (koop export).
+  const nn::Mlp<S>* mean_mlp() const { return koopman_ || residual_ ? nullptr : &actor_mlp_; }
+  /// The residual MLP added to the Koopman action by koopman-residual (null for the other kinds).
+  const nn::Mlp<S>* residual_mlp() const { return residual_ ? &residual_->residual : nullptr; }
   /// Parameters grouped for the optimiser.
   ParamGroups<S> groups();
   /// The critic's parameters (also in groups().networks).

@@ -62,7 +62,7 @@ void ObsNormalizer::normalize(const Eigen::Ref<const Eigen::MatrixXd>& batch, Ei
     out = batch.cast<float>();
     return;
   }
-  const Eigen::ArrayXd inv_std = (rms_.var().array() + 1e-8).rsqrt();
+  const Eigen::ArrayXd inv_std = (rms_.var().array() + kVarEpsilon).rsqrt();
   for (Eigen::Index i = 0; i < batch.rows(); ++i)
     out.row(i) = ((batch.row(i).transpose().array() - rms_.mean().array()) * inv_std)
                      .max(-clip_)

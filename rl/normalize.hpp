@@ -32,15 +32,20 @@ class RunningMeanStd {
   double count_ = 1e-4;  // a tiny prior count, so the first batch defines the statistics
 };
 
-/// Standardises observations with running statistics and clips them.
+/// Standardises observations with running statistics and clips them: clamp((x - mean) / sqrt(var + eps), +-clip).
 class ObsNormalizer {
  public:
+  /// Added to the variance before the square root, so a constant observation does not divide by zero.
+  static constexpr double kVarEpsilon = 1e-8;
+
   ObsNormalizer(Eigen::Index dim, double clip, bool enabled);
   /// Adds a batch (rows) to the statistics (no-op when disabled).
   void update(const Eigen::Ref<const Eigen::MatrixXd>& batch);
   /// Writes the normalised, clipped batch as float (a copy when disabled).
   void normalize(const Eigen::Ref<const Eigen::MatrixXd>& batch, Eigen::Ref<Eigen::MatrixXf> out) const;
   bool enabled() const { return enabled_; }
+  /// The bound the normalised observation is clipped to (+-clip).
+  double clip() const { return clip_; }
   const RunningMeanStd& stats() const { return rms_; }
   void save(nn::Archive& a, const std::string& prefix) const { rms_.save(a, prefix); }
   void load(const nn::Archive& a, const std::string& prefix) { rms_.load(a, prefix); }
