@@ -1,5 +1,7 @@
 add_executable(koop main.cpp train_cmd.cpp eval_cmd.cpp gradcheck_cmd.cpp bench_cmd.cpp plot_cmd.cpp render_cmd.cpp
-                    envcheck_cmd.cpp sweep_cmd.cpp sweep_grid.cpp)
+                    envcheck_cmd.cpp sweep_cmd.cpp sweep_grid.cpp export_cmd.cpp policy_header.cpp)
+# `koop --version` and the comment of exported headers name the project's version.
+target_compile_definitions(koop PRIVATE KOOP_VERSION="${PROJECT_VERSION}")
 find_package(tomlplusplus REQUIRED)
 target_link_libraries(koop PRIVATE koop::tape koop::nn koop::koopman koop::rl koop_bench koop_draw CLI11::CLI11
                                    tomlplusplus::tomlplusplus)

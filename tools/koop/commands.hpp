@@ -26,5 +26,7 @@ void add_sweep(CLI::App& app, Runner& run);
 void add_render(CLI::App& app, Runner& run);
 /// `koop envcheck`: drives envs with hostile actions and counts non-finite output.
 void add_envcheck(CLI::App& app, Runner& run);
+/// `koop export`: writes a checkpoint's policy as a standalone C++ header.
+void add_export(CLI::App& app, Runner& run);
 
 }  // namespace koop::cli

@@ -10,7 +10,7 @@
 int main(int argc, char** argv) {
   CLI::App app{"koop: learn Koopman policies (a matrix autodiff tape, Koopman-LQR, PPO, environments)", "koop"};
   app.require_subcommand(1, 1);
-  app.set_version_flag("--version", "koop 0.1.0");
+  app.set_version_flag("--version", "koop " KOOP_VERSION);
   koop::cli::Runner run;
   koop::cli::add_train(app, run);
   koop::cli::add_eval(app, run);
@@ -20,6 +20,7 @@ int main(int argc, char** argv) {
   koop::cli::add_render(app, run);
   koop::cli::add_sweep(app, run);
   koop::cli::add_envcheck(app, run);
+  koop::cli::add_export(app, run);
   try {
     app.parse(argc, argv);
   } catch (const CLI::ParseError& e) {
