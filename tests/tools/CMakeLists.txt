@@ -19,3 +19,12 @@ koop_test(draw_tests LABEL tools SOURCES draw_test.cpp LIBS koop_draw)
 # koop sweep end to end: a grid of tiny runs, resume, the table, two MPI ranks.
 add_test(NAME sweep_tests COMMAND ${CMAKE_CURRENT_SOURCE_DIR}/sweep_test.sh $<TARGET_FILE:koop>)
 set_tests_properties(sweep_tests PROPERTIES LABELS tools)
+
+# koop export end to end: every policy kind exported, compiled as a strict C++17 program with the system compiler
+# and compared with koop's own deterministic actions (export_reference) on 1000 states.
+add_executable(export_reference export_reference.cpp)
+target_link_libraries(export_reference PRIVATE koop::rl)
+koop_target(export_reference)
+add_test(NAME export_tests COMMAND ${CMAKE_CURRENT_SOURCE_DIR}/export_test.sh $<TARGET_FILE:koop>
+                                   $<TARGET_FILE:export_reference> ${CMAKE_CXX_COMPILER})
+set_tests_properties(export_tests PROPERTIES LABELS tools TIMEOUT 300)
