@@ -9,7 +9,6 @@
 #include <cstdio>
 #include <cstdlib>
 #include <exception>
-#include <random>
 #include <string>
 
 #include "rl/evaluate.hpp"
@@ -46,7 +45,7 @@ int run(const std::string& checkpoint, const std::string& states_path, const std
       outer(i) = finite ? 0.75 * (high - low) : 10;
     }
   }
-  std::mt19937_64 gen(20240601);
+  koop::Rng gen(20240601);
   std::FILE* states = std::fopen(states_path.c_str(), "w");
   std::FILE* actions = std::fopen(actions_path.c_str(), "w");
   if (!states || !actions) {
@@ -55,13 +54,17 @@ int run(const std::string& checkpoint, const std::string& states_path, const std
   }
   koop::Rng unused_noise(1);  // deterministic acting draws nothing
   Eigen::VectorXd obs(n), action(m);
+  Eigen::MatrixXf normalised(1, n);
+  int clipped = 0;  // states with an entry the normaliser clips, so the test can tell it covered them
   for (int s = 0; s < count; ++s) {
-    std::uniform_real_distribution<double> unit(-1.0, 1.0);
-    for (Eigen::Index i = 0; i < n; ++i) obs(i) = centre(i) + (s < count / 2 ? inner(i) : outer(i)) * unit(gen);
+    for (Eigen::Index i = 0; i < n; ++i) obs(i) = centre(i) + (s < count / 2 ? inner(i) : outer(i)) * gen.uniform(-1, 1);
     actor.act(obs, true, unused_noise, action);
     write_row(states, obs);
     write_row(actions, action);
+    p.obs_norm->normalize(obs.transpose(), normalised);
+    clipped += p.obs_norm->enabled() && (normalised.array().abs() >= static_cast<float>(p.obs_norm->clip())).any();
   }
+  std::printf("%d states, %d of them clipped by the normaliser\n", count, clipped);
   const bool ok = std::fclose(states) == 0 && std::fclose(actions) == 0;
   return ok ? 0 : 1;
 }

@@ -12,7 +12,7 @@ here=$(dirname "$0")
 source "$here/lib.sh"
 
 tolerance=1e-6        # double header against koop's float policy
-float_tolerance=1e-4  # --float header: float arithmetic in another order than Eigen's
+float_tolerance=1e-5  # --float header: float arithmetic in another order than Eigen's
 
 # train NAME POLICY SETTINGS...: a tiny Pendulum run in $tmp/NAME.
 train() {
@@ -62,8 +62,12 @@ train residual koopman-residual ppo.normalize_obs=true koopman.activation=elu po
   policy.residual_output_gain=0.3
 train raw mlp ppo.normalize_obs=false policy.activation=relu policy.actor_output_gain=0.3
 for name in mlp koopman residual raw; do
-  "$reference" "$tmp/$name/checkpoints/best.koop" "$tmp/$name.states" "$tmp/$name.actions" ||
+  "$reference" "$tmp/$name/checkpoints/best.koop" "$tmp/$name.states" "$tmp/$name.actions" >"$tmp/$name.ref" ||
     fail "the reference actions of $name failed"
+done
+for name in mlp koopman residual; do
+  clipped=$(sed -n 's/^1000 states, \([0-9]*\) of them clipped.*/\1/p' "$tmp/$name.ref")
+  [ "${clipped:-0}" -ge 400 ] || fail "$name: only ${clipped:-no} of the 1000 states reach the normaliser's clip"
 done
 
 for name in mlp koopman residual raw; do check "$name" "$tolerance"; done

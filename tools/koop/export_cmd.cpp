@@ -43,6 +43,7 @@ ExportNetwork export_network(const nn::Mlp<float>& mlp, const std::string& name,
   return net;
 }
 
+/// A vector's entries.
 std::vector<double> column(const Eigen::VectorXd& v) { return {v.data(), v.data() + v.size()}; }
 
 /// What `koop eval --deterministic` computes from a loaded checkpoint, as plain numbers.

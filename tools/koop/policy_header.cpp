@@ -80,6 +80,7 @@ std::string comment(const std::string& text, const std::string& indent) {
   return out + indent + "// " + line + "\n";
 }
 
+/// Builds the header's text piece by piece.
 class HeaderWriter {
  public:
   HeaderWriter(const ExportedPolicy& p, const HeaderOptions& o) : p_(p), single_(o.single_precision) {}
@@ -139,9 +140,11 @@ class HeaderWriter {
     return in;
   }
 
+  /// The whole header, in namespace `ns`.
   std::string text(const std::string& ns);
 
  private:
+  /// The activation as an expression of `v`, or "" for identity.
   static std::string activation_expression(const std::string& name) {
     // The formulas of nn::activate_in_place, so both sides compute the same function.
     if (name == "identity") return "";
@@ -153,7 +156,9 @@ class HeaderWriter {
     throw Error(fmt::format("internal error: no header form for activation '{}'", name));
   }
 
+  /// The paragraph that opens the header.
   std::string intro() const;
+  /// The statements of act().
   void body();
 
   const ExportedPolicy& p_;
@@ -266,6 +271,7 @@ std::string HeaderWriter::text(const std::string& ns) {
   return text_;
 }
 
+/// Whether `s` is a C++ keyword (or std, which a namespace must not reopen by accident).
 bool is_keyword(const std::string& s) {
   static const char* const kKeywords[] = {
       "alignas", "alignof", "and", "and_eq", "asm", "auto", "bitand", "bitor", "bool", "break", "case", "catch",
