@@ -79,9 +79,10 @@ grep -q "^// The Pendulum koopman policy of $tmp/koopman/checkpoints/best.koop (
 grep -q "using Scalar = double;" "$tmp/koopman-export/policy.hpp" || fail "the header is not double by default"
 grep -q "static constexpr Scalar lqr_K0\[kActDim\]\[kLatentDim\]" "$tmp/koopman-export/policy.hpp" ||
   fail "the koopman header lacks the cached gain K0"
-grep -q "using Scalar = float;" "$tmp/koopman-export--float/policy.hpp" &&
-  grep -q "^      {-\?[0-9.e-]*f," "$tmp/koopman-export--float/policy.hpp" ||
+if ! grep -q "using Scalar = float;" "$tmp/koopman-export--float/policy.hpp" ||
+  ! grep -q "^      {-\?[0-9.e-]*f," "$tmp/koopman-export--float/policy.hpp"; then
   fail "the --float header does not hold float arrays"
+fi
 if grep -q "obs_mean" "$tmp/raw-export/policy.hpp"; then fail "a run without normalisation exported a normaliser"; fi
 
 # ----- errors: one line, exit 2, and no file written (or the old one kept) -----
