@@ -17,6 +17,7 @@ add_library(koop_envs
   half_cheetah.cpp
   ant.cpp
   walker2d.cpp
+  hopper.cpp
 )
 # Bullet's headers are included by inverted_pendulum.cpp and the locomotor .cpp files only, so its precision flag
 # stays private to this target; Box2D's by the walker's .cpp files only.

@@ -9,6 +9,7 @@
 #include "envs/half_cheetah.hpp"
 #include "envs/inverted_pendulum.hpp"
 #include "envs/pendulum.hpp"
+#include "envs/hopper.hpp"
 #include "envs/walker2d.hpp"
 
 namespace koop::envs {
@@ -104,6 +105,7 @@ const std::map<std::string, Entry>& registry() {
       {"HalfCheetah", {{}, [](OptionReader&) { return std::make_unique<HalfCheetah>(); }}},
       {"Ant", {{}, [](OptionReader&) { return std::make_unique<Ant>(); }}},
       {"Walker2D", {{}, [](OptionReader&) { return std::make_unique<Walker2D>(); }}},
+      {"Hopper", {{}, [](OptionReader&) { return std::make_unique<Hopper>(); }}},
   };
   return entries;
 }

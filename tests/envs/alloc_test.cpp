@@ -65,7 +65,7 @@ TEST_CASE("pendulum batches, automatic resets included, allocate nothing") {
 // Bullet's solver keeps its arrays between steps and grows them to the most contacts seen so far: after a warm-up
 // of a few thousand steps nothing allocates any more.
 TEST_CASE("3D walker steps and resets allocate nothing after warm-up, alone or batched") {
-  for (const char* name : {"HalfCheetah", "Ant", "Walker2D"}) {
+  for (const char* name : {"HalfCheetah", "Ant", "Walker2D", "Hopper"}) {
     CAPTURE(name);
     auto env = make_env(name);
     const int n = env->spec().act_dim;

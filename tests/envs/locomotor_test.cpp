@@ -1,4 +1,4 @@
-// HalfCheetah, Ant and Walker2D together: observation layout and scaling, every reward term recomputed from the
+// HalfCheetah, Ant, Walker2D and Hopper together: observation layout and scaling, every reward term recomputed from the
 // state, the previous step's contacts, time limits, seeds, bad actions and blow-ups.
 
 #include <doctest/doctest.h>
@@ -8,6 +8,7 @@
 
 #include "envs/ant.hpp"
 #include "envs/half_cheetah.hpp"
+#include "envs/hopper.hpp"
 #include "envs/walker2d.hpp"
 
 using namespace koop::envs;
@@ -17,10 +18,11 @@ namespace {
 std::unique_ptr<Locomotor> make(const std::string& name) {
   if (name == "HalfCheetah") return std::make_unique<HalfCheetah>();
   if (name == "Walker2D") return std::make_unique<Walker2D>();
+  if (name == "Hopper") return std::make_unique<Hopper>();
   return std::make_unique<Ant>();
 }
 
-const char* const kNames[] = {"HalfCheetah", "Ant", "Walker2D"};
+const char* const kNames[] = {"HalfCheetah", "Ant", "Walker2D", "Hopper"};
 
 Eigen::VectorXd random_action(EnvRng& rng, int n, double reach) {
   Eigen::VectorXd a(n);
@@ -273,7 +275,8 @@ TEST_CASE("scenes: the camera follows the torso; every capsule and sphere is dra
       if (std::holds_alternative<Circle>(shape)) ++spheres;
     }
     // The oblique view adds each part's shadow on the floor.
-    const int expected = std::string(name) == "HalfCheetah" ? 8 : std::string(name) == "Walker2D" ? 7 : 2 * 12;
+    const std::string n(name);
+    const int expected = n == "HalfCheetah" ? 8 : n == "Walker2D" ? 7 : n == "Hopper" ? 4 : 2 * 12;
     CHECK(capsules == expected);
     CHECK(spheres == (std::string(name) == "Ant" ? 2 * 1 : 0));
   }

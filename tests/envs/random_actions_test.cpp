@@ -64,3 +64,4 @@ TEST_CASE("BipedalWalkerHardcore: 1e5 random steps") { soak("BipedalWalker", {{"
 TEST_CASE("HalfCheetah: random and saturating steps") { soak_3d("HalfCheetah"); }
 TEST_CASE("Ant: random and saturating steps") { soak_3d("Ant"); }
 TEST_CASE("Walker2D: random and saturating steps") { soak_3d("Walker2D"); }
+TEST_CASE("Hopper: random and saturating steps") { soak_3d("Hopper"); }

@@ -1,0 +1,75 @@
+#pragma once
+// The pieces the planar robots of pybullet's MJCF files share (walker2d.xml, hopper.xml): capsules given `fromto` in
+// world coordinates, hinges about −y, and the three root joints (slide x, slide z, hinge y) that hold the torso in
+// the x–z plane. Each body's origin is moved to its joint, so shapes are given relative to the joint's position.
+
+#include <numbers>
+#include <string>
+
+#include "envs/locomotor_model.hpp"
+
+namespace koop::envs::locomotor {
+
+/// Radians per degree: the planar files give joint ranges in degrees.
+inline constexpr double kDegree = std::numbers::pi / 180;
+
+/// A fromto capsule from `a` to `b` (world coordinates, as the file writes them).
+inline Geom segment(const Eigen::Vector3d& a, const Eigen::Vector3d& b, double radius) {
+  Geom g;
+  g.kind = Geom::Kind::FromTo;
+  g.a = a;
+  g.b = b;
+  g.radius = radius;
+  return g;
+}
+
+/// A hinge about −y at world position `pivot`, hanging from the body whose joint is at `parent_pivot`, limited to
+/// [lower_deg, upper_deg], carrying `geom` and actuated with `power_coef`. Names ending in "_left" are drawn behind.
+inline Body planar_hinge(const char* name, int parent, const Eigen::Vector3d& pivot,
+                         const Eigen::Vector3d& parent_pivot, double lower_deg, double upper_deg, Geom geom,
+                         double power_coef) {
+  Body b;
+  b.name = name;
+  b.parent = parent;
+  b.joint = Joint::Revolute;
+  b.origin = pivot - parent_pivot;
+  b.axis = -Eigen::Vector3d::UnitY();
+  b.limited = true;
+  b.lower = lower_deg * kDegree;
+  b.upper = upper_deg * kDegree;
+  geom.a -= pivot;
+  geom.b -= pivot;
+  b.geoms = {geom};
+  b.power_coef = power_coef;
+  b.far_side = std::string(name).ends_with("_left");
+  return b;
+}
+
+/// A robot whose torso, the capsule `torso_geom`, moves in the x–z plane on the root joints ignorex, ignorez and
+/// ignorey (at the world origin); returns it with bodies 0–2 set and `torso` = 2.
+inline Robot planar_robot(const char* name, double power, const Geom& torso_geom) {
+  Robot r;
+  r.name = name;
+  r.power = power;
+  r.friction = 0.8;
+  Body rootx;
+  rootx.name = "ignorex";
+  rootx.joint = Joint::Prismatic;
+  rootx.axis = Eigen::Vector3d::UnitX();
+  Body rootz;
+  rootz.name = "ignorez";
+  rootz.parent = 0;
+  rootz.joint = Joint::Prismatic;
+  rootz.axis = Eigen::Vector3d::UnitZ();
+  Body torso;
+  torso.name = "torso";
+  torso.parent = 1;
+  torso.joint = Joint::Revolute;
+  torso.axis = Eigen::Vector3d::UnitY();
+  torso.geoms = {torso_geom};
+  r.bodies = {rootx, rootz, torso};
+  r.torso = 2;
+  return r;
+}
+
+}  // namespace koop::envs::locomotor
