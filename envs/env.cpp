@@ -14,8 +14,9 @@ Env::Env(EnvSpec spec) : spec_(std::move(spec)), clipped_(spec_.act_dim), unclip
 }
 
 void Env::set_max_episode_steps(int steps) {
-  if (steps <= 0) throw EnvError("env '" + spec_.name + "': max_episode_steps must be positive, got " +
-                                 std::to_string(steps));
+  if (steps <= 0 || steps > kMaxEpisodeSteps)
+    throw EnvError("env '" + spec_.name + "': max_episode_steps must be in [1, " + std::to_string(kMaxEpisodeSteps) +
+                   "], got " + std::to_string(steps));
   spec_.max_episode_steps = steps;
 }
 

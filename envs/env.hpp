@@ -21,6 +21,10 @@ class EnvError : public Error {
   using Error::Error;
 };
 
+/// The longest time limit an env accepts: a million steps (hours of simulated time), so that an evaluation always
+/// ends.
+inline constexpr int kMaxEpisodeSteps = 1'000'000;
+
 /// What an env looks like from outside.
 struct EnvSpec {
   std::string name;
@@ -75,7 +79,7 @@ class Env {
   int elapsed_steps() const { return steps_; }
   /// True before the first reset and after an episode ended.
   bool needs_reset() const { return needs_reset_; }
-  /// Changes the time limit (steps > 0); takes effect from the current step count on.
+  /// Changes the time limit (1 to kMaxEpisodeSteps); takes effect from the current step count on.
   void set_max_episode_steps(int steps);
 
   /// The random stream's state, for checkpoints: reset() after set_rng_state(s) starts the same episode as the

@@ -29,13 +29,14 @@ class OptionReader {
     throw EnvError(env_ + ": option " + key + " must be true or false, got '" + *v + "'");
   }
 
-  int integer(const std::string& key, int fallback) {
+  int integer(const std::string& key, int fallback, int max) {
     const std::string* v = take(key);
     if (!v) return fallback;
     int out = 0;
     const auto [end, ec] = std::from_chars(v->data(), v->data() + v->size(), out);
-    if (ec != std::errc() || end != v->data() + v->size() || out <= 0)
-      throw EnvError(env_ + ": option " + key + " must be a positive integer, got '" + *v + "'");
+    if (ec != std::errc() || end != v->data() + v->size() || out <= 0 || out > max)
+      throw EnvError(env_ + ": option " + key + " must be an integer in [1, " + std::to_string(max) + "], got '" +
+                     *v + "'");
     return out;
   }
 
@@ -127,7 +128,7 @@ std::unique_ptr<Env> make_env(const std::string& name, const EnvOptions& options
   const Entry& e = find(name);
   OptionReader reader(name, options);
   std::unique_ptr<Env> env = e.make(reader);
-  const int limit = reader.integer("max_episode_steps", env->spec().max_episode_steps);
+  const int limit = reader.integer("max_episode_steps", env->spec().max_episode_steps, kMaxEpisodeSteps);
   reader.finish(e.defaults);
   env->set_max_episode_steps(limit);
   return env;

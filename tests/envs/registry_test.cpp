@@ -83,9 +83,12 @@ TEST_CASE("unknown names and options list the known ones; bad values are named")
   CHECK(message_of("BipedalWalker", {{"hardcore", "maybe"}}) ==
         "BipedalWalker: option hardcore must be true or false, got 'maybe'");
   CHECK(message_of("Pendulum", {{"max_episode_steps", "-3"}}) ==
-        "Pendulum: option max_episode_steps must be a positive integer, got '-3'");
+        "Pendulum: option max_episode_steps must be an integer in [1, 1000000], got '-3'");
   CHECK(message_of("Pendulum", {{"max_episode_steps", "12x"}}) ==
-        "Pendulum: option max_episode_steps must be a positive integer, got '12x'");
+        "Pendulum: option max_episode_steps must be an integer in [1, 1000000], got '12x'");
+  CHECK(message_of("Pendulum", {{"max_episode_steps", "1000001"}}) ==
+        "Pendulum: option max_episode_steps must be an integer in [1, 1000000], got '1000001'");
+  CHECK(make_env("Pendulum", {{"max_episode_steps", "1000000"}})->spec().max_episode_steps == 1000000);
   CHECK(message_of("Pendulum", {{"g", "ten"}}) == "Pendulum: option g must be a finite number, got 'ten'");
   CHECK(message_of("Pendulum", {{"g", "nan"}}) == "Pendulum: option g must be a finite number, got 'nan'");
   CHECK_THROWS_AS(env_options("Nope"), EnvError);
