@@ -2,7 +2,7 @@
 
 #include <cmath>
 
-#include "envs/locomotor_model.hpp"
+#include "envs/locomotor_planar.hpp"
 
 namespace koop::envs {
 
@@ -47,35 +47,9 @@ Body limb(const char* name, int parent, double x, double z, double lower, double
 
 /// half_cheetah.xml as pybullet reads it, with HalfCheetah.robot_specific_reset's power coefficients.
 locomotor::Robot cheetah() {
-  locomotor::Robot r;
-  r.name = "HalfCheetah";
-  r.power = 0.9;
-  r.friction = 0.8;
-
-  // The torso's three root joints, each a massless dummy in pybullet (collapsed here into the two slides).
-  Body rootx;
-  rootx.name = "ignorex";
-  rootx.joint = Joint::Prismatic;
-  rootx.origin = {0, 0, 0.7};
-  rootx.axis = Eigen::Vector3d::UnitX();
-  Body rootz;
-  rootz.name = "ignorez";
-  rootz.parent = 0;
-  rootz.joint = Joint::Prismatic;
-  rootz.axis = Eigen::Vector3d::UnitZ();
-  Body torso;
-  torso.name = "torso";
-  torso.parent = 1;
-  torso.joint = Joint::Revolute;
-  torso.axis = Eigen::Vector3d::UnitY();
-  Geom spine;
-  spine.kind = Geom::Kind::FromTo;
-  spine.a = {-0.5, 0, 0};
-  spine.b = {0.5, 0, 0};
-  spine.radius = kRadius;
-  torso.geoms = {spine, capsule(0.6, 0.1, 0.87, 0.15)};  // spine and head
-  r.bodies = {rootx, rootz, torso};
-  r.torso = 2;
+  // The spine and the head; the torso's root joints 0.7 m up.
+  locomotor::Robot r = locomotor::planar_robot(
+      "HalfCheetah", 0.9, {locomotor::segment({-0.5, 0, 0}, {0.5, 0, 0}, kRadius), capsule(0.6, 0.1, 0.87, 0.15)}, 0.7);
 
   r.bodies.push_back(limb("bthigh", 2, -0.5, 0, -0.52, 1.05, capsule(0.1, -0.13, -3.8, 0.145), 120));
   r.bodies.push_back(limb("bshin", 3, 0.16, -0.25, -0.785, 0.785, capsule(-0.14, -0.07, -2.03, 0.15), 90));

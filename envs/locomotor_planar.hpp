@@ -1,10 +1,12 @@
 #pragma once
-// The pieces the planar robots of pybullet's MJCF files share (walker2d.xml, hopper.xml): capsules given `fromto` in
-// world coordinates, hinges about −y, and the three root joints (slide x, slide z, hinge y) that hold the torso in
-// the x–z plane. Each body's origin is moved to its joint, so shapes are given relative to the joint's position.
+// The pieces the planar robots of pybullet's MJCF files share (half_cheetah.xml, walker2d.xml, hopper.xml): the three
+// root joints (slide x, slide z, hinge y) that hold the torso in the x–z plane and, for the two files written in
+// world coordinates, fromto capsules and hinges about −y with each body's origin moved to its joint.
 
 #include <numbers>
 #include <string>
+#include <utility>
+#include <vector>
 
 #include "envs/locomotor_model.hpp"
 
@@ -45,9 +47,10 @@ inline Body planar_hinge(const char* name, int parent, const Eigen::Vector3d& pi
   return b;
 }
 
-/// A robot whose torso, the capsule `torso_geom`, moves in the x–z plane on the root joints ignorex, ignorez and
-/// ignorey (at the world origin); returns it with bodies 0–2 set and `torso` = 2.
-inline Robot planar_robot(const char* name, double power, const Geom& torso_geom) {
+/// A robot whose torso, made of `torso_geoms`, moves in the x–z plane on the root joints ignorex, ignorez and
+/// ignorey, `root_height` above the world origin (each a massless dummy in pybullet, the first two collapsed here
+/// into slides); returns it with bodies 0–2 set and `torso` = 2.
+inline Robot planar_robot(const char* name, double power, std::vector<Geom> torso_geoms, double root_height = 0) {
   Robot r;
   r.name = name;
   r.power = power;
@@ -55,6 +58,7 @@ inline Robot planar_robot(const char* name, double power, const Geom& torso_geom
   Body rootx;
   rootx.name = "ignorex";
   rootx.joint = Joint::Prismatic;
+  rootx.origin = {0, 0, root_height};
   rootx.axis = Eigen::Vector3d::UnitX();
   Body rootz;
   rootz.name = "ignorez";
@@ -66,7 +70,7 @@ inline Robot planar_robot(const char* name, double power, const Geom& torso_geom
   torso.parent = 1;
   torso.joint = Joint::Revolute;
   torso.axis = Eigen::Vector3d::UnitY();
-  torso.geoms = {torso_geom};
+  torso.geoms = std::move(torso_geoms);
   r.bodies = {rootx, rootz, torso};
   r.torso = 2;
   return r;

@@ -15,7 +15,7 @@ using locomotor::segment;
 /// walker2d.xml as pybullet reads it (density 1000), with Walker2D's power 0.4 and foot power_coef 30.
 locomotor::Robot walker() {
   // ignorey, the torso's pitch hinge, sits at the world origin: the torso's centre is 1.25 m above it.
-  locomotor::Robot r = locomotor::planar_robot("Walker2D", 0.4, segment({0, 0, 1.45}, {0, 0, 1.05}, 0.05));
+  locomotor::Robot r = locomotor::planar_robot("Walker2D", 0.4, {segment({0, 0, 1.45}, {0, 0, 1.05}, 0.05)});
   const Eigen::Vector3d hip(0, 0, 1.05), knee(0, 0, 0.6), ankle(0, 0, 0.1), origin(0, 0, 0);
   for (const char* side : {"", "_left"}) {
     const int thigh = static_cast<int>(r.bodies.size());
