@@ -7,7 +7,8 @@ function(koop_layering_probe name target header expect_failure)
   add_library(${name} OBJECT EXCLUDE_FROM_ALL ${source})
   target_link_libraries(${name} PRIVATE ${target})
   add_test(NAME ${name} COMMAND ${CMAKE_COMMAND} --build ${PROJECT_BINARY_DIR} --target ${name})
-  set_tests_properties(${name} PROPERTIES LABELS package WILL_FAIL ${expect_failure})
+  # One build of the tree at a time: the probes share its Makefiles.
+  set_tests_properties(${name} PROPERTIES LABELS package WILL_FAIL ${expect_failure} RESOURCE_LOCK koop_build_tree)
 endfunction()
 
 koop_layering_probe(layering_core_sees_tape koop_core tape/tape.hpp TRUE)
