@@ -10,7 +10,7 @@ namespace {
 
 EnvSpec pendulum_spec(const PendulumDef& d) {
   EnvSpec s;
-  s.name = "Pendulum";
+  s.name = d.name;
   s.obs_dim = 3;
   s.act_dim = 1;
   s.obs_high = Eigen::VectorXd{{1.0, 1.0, d.max_speed}};
@@ -31,9 +31,40 @@ double wrap_angle(double x) {
   return r >= pi ? r - two_pi : r;  // rounding can land exactly on pi
 }
 
+PendulumDef mpc_pendulum_def() {
+  PendulumDef d;  // g 10, m 1, l 1, dt 0.05, |u| <= 2: mpc.pytorch's values, which are also the classic task's
+  d.name = "MpcPendulum";
+  d.max_speed = INFINITY;
+  d.cost = PendulumCost::Quadratic;
+  d.max_episode_steps = 100;
+  return d;
+}
+
+double pendulum_cost(const PendulumDef& d, double theta, double theta_dot, double u) {
+  if (d.cost == PendulumCost::Classic) {
+    const double th = wrap_angle(theta);
+    return th * th + 0.1 * theta_dot * theta_dot + 0.001 * u * u;
+  }
+  // mpc.pytorch's QuadCost ½τᵀCτ + pᵀτ over τ = (cos θ, sin θ, θ̇, u), C = diag(1, 1, 0.1, 0.001), p = (−1, 0, 0, 0),
+  // plus the constant ½ that makes the goal (upright, at rest) cost 0.
+  const double c = std::cos(theta) - 1, s = std::sin(theta);
+  return 0.5 * (c * c + s * s + 0.1 * theta_dot * theta_dot + 0.001 * u * u);
+}
+
+void pendulum_step(const PendulumDef& d, double& theta, double& theta_dot, double u) {
+  const double torque = std::clamp(u, -d.max_torque, d.max_torque);
+  // Semi-implicit Euler: the new speed moves the angle, as in the classic task and mpc.pytorch.
+  const double accel = 3 * d.gravity / (2 * d.length) * std::sin(theta) + 3.0 / (d.mass * d.length * d.length) * torque;
+  theta_dot = std::clamp(theta_dot + accel * d.dt, -d.max_speed, d.max_speed);
+  theta += theta_dot * d.dt;
+}
+
 Pendulum::Pendulum(const PendulumDef& def) : Env(pendulum_spec(def)), def_(def) {
   if (!(def.mass > 0 && def.length > 0 && def.dt > 0 && def.max_torque > 0 && def.max_speed > 0))
     throw EnvError("Pendulum: mass, length, dt, max_torque and max_speed must be positive");
+  if (!(std::isfinite(def.gravity) && std::isfinite(def.mass) && std::isfinite(def.length) && std::isfinite(def.dt) &&
+        std::isfinite(def.max_torque)))
+    throw EnvError("Pendulum: gravity, mass, length, dt and max_torque must be finite");
 }
 
 void Pendulum::set_state(double theta, double theta_dot) {
@@ -49,19 +80,14 @@ void Pendulum::on_reset(Eigen::Ref<Eigen::VectorXd> obs) {
 }
 
 void Pendulum::integrate(double torque) {
-  const double g = def_.gravity, m = def_.mass, l = def_.length;
-  // Semi-implicit Euler: the new speed moves the angle, as in the classic task.
-  const double accel = 3 * g / (2 * l) * std::sin(theta_) + 3.0 / (m * l * l) * torque;
-  theta_dot_ = std::clamp(theta_dot_ + accel * def_.dt, -def_.max_speed, def_.max_speed);
-  theta_ += theta_dot_ * def_.dt;
+  pendulum_step(def_, theta_, theta_dot_, torque);
   last_torque_ = torque;
 }
 
 Env::Transition Pendulum::on_step(const Eigen::VectorXd& action, Eigen::Ref<Eigen::VectorXd> obs) {
   const double u = action[0];
-  const double th = wrap_angle(theta_);
   Transition t;
-  t.reward = -(th * th + 0.1 * theta_dot_ * theta_dot_ + 0.001 * u * u);
+  t.reward = -pendulum_cost(def_, theta_, theta_dot_, u);
   integrate(u);
   t.physics_error = !std::isfinite(theta_) || !std::isfinite(theta_dot_);
   observe(obs);

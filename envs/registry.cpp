@@ -96,6 +96,13 @@ const std::map<std::string, Entry>& registry() {
           d.gravity = o.number("g", d.gravity);
           return std::make_unique<Pendulum>(d);
         }}},
+      {"MpcPendulum",
+       {{{"g", "10"}},
+        [](OptionReader& o) {
+          PendulumDef d = mpc_pendulum_def();
+          d.gravity = o.number("g", d.gravity);
+          return std::make_unique<Pendulum>(d);
+        }}},
       {"InvertedPendulum", {{}, [](OptionReader&) { return std::make_unique<InvertedPendulum>(); }}},
       {"InvertedPendulumSwingup",
        {{}, [](OptionReader&) { return std::make_unique<InvertedPendulum>(InvertedPendulumDef{.swingup = true}); }}},

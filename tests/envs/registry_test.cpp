@@ -24,7 +24,8 @@ std::string message_of(const std::string& name, const EnvOptions& options) {
 TEST_CASE("every registered name makes an env with that spec name") {
   const std::vector<std::string> names = env_names();
   CHECK(names == std::vector<std::string>{"Ant", "BipedalWalker", "BipedalWalkerHardcore", "HalfCheetah",
-                                          "InvertedPendulum", "InvertedPendulumSwingup", "Pendulum", "Walker2D"});
+                                          "InvertedPendulum", "InvertedPendulumSwingup", "MpcPendulum", "Pendulum",
+                                          "Walker2D"});
   for (const std::string& n : names) {
     CAPTURE(n);
     auto env = make_env(n);
@@ -39,7 +40,8 @@ TEST_CASE("sizes, time limits and time steps") {
     int obs, act, limit;
     double dt;
   };
-  for (const Expect& x : {Expect{"Pendulum", 3, 1, 200, 0.05}, Expect{"InvertedPendulum", 5, 1, 1000, 0.0165},
+  for (const Expect& x : {Expect{"Pendulum", 3, 1, 200, 0.05}, Expect{"MpcPendulum", 3, 1, 100, 0.05},
+                          Expect{"InvertedPendulum", 5, 1, 1000, 0.0165},
                           Expect{"InvertedPendulumSwingup", 5, 1, 1000, 0.0165},
                           Expect{"BipedalWalker", 24, 4, 1600, 0.02}, Expect{"BipedalWalkerHardcore", 24, 4, 2000, 0.02},
                           Expect{"HalfCheetah", 26, 6, 1000, 0.0165}, Expect{"Ant", 28, 8, 1000, 0.0165},
