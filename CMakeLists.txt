@@ -32,13 +32,13 @@ if(NOT KOOP_BULLET_FOUND)
 endif()
 
 # Each library folder is a target; they are added in dependency order (DESIGN.md section 2).
-foreach(dir core tape nn koopman envs rl)
+foreach(dir core tape nn koopman envs rl il)
   add_subdirectory(${dir})
 endforeach()
 
 # koop::koop: every library at once.
 add_library(koop_all INTERFACE)
-target_link_libraries(koop_all INTERFACE koop_rl)
+target_link_libraries(koop_all INTERFACE koop_il)
 set_target_properties(koop_all PROPERTIES EXPORT_NAME koop)
 add_library(koop::koop ALIAS koop_all)
 install(TARGETS koop_all EXPORT koopTargets)

@@ -16,7 +16,7 @@ function(koop_test name)
   set_tests_properties(${name} PROPERTIES LABELS "${T_LABEL}")
 endfunction()
 
-foreach(dir tape nn koopman envs rl tools fuzz package)
+foreach(dir tape nn koopman envs rl il tools fuzz package)
   if(EXISTS ${CMAKE_CURRENT_SOURCE_DIR}/${dir}/CMakeLists.txt)
     add_subdirectory(${dir})
   endif()
