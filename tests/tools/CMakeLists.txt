@@ -28,3 +28,7 @@ koop_target(export_reference)
 add_test(NAME export_tests COMMAND ${CMAKE_CURRENT_SOURCE_DIR}/export_test.sh $<TARGET_FILE:koop>
                                    $<TARGET_FILE:export_reference> ${CMAKE_CXX_COMPILER})
 set_tests_properties(export_tests PROPERTIES LABELS tools TIMEOUT 300)
+
+# koop imitate and koop cost-to-go end to end: tiny behaviour-cloning runs whose checkpoints koop eval reads.
+add_test(NAME imitate_tests COMMAND ${CMAKE_CURRENT_SOURCE_DIR}/imitate_test.sh $<TARGET_FILE:koop>)
+set_tests_properties(imitate_tests PROPERTIES LABELS tools)

@@ -5,6 +5,7 @@ pkg_check_modules(CAIRO REQUIRED IMPORTED_TARGET cairo)
 add_library(koop_draw STATIC
   curves.cpp
   figure.cpp
+  heatmap.cpp
   picture.cpp
   scene_painter.cpp
   subprocess.cpp

@@ -29,4 +29,9 @@ void add_envcheck(CLI::App& app, Runner& run);
 /// `koop export`: writes a checkpoint's policy as a standalone C++ header.
 void add_export(CLI::App& app, Runner& run);
 
+/// `koop imitate`: behaviour-clones a value-iteration expert on a pendulum into a checkpoint.
+void add_imitate(CLI::App& app, Runner& run);
+/// `koop cost-to-go CHECKPOINT`: draws a Koopman policy's cost-to-go beside the value-iteration ground truth.
+void add_cost_to_go(CLI::App& app, Runner& run);
+
 }  // namespace koop::cli

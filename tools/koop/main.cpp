@@ -21,6 +21,8 @@ int main(int argc, char** argv) {
   koop::cli::add_sweep(app, run);
   koop::cli::add_envcheck(app, run);
   koop::cli::add_export(app, run);
+  koop::cli::add_imitate(app, run);
+  koop::cli::add_cost_to_go(app, run);
   try {
     app.parse(argc, argv);
   } catch (const CLI::ParseError& e) {

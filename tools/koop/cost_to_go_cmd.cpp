@@ -1,0 +1,123 @@
+// `koop cost-to-go`: the paper's Fig. 2 (a, b). A Koopman checkpoint's learned cost-to-go
+// J(θ, θ̇) = φᵀS₀φ − 2φᵀs₀ beside the value-iteration ground truth of its pendulum env, each scaled to [0, 1] so
+// the layouts compare, with the rank correlation of the two maps.
+
+#include <algorithm>
+#include <iostream>
+#include <memory>
+#include <numbers>
+#include <numeric>
+
+#include <fmt/format.h>
+
+#include "envs/registry.hpp"
+#include "il/value_iteration.hpp"
+#include "rl/run.hpp"
+#include "tools/bench/harness.hpp"
+#include "tools/draw/heatmap.hpp"
+#include "tools/draw/picture.hpp"
+#include "tools/koop/commands.hpp"
+
+namespace koop::cli {
+
+namespace {
+
+struct CostArgs {
+  std::string checkpoint, out = "cost_to_go.png", size = "1000x420", json;
+  int resolution = 101, grid = 201, torques = 21;
+  double max_speed = 8;
+};
+
+/// Values scaled onto [0, 1] (a constant map becomes 0).
+Eigen::MatrixXd unit_range(const Eigen::MatrixXd& v) {
+  const double lo = v.minCoeff(), hi = v.maxCoeff();
+  return hi > lo ? Eigen::MatrixXd((v.array() - lo) / (hi - lo)) : Eigen::MatrixXd::Zero(v.rows(), v.cols());
+}
+
+/// Ranks of the entries (0 = smallest), ties in index order: enough for a rank correlation of smooth maps.
+Eigen::VectorXd ranks(const Eigen::MatrixXd& v) {
+  std::vector<Index> order(static_cast<std::size_t>(v.size()));
+  std::iota(order.begin(), order.end(), Index{0});
+  std::sort(order.begin(), order.end(), [&v](Index a, Index b) { return v.data()[a] < v.data()[b]; });
+  Eigen::VectorXd r(v.size());
+  for (std::size_t i = 0; i < order.size(); ++i) r[order[i]] = static_cast<double>(i);
+  return r;
+}
+
+double pearson(const Eigen::VectorXd& a, const Eigen::VectorXd& b) {
+  const Eigen::ArrayXd x = a.array() - a.mean(), y = b.array() - b.mean();
+  return (x * y).sum() / std::sqrt((x * x).sum() * (y * y).sum());
+}
+
+int run_cost_to_go(const CostArgs& a) {
+  const draw::PictureSize size = draw::parse_size(a.size);
+  draw::picture_format(a.out);  // a bad extension fails before any work
+  rl::LoadedPolicy p = rl::load_policy(a.checkpoint);
+  koopman::KoopmanLqr<float>* km = p.policy->koopman();
+  if (!km)
+    throw Error(fmt::format("cost-to-go: {} holds a {} policy; only Koopman policies have a cost-to-go", a.checkpoint,
+                            rl::policy_kind_name(p.config.policy.kind)));
+  std::unique_ptr<envs::Env> env = envs::make_env(p.config.env, p.config.env_options);
+  const envs::PendulumDef& pd = il::pendulum_def_of(*env);
+  il::ValueIterationDef vd = il::grid_def(a.grid, a.torques);
+  vd.max_speed = a.max_speed;
+  const il::ValueFunction vf(il::pendulum_task(pd), vd);
+
+  // Cell centres of a resolution x resolution map over θ in [−π, π], θ̇ in [−max_speed, max_speed].
+  const int n = a.resolution;
+  const double pi = std::numbers::pi;
+  auto cell = [n](int i, double lo, double hi) { return lo + (hi - lo) * (i + 0.5) / n; };
+  Eigen::MatrixXd truth(n, n), raw_obs(n * n, 3);
+  for (int j = 0; j < n; ++j)
+    for (int i = 0; i < n; ++i) {
+      const double th = cell(i, -pi, pi), thd = cell(j, -a.max_speed, a.max_speed);
+      truth(i, j) = vf.value(th, thd);
+      raw_obs.row(j * n + i) << std::cos(th), std::sin(th), thd;
+    }
+  Eigen::MatrixXf obs(n * n, 3);
+  p.obs_norm->normalize(raw_obs, obs);
+  Tape<float> t;
+  const Var<float> j_var = km->cost_to_go(km->forward(t, t.constant(obs)));
+  Eigen::MatrixXd learned(n, n);
+  for (int j = 0; j < n; ++j)
+    for (int i = 0; i < n; ++i) learned(i, j) = static_cast<double>(j_var.value()(j * n + i, 0));
+  if (!learned.allFinite()) throw Error(fmt::format("cost-to-go: {}: the learned cost-to-go is not finite", a.checkpoint));
+
+  const double rho = pearson(ranks(truth), ranks(learned));
+  draw::HeatmapFigure f;
+  f.x_label = "angle θ (rad, 0 upright)";
+  f.y_label = "angular velocity θ̇ (rad/s)";
+  const auto& kd = km->def();
+  f.maps.push_back({"(a) value iteration V(θ, θ̇)", unit_range(truth), -pi, pi, -a.max_speed, a.max_speed, "scaled"});
+  f.maps.push_back({fmt::format("(b) Koopman J = φᵀS₀φ − 2φᵀs₀ (k {}, T {})", kd.latent_dim, kd.horizon),
+                    unit_range(learned), -pi, pi, -a.max_speed, a.max_speed, "scaled"});
+  draw::write_picture(a.out, size.width, size.height,
+                      [&](cairo_t* cr) { draw::draw_heatmaps(cr, size.width, size.height, f); });
+  std::cout << fmt::format("{}: ground truth {:.2f} to {:.2f}, learned {:.3g} to {:.3g}, rank correlation {:.3f}\n",
+                           p.config.env, truth.minCoeff(), truth.maxCoeff(), learned.minCoeff(), learned.maxCoeff(), rho);
+  std::cout << "wrote " << a.out << "\n";
+  if (!a.json.empty())
+    bench::write_json(a.json, {{bench::str("env", p.config.env), bench::num("rank_correlation", rho),
+                                bench::num("vi_seconds", vf.seconds()), bench::num("vi_sweeps", vf.sweeps())}});
+  return 0;
+}
+
+}  // namespace
+
+void add_cost_to_go(CLI::App& app, Runner& run) {
+  auto a = std::make_shared<CostArgs>();
+  CLI::App* sub = app.add_subcommand(
+      "cost-to-go", "draw a Koopman pendulum policy's cost-to-go beside the value-iteration ground truth (Fig. 2 a, b)");
+  sub->add_option("CHECKPOINT", a->checkpoint, "a Koopman checkpoint on Pendulum or MpcPendulum")->required();
+  sub->add_option("-o,--out", a->out, "output FILE.png or FILE.svg (default cost_to_go.png)");
+  sub->add_option("--size", a->size, "picture size WIDTHxHEIGHT in pixels (default 1000x420)");
+  sub->add_option("--resolution", a->resolution, "map cells per axis (default 101)")->check(CLI::Range(2, 2000));
+  sub->add_option("--grid", a->grid, "value-iteration grid: 201 gives 200 angles x 201 speeds (the default)")->check(CLI::Range(4, 2001));
+  sub->add_option("--torques", a->torques, "value-iteration torque levels (default 21)")->check(CLI::Range(2, 1001));
+  sub->add_option("--max-speed", a->max_speed, "the map's and the grid's speed range (default 8 rad/s)")
+      ->check(CLI::Range(0.1, 100.0));
+  sub->add_option("--json", a->json, "also write the rank correlation to FILE");
+  sub->callback([a, &run] { run = [a] { return run_cost_to_go(*a); }; });
+}
+
+}  // namespace koop::cli
