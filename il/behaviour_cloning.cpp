@@ -125,6 +125,7 @@ CloneResult clone(rl::ActorCritic<float>& policy, const ExpertDataset& data, con
       }
       batch.push_back(order[cursor++]);
     }
+    if (def.anneal_lr) adam.set_lr_scale(1.0 - static_cast<double>(it - 1) / def.iterations);
     t.reset();
     adam.zero_grad();
     koopman::Transitions<float> tr{t.constant(gather(data.obs, batch)), t.constant(gather(data.actions, batch)),

@@ -36,6 +36,8 @@ struct CloneDef {
   double fit_coef = 1;          ///< λ_fit
   double recons_coef = 1;       ///< λ_recons (used when the policy has a decoder)
   double matrix_norm_coef = 0.01;  ///< λ_reg
+  bool anneal_lr = true;        ///< both learning rates fall linearly to 0 over the iterations (the minibatch noise
+                                ///< otherwise leaves the expert's switching surfaces blurred)
   std::uint64_t seed = 1;       ///< minibatch order
   int log_every = 0;            ///< report every this many iterations through `progress` (0: never)
 };

@@ -112,7 +112,7 @@ void draw_panel(cairo_t* cr, const Heatmap& m, const HeatmapFigure& f, double x0
   set_font(cr, label_font);
   show_text(cr, f.x_label, left + bw / 2, bottom + 4 * s + tick_font + pad + label_font, 0.5);
   cairo_save(cr);
-  cairo_move_to(cr, x0 + label_font + 2 * s, top + bh / 2);
+  cairo_translate(cr, x0 + label_font + 2 * s, top + bh / 2);  // show_text places text at the origin, so move it
   cairo_rotate(cr, -std::numbers::pi / 2);
   show_text(cr, f.y_label, 0, 0, 0.5);
   cairo_restore(cr);

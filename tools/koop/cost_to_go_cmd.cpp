@@ -86,9 +86,9 @@ int run_cost_to_go(const CostArgs& a) {
   const double rho = pearson(ranks(truth), ranks(learned));
   draw::HeatmapFigure f;
   f.x_label = "angle θ (rad, 0 upright)";
-  f.y_label = "angular velocity θ̇ (rad/s)";
+  f.y_label = "angular velocity dθ/dt (rad/s)";
   const auto& kd = km->def();
-  f.maps.push_back({"(a) value iteration V(θ, θ̇)", unit_range(truth), -pi, pi, -a.max_speed, a.max_speed, "scaled"});
+  f.maps.push_back({"(a) value iteration V(θ, dθ/dt)", unit_range(truth), -pi, pi, -a.max_speed, a.max_speed, "scaled"});
   f.maps.push_back({fmt::format("(b) Koopman J = φᵀS₀φ − 2φᵀs₀ (k {}, T {})", kd.latent_dim, kd.horizon),
                     unit_range(learned), -pi, pi, -a.max_speed, a.max_speed, "scaled"});
   draw::write_picture(a.out, size.width, size.height,
