@@ -75,7 +75,7 @@ TEST_CASE("options: hardcore, gravity, time limit") {
 TEST_CASE("unknown names and options list the known ones; bad values are named") {
   CHECK(message_of("Walker", {}) ==
         "unknown env 'Walker' (known: Ant, BipedalWalker, BipedalWalkerHardcore, HalfCheetah, InvertedPendulum, "
-        "InvertedPendulumSwingup, Pendulum, Walker2D)");
+        "InvertedPendulumSwingup, MpcPendulum, Pendulum, Walker2D)");
   CHECK(message_of("Ant", {{"legs", "6"}}) == "Ant: unknown option 'legs' (known: max_episode_steps)");
   CHECK(make_env("HalfCheetah", {{"max_episode_steps", "77"}})->spec().max_episode_steps == 77);
   CHECK(message_of("BipedalWalker", {{"hardcor", "true"}}) ==
