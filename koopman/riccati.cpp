@@ -4,6 +4,9 @@
 
 #include <fmt/format.h>
 
+#include "tape/guarded.hpp"
+#include "tape/op_builder.hpp"
+
 namespace koop::koopman {
 
 namespace {
@@ -32,10 +35,10 @@ RiccatiTerms<S> riccati(Var<S> a, Var<S> b, Var<S> q, Var<S> r, Var<S> qg, int h
     Var<S> bts = matmul(bt, s_mat);
     Var<S> btsa = matmul(bt, sa);
     Var<S> bts_vec = matmul(bt, s_vec);
-    Var<S> gains = solve_spd(add(matmul(bts, b), r), concat<S>({btsa, bts_vec}, Dim::Cols));
+    Var<S> gains = solve_spd(matmul(bts, b) + r, concat({btsa, bts_vec}, Dim::Cols));
     Var<S> gain = slice(gains, 0, 0, m, k), feedforward = slice(gains, 0, k, m, 1);
-    s_mat = symmetrize(add(q, sub(matmul(at, sa), matmul(transpose(btsa), gain))));
-    s_vec = add(sub(matmul(at, s_vec), matmul(transpose(gain), bts_vec)), qg);
+    s_mat = symmetrize(q + (matmul(at, sa) - matmul(transpose(btsa), gain)));
+    s_vec = (matmul(at, s_vec) - matmul(transpose(gain), bts_vec)) + qg;
     out.K0 = gain;
     out.k0 = feedforward;
   }
@@ -59,7 +62,7 @@ namespace {
 template <class S>
 class DoubleCarver {
  public:
-  DoubleCarver(Tape<S>& t, Index doubles) {
+  DoubleCarver(const OpBuilder<S>& t, Index doubles) {
     static_assert(sizeof(double) % sizeof(S) == 0);
     next_ = static_cast<double*>(static_cast<void*>(t.scratch(doubles * Index(sizeof(double) / sizeof(S)))));
   }
@@ -108,13 +111,13 @@ struct Recursion {
 Map writable(CMap c) { return Map(const_cast<double*>(c.data()), c.rows(), c.cols()); }
 
 template <class S>
-void riccati_backward(const Recursion& rec, Var<S> y, Tape<double>& inner, Tape<S>& t);
+void riccati_backward(const Recursion& rec, Var<S> y, Tape<double>& inner_tape, const OpBuilder<S>& t);
 
 }  // namespace
 
 template <class S>
 RiccatiTerms<S> RiccatiSolver<S>::operator()(Var<S> a, Var<S> b, Var<S> q, Var<S> r, Var<S> qg, int horizon) {
-  Tape<S>& t = a.tape();
+  OpBuilder<S> t(a);
   const Var<S> outer_in[5] = {a, b, q, r, qg};
   for (const Var<S>& v : outer_in) t.check(v, "riccati");
   check_shapes(a.rows(), a.cols(), b.rows(), b.cols(), q.rows(), q.cols(), r.rows(), r.cols(), qg.rows(), qg.cols(),
@@ -123,7 +126,8 @@ RiccatiTerms<S> RiccatiSolver<S>::operator()(Var<S> a, Var<S> b, Var<S> q, Var<S
   const int T = horizon;
   // The inner tape only lends its guard settings, its counters and scratch for the factorisations.
   inner_.reset();
-  const GuardStats before = inner_.guard_stats();
+  OpBuilder<double> inner(inner_);
+  const GuardStats before = inner.guard_stats();
 
   Recursion rec;
   rec.k = k;
@@ -155,7 +159,7 @@ RiccatiTerms<S> RiccatiSolver<S>::operator()(Var<S> a, Var<S> b, Var<S> q, Var<S
   rec.need_m = flags();
   rec.need_y = flags();
 
-  Map av(rec.a, k, k), bv(rec.b, k, m), atv(inner_.scratch(k * k), k, k), btv(inner_.scratch(m * k), m, k);
+  Map av(rec.a, k, k), bv(rec.b, k, m), atv(inner.scratch(k * k), k, k), btv(inner.scratch(m * k), m, k);
   av = t.val(a).template cast<double>();
   bv = t.val(b).template cast<double>();
   atv = av.transpose();
@@ -163,15 +167,15 @@ RiccatiTerms<S> RiccatiSolver<S>::operator()(Var<S> a, Var<S> b, Var<S> q, Var<S
   writable(rec.S(T)) = t.val(q).template cast<double>();
   writable(rec.s(T)) = t.val(qg).template cast<double>();
   const CMap Q = rec.S(T), QG = rec.s(T);
-  Map R(inner_.scratch(m * m), m, m), M(inner_.scratch(m * m), m, m);
+  Map R(inner.scratch(m * m), m, m), M(inner.scratch(m * m), m, m);
   R = t.val(r).template cast<double>();
-  Map KT(inner_.scratch(k * m), k, m), BTSA_T(inner_.scratch(k * m), k, m);
-  Map P1(inner_.scratch(k * k), k, k), P2(inner_.scratch(k * k), k, k), v1(inner_.scratch(k), k, 1),
-      v2(inner_.scratch(k), k, 1);
+  Map KT(inner.scratch(k * m), k, m), BTSA_T(inner.scratch(k * m), k, m);
+  Map P1(inner.scratch(k * k), k, k), P2(inner.scratch(k * k), k, k), v1(inner.scratch(k), k, 1),
+      v2(inner.scratch(k), k, 1);
 
   rec.need_s_mat[T] = rec.need_q;
   rec.need_s_vec[T] = rec.need_qg;
-  GuardStats& ist = inner_.guard_stats_mut();
+  GuardStats& ist = inner.guard_stats();
   for (int s = T - 1; s >= 0; --s) {
     const CMap Snext = rec.S(s + 1), snext = rec.s(s + 1);
     Map sa = writable(rec.SA(s)), bts = writable(rec.BtS(s)), btsa = writable(rec.BtSA(s)), v = writable(rec.V(s));
@@ -182,7 +186,7 @@ RiccatiTerms<S> RiccatiSolver<S>::operator()(Var<S> a, Var<S> b, Var<S> q, Var<S
     v.noalias() = btv * snext;
     M.noalias() = bts * bv;
     M += R;
-    guarded_cholesky<double>(inner_, CMap(M.data(), m, m), l);
+    guarded_cholesky<double>(inner, CMap(M.data(), m, m), l);
     x.leftCols(k) = btsa;
     x.col(k) = v;
     cholesky_solve<double>(CMap(l.data(), m, m), x);
@@ -209,8 +213,8 @@ RiccatiTerms<S> RiccatiSolver<S>::operator()(Var<S> a, Var<S> b, Var<S> q, Var<S
     rec.need_s_vec[s] = rec.need_a || nv || n_x || n_v || rec.need_qg;
   }
 
-  GuardStats& st = t.guard_stats_mut();
-  const GuardStats& now = inner_.guard_stats();
+  GuardStats& st = t.guard_stats();
+  const GuardStats& now = inner.guard_stats();
   st.solves += now.solves - before.solves;
   st.regularized += now.regularized - before.regularized;
   st.non_finite += now.non_finite - before.non_finite;
@@ -223,15 +227,16 @@ RiccatiTerms<S> RiccatiSolver<S>::operator()(Var<S> a, Var<S> b, Var<S> q, Var<S
   out.topRows(m) = rec.X(0).template cast<S>();
   out.block(m, 0, k, k) = rec.S(0).template cast<S>();
   out.block(m, k, k, 1) = rec.s(0).template cast<S>();
-  Tape<double>* inner = &inner_;
-  t.rule(y, [rec, y, inner](Tape<S>& t) { riccati_backward(rec, y, *inner, t); });
+  Tape<double>* inner_tape = &inner_;
+  t.rule(y, [rec, y, inner_tape](OpBuilder<S>& t) { riccati_backward(rec, y, *inner_tape, t); });
   return {slice(y, 0, 0, m, k), slice(y, 0, k, m, 1), slice(y, m, 0, k, k), slice(y, m, k, k, 1)};
 }
 
 namespace {
 
 template <class S>
-void riccati_backward(const Recursion& rec, Var<S> y, Tape<double>& inner, Tape<S>& t) {
+void riccati_backward(const Recursion& rec, Var<S> y, Tape<double>& inner_tape, const OpBuilder<S>& t) {
+  OpBuilder<double> inner(inner_tape);
   const Index k = rec.k, m = rec.m;
   const int T = rec.horizon;
   const GuardStats before = inner.guard_stats();
@@ -321,7 +326,7 @@ void riccati_backward(const Recursion& rec, Var<S> y, Tape<double>& inner, Tape<
   a_bar += at_bar.transpose();
   b_bar += bt_bar.transpose();
 
-  GuardStats& st = t.guard_stats_mut();
+  GuardStats& st = t.guard_stats();
   st.clipped += inner.guard_stats().clipped - before.clipped;
   st.non_finite += inner.guard_stats().non_finite - before.non_finite;
   const Map* grads[5] = {&a_bar, &b_bar, &q_bar, &r_bar, &qg_bar};

@@ -1,6 +1,7 @@
 add_library(koop_tape
   arena.cpp
   tape.cpp
+  custom_op.cpp
   ops_elementwise.cpp
   ops_linalg.cpp
   ops_reduce.cpp

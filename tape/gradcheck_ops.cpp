@@ -65,6 +65,8 @@ void register_tape_cases(GradcheckRegistry& r) {
   check("mul[col]", {N(5, 3), N(5, 1)}, [](Tape<double>&, Vs x) { return mul(x[0], x[1]); });
   check("div", {N(5, 3), P(5, 3)}, [](Tape<double>&, Vs x) { return div(x[0], x[1]); });
   check("div[row]", {N(5, 3), P(1, 3)}, [](Tape<double>&, Vs x) { return div(x[0], x[1]); });
+  check("div[col]", {N(5, 3), P(5, 1)}, [](Tape<double>&, Vs x) { return div(x[0], x[1]); });
+  check("div[scalar]", {P(1, 1), N(5, 3)}, [](Tape<double>&, Vs x) { return div(x[0], x[1] * x[1] + 0.5); });
   check("minimum", {N(5, 3), N(5, 3)}, [](Tape<double>&, Vs x) { return minimum(x[0], x[1]); });
   check("maximum", {N(5, 3), N(1, 3)}, [](Tape<double>&, Vs x) { return maximum(x[0], x[1]); });
 
@@ -72,9 +74,13 @@ void register_tape_cases(GradcheckRegistry& r) {
   check("scale", {N(4, 3)}, [](Tape<double>&, Vs x) { return scale(x[0], -1.7); });
   check("shift", {N(4, 3)}, [](Tape<double>&, Vs x) { return shift(x[0], 0.3); });
   check("neg", {N(4, 3)}, [](Tape<double>&, Vs x) { return neg(x[0]); });
+  check("rsub", {N(4, 3)}, [](Tape<double>&, Vs x) { return sub(0.7, x[0]); });
+  check("rdiv", {P(4, 3)}, [](Tape<double>&, Vs x) { return div(1.3, x[0]); });
   check("exp", {N(4, 3)}, [](Tape<double>&, Vs x) { return exp(x[0]); });
   check("log", {P(4, 3)}, [](Tape<double>&, Vs x) { return log(x[0]); });
   check("tanh", {N(4, 3)}, [](Tape<double>&, Vs x) { return tanh(x[0]); });
+  check("sin", {N(4, 3)}, [](Tape<double>&, Vs x) { return sin(x[0]); });
+  check("cos", {N(4, 3)}, [](Tape<double>&, Vs x) { return cos(x[0]); });
   check("relu", {away_from_zero_input(4, 3)}, [](Tape<double>&, Vs x) { return relu(x[0]); });
   check("elu", {away_from_zero_input(4, 3)}, [](Tape<double>&, Vs x) { return elu(x[0], 0.7); });
   check("sigmoid", {N(4, 3)}, [](Tape<double>&, Vs x) { return sigmoid(x[0]); });

@@ -1,15 +1,16 @@
 #pragma once
 // The op set of the tape. Each op computes its value and registers a backward rule that adds the local
-// partials into its inputs' adjoints; the rules are in ops_*.cpp. Batches are N x n (one row per sample).
+// partials into its inputs' adjoints; the rules are in ops_*.cpp (written with tape/op_builder.hpp). Batches are
+// N x n (one row per sample).
 //
 // Binary elementwise ops broadcast like NumPy in two dimensions: each operand's rows (cols) either match the
 // result's or are 1. So a 1 x n bias adds to every row, an N x 1 column scales every column, a 1 x 1 scales all.
 
+#include <initializer_list>
+#include <type_traits>
 #include <vector>
 
 #include "tape/tape.hpp"
-
-#include <type_traits>
 
 namespace koop {
 
@@ -47,16 +48,6 @@ template <class S> Var<S> solve(Var<S> m, Var<S> y);
 /// M^-1 for a general square M, guarded as solve.
 template <class S> Var<S> inverse(Var<S> m);
 
-// ----- the pieces of solve_spd, for ops that solve many small SPD systems inside one node -----
-/// Factorises sym(M) + lambda I into the lower triangle of l (n x n) as solve_spd does: lambda from t.guard(),
-/// the event counted in t.guard_stats(), temporaries from t.scratch(). Returns lambda.
-template <class S> double guarded_cholesky(Tape<S>& t, ConstMatMap<S> m, MatMap<S> l);
-/// x := (L L^T)^-1 x for the lower-triangular factor L of guarded_cholesky.
-template <class S> void cholesky_solve(ConstMatMap<S> l, MatMap<S> x);
-/// What solve_spd does to each adjoint leaving it: zeroed if not finite, else scaled down to t.guard().clip_norm;
-/// either event is counted in t.guard_stats().
-template <class S> void guard_adjoint(Tape<S>& t, MatMap<S> g);
-
 // ----- elementwise binary, with broadcasting -----
 /// a + b.
 template <class S> Var<S> add(Var<S> a, Var<S> b);
@@ -66,6 +57,10 @@ template <class S> Var<S> sub(Var<S> a, Var<S> b);
 template <class S> Var<S> mul(Var<S> a, Var<S> b);
 /// Elementwise a / b.
 template <class S> Var<S> div(Var<S> a, Var<S> b);
+/// s - x for a scalar s (one node, "rsub").
+template <class S> Var<S> sub(Same<S> s, Var<S> x);
+/// s / x elementwise for a scalar s (one node, "rdiv").
+template <class S> Var<S> div(Same<S> s, Var<S> x);
 /// Elementwise minimum; at ties the gradient goes to a.
 template <class S> Var<S> minimum(Var<S> a, Var<S> b);
 /// Elementwise maximum; at ties the gradient goes to a.
@@ -84,6 +79,10 @@ template <class S> Var<S> exp(Var<S> x);
 template <class S> Var<S> log(Var<S> x);
 /// tanh x.
 template <class S> Var<S> tanh(Var<S> x);
+/// sin x.
+template <class S> Var<S> sin(Var<S> x);
+/// cos x.
+template <class S> Var<S> cos(Var<S> x);
 /// max(x, 0); gradient 0 at 0.
 template <class S> Var<S> relu(Var<S> x);
 /// x for x > 0, alpha (e^x - 1) otherwise.
@@ -116,6 +115,8 @@ template <class S> Var<S> mean(Var<S> x);
 template <class S> Var<S> mean(Var<S> x, Dim d);
 /// Stacks the parts along an axis: Dim::Rows stacks vertically (equal cols), Dim::Cols side by side (equal rows).
 template <class S> Var<S> concat(const std::vector<Var<S>>& parts, Dim d);
+/// concat() with the parts listed inline: concat({a, b}, Dim::Cols).
+template <class S> Var<S> concat(std::initializer_list<Var<S>> parts, Dim d);
 /// The rows x cols block of x starting at (row, col).
 template <class S> Var<S> slice(Var<S> x, Index row, Index col, Index rows, Index cols);
 
@@ -127,15 +128,48 @@ template <class S> Var<S> gaussian_entropy(Var<S> log_std);
 /// Mean squared error mean((a - b)^2) over all elements (1 x 1); shapes broadcast as in sub.
 template <class S> Var<S> mse(Var<S> a, Var<S> b);
 
-// ----- operators -----
+// ----- operators: a b and a / b are elementwise (matmul is spelled out); scalars may stand on either side -----
+/// a + b with broadcasting.
 template <class S> Var<S> operator+(Var<S> a, Var<S> b) { return add(a, b); }
+/// a - b with broadcasting.
 template <class S> Var<S> operator-(Var<S> a, Var<S> b) { return sub(a, b); }
+/// Elementwise a * b with broadcasting.
+template <class S> Var<S> operator*(Var<S> a, Var<S> b) { return mul(a, b); }
+/// Elementwise a / b with broadcasting.
+template <class S> Var<S> operator/(Var<S> a, Var<S> b) { return div(a, b); }
+/// -a.
 template <class S> Var<S> operator-(Var<S> a) { return neg(a); }
-template <class S> Var<S> operator*(Var<S> a, Same<S> s) { return scale(a, s); }
-template <class S> Var<S> operator*(Same<S> s, Var<S> a) { return scale(a, s); }
-template <class S> Var<S> operator/(Var<S> a, Same<S> s) { return scale(a, S(1) / s); }
+/// a + s.
 template <class S> Var<S> operator+(Var<S> a, Same<S> s) { return shift(a, s); }
+/// s + a.
 template <class S> Var<S> operator+(Same<S> s, Var<S> a) { return shift(a, s); }
+/// a - s.
 template <class S> Var<S> operator-(Var<S> a, Same<S> s) { return shift(a, -s); }
+/// s - a.
+template <class S> Var<S> operator-(Same<S> s, Var<S> a) { return sub(s, a); }
+/// a s.
+template <class S> Var<S> operator*(Var<S> a, Same<S> s) { return scale(a, s); }
+/// s a.
+template <class S> Var<S> operator*(Same<S> s, Var<S> a) { return scale(a, s); }
+/// a / s, as a (1 / s).
+template <class S> Var<S> operator/(Var<S> a, Same<S> s) { return scale(a, S(1) / s); }
+/// s / a elementwise.
+template <class S> Var<S> operator/(Same<S> s, Var<S> a) { return div(s, a); }
+/// a = a + b.
+template <class S> Var<S>& operator+=(Var<S>& a, Var<S> b) { return a = add(a, b); }
+/// a = a - b.
+template <class S> Var<S>& operator-=(Var<S>& a, Var<S> b) { return a = sub(a, b); }
+/// a = a * b elementwise.
+template <class S> Var<S>& operator*=(Var<S>& a, Var<S> b) { return a = mul(a, b); }
+/// a = a / b elementwise.
+template <class S> Var<S>& operator/=(Var<S>& a, Var<S> b) { return a = div(a, b); }
+/// a = a + s.
+template <class S> Var<S>& operator+=(Var<S>& a, Same<S> s) { return a = shift(a, s); }
+/// a = a - s.
+template <class S> Var<S>& operator-=(Var<S>& a, Same<S> s) { return a = shift(a, -s); }
+/// a = a s.
+template <class S> Var<S>& operator*=(Var<S>& a, Same<S> s) { return a = scale(a, s); }
+/// a = a / s, as a (1 / s).
+template <class S> Var<S>& operator/=(Var<S>& a, Same<S> s) { return a = scale(a, S(1) / s); }
 
 }  // namespace koop

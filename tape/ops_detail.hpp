@@ -4,6 +4,7 @@
 
 #include <fmt/format.h>
 
+#include "tape/op_builder.hpp"
 #include "tape/ops.hpp"
 
 namespace koop::detail {
@@ -14,16 +15,16 @@ struct Shape {
 
 /// Shape of x, checking that x is a live handle; `op` names the caller in errors.
 template <class S>
-Shape shape(Tape<S>& t, Var<S> x, const char* op) {
+Shape shape(const OpBuilder<S>& t, Var<S> x, const char* op) {
   t.check(x, op);
-  const Node<S>& n = t.node(x);
-  return {n.rows, n.cols};
+  ConstMatMap<S> v = t.val(x);
+  return {v.rows(), v.cols()};
 }
 
-/// The tape both operands live on (throws if they are on different tapes or empty).
+/// The builder of the tape both operands live on (throws if they are on different tapes or empty).
 template <class S>
-Tape<S>& tape_of(Var<S> a, Var<S> b, const char* op) {
-  Tape<S>& t = a.tape();
+OpBuilder<S> builder_of(Var<S> a, Var<S> b, const char* op) {
+  OpBuilder<S> t(a);
   t.check(b, op);
   return t;
 }
@@ -49,14 +50,14 @@ void broadcast(ConstMatMap<S> x, Index rows, Index cols, F&& f) {
 
 /// Calls f(A, B) with a and b as array expressions broadcast to the shape of y.
 template <class S, class F>
-void broadcast2(Tape<S>& t, Var<S> a, Var<S> b, Var<S> y, F&& f) {
+void broadcast2(const OpBuilder<S>& t, Var<S> a, Var<S> b, Var<S> y, F&& f) {
   const Index r = t.val(y).rows(), c = t.val(y).cols();
   broadcast<S>(t.val(a), r, c, [&](const auto& A) { broadcast<S>(t.val(b), r, c, [&](const auto& B) { f(A, B); }); });
 }
 
 /// Adds e to x's adjoint, summed over the axes along which x was broadcast to e's shape.
 template <class S, class E>
-void add_reduced(Tape<S>& t, Var<S> x, const E& e) {
+void add_reduced(const OpBuilder<S>& t, Var<S> x, const E& e) {
   const Index rows = t.val(x).rows(), cols = t.val(x).cols();
   if (rows == e.rows() && cols == e.cols())
     t.add_adj(x, e.matrix());
@@ -77,11 +78,11 @@ auto filled_like(const X& x, S v) {
 /// An elementwise op: value f(X) and derivative d(X, Y) as Eigen array expressions of the input X and output Y.
 template <class S, class F, class D>
 Var<S> unary(const char* op, Var<S> x, F f, D d) {
-  Tape<S>& t = x.tape();
+  OpBuilder<S> t(x);
   Shape s = shape(t, x, op);
   Var<S> y = t.make(op, s.rows, s.cols, {x});
   t.out(y).array() = f(t.val(x).array());
-  return t.rule(y, [x, y, d](Tape<S>& t) {
+  return t.rule(y, [x, y, d](OpBuilder<S>& t) {
     t.add_adj(x, (t.adj(y).array() * d(t.val(x).array(), t.val(y).array())).matrix());
   });
 }

@@ -16,7 +16,7 @@ namespace {
 /// Records a binary elementwise node with the broadcast shape of a and b.
 template <class S>
 Var<S> binary_node(const char* op, Var<S> a, Var<S> b) {
-  Tape<S>& t = detail::tape_of(a, b, op);
+  OpBuilder<S> t = detail::builder_of(a, b, op);
   detail::Shape s = detail::broadcast_shape(op, detail::shape(t, a, op), detail::shape(t, b, op));
   return t.make(op, s.rows, s.cols, {a, b});
 }
@@ -28,9 +28,9 @@ Var<S> binary_node(const char* op, Var<S> a, Var<S> b) {
 template <class S>
 Var<S> add(Var<S> a, Var<S> b) {
   Var<S> y = binary_node("add", a, b);
-  Tape<S>& t = y.tape();
+  OpBuilder<S> t(y);
   broadcast2(t, a, b, y, [&](const auto& A, const auto& B) { t.out(y).array() = A + B; });
-  return t.rule(y, [a, b, y](Tape<S>& t) {
+  return t.rule(y, [a, b, y](OpBuilder<S>& t) {
     if (t.needs(a)) add_reduced(t, a, t.adj(y).array());
     if (t.needs(b)) add_reduced(t, b, t.adj(y).array());
   });
@@ -39,9 +39,9 @@ Var<S> add(Var<S> a, Var<S> b) {
 template <class S>
 Var<S> sub(Var<S> a, Var<S> b) {
   Var<S> y = binary_node("sub", a, b);
-  Tape<S>& t = y.tape();
+  OpBuilder<S> t(y);
   broadcast2(t, a, b, y, [&](const auto& A, const auto& B) { t.out(y).array() = A - B; });
-  return t.rule(y, [a, b, y](Tape<S>& t) {
+  return t.rule(y, [a, b, y](OpBuilder<S>& t) {
     if (t.needs(a)) add_reduced(t, a, t.adj(y).array());
     if (t.needs(b)) add_reduced(t, b, -t.adj(y).array());
   });
@@ -50,9 +50,9 @@ Var<S> sub(Var<S> a, Var<S> b) {
 template <class S>
 Var<S> mul(Var<S> a, Var<S> b) {
   Var<S> y = binary_node("mul", a, b);
-  Tape<S>& t = y.tape();
+  OpBuilder<S> t(y);
   broadcast2(t, a, b, y, [&](const auto& A, const auto& B) { t.out(y).array() = A * B; });
-  return t.rule(y, [a, b, y](Tape<S>& t) {
+  return t.rule(y, [a, b, y](OpBuilder<S>& t) {
     broadcast2(t, a, b, y, [&](const auto& A, const auto& B) {
       if (t.needs(a)) add_reduced(t, a, t.adj(y).array() * B);
       if (t.needs(b)) add_reduced(t, b, t.adj(y).array() * A);
@@ -63,9 +63,9 @@ Var<S> mul(Var<S> a, Var<S> b) {
 template <class S>
 Var<S> div(Var<S> a, Var<S> b) {
   Var<S> y = binary_node("div", a, b);
-  Tape<S>& t = y.tape();
+  OpBuilder<S> t(y);
   broadcast2(t, a, b, y, [&](const auto& A, const auto& B) { t.out(y).array() = A / B; });
-  return t.rule(y, [a, b, y](Tape<S>& t) {
+  return t.rule(y, [a, b, y](OpBuilder<S>& t) {
     broadcast2(t, a, b, y, [&](const auto&, const auto& B) {
       if (t.needs(a)) add_reduced(t, a, t.adj(y).array() / B);
       if (t.needs(b)) add_reduced(t, b, -t.adj(y).array() * t.val(y).array() / B);
@@ -74,11 +74,23 @@ Var<S> div(Var<S> a, Var<S> b) {
 }
 
 template <class S>
+Var<S> sub(Same<S> s, Var<S> x) {
+  return unary("rsub", x, [s](const auto& X) { return s - X; },
+               [](const auto& X, const auto&) { return filled_like(X, S(-1)); });
+}
+
+template <class S>
+Var<S> div(Same<S> s, Var<S> x) {
+  // d(s / x)/dx = -s / x^2 = -y / x
+  return unary("rdiv", x, [s](const auto& X) { return s / X; }, [](const auto& X, const auto& Y) { return -Y / X; });
+}
+
+template <class S>
 Var<S> minimum(Var<S> a, Var<S> b) {
   Var<S> y = binary_node("minimum", a, b);
-  Tape<S>& t = y.tape();
+  OpBuilder<S> t(y);
   broadcast2(t, a, b, y, [&](const auto& A, const auto& B) { t.out(y).array() = A.min(B); });
-  return t.rule(y, [a, b, y](Tape<S>& t) {
+  return t.rule(y, [a, b, y](OpBuilder<S>& t) {
     broadcast2(t, a, b, y, [&](const auto& A, const auto& B) {
       if (t.needs(a)) add_reduced(t, a, t.adj(y).array() * (A <= B).template cast<S>());
       if (t.needs(b)) add_reduced(t, b, t.adj(y).array() * (A > B).template cast<S>());
@@ -89,9 +101,9 @@ Var<S> minimum(Var<S> a, Var<S> b) {
 template <class S>
 Var<S> maximum(Var<S> a, Var<S> b) {
   Var<S> y = binary_node("maximum", a, b);
-  Tape<S>& t = y.tape();
+  OpBuilder<S> t(y);
   broadcast2(t, a, b, y, [&](const auto& A, const auto& B) { t.out(y).array() = A.max(B); });
-  return t.rule(y, [a, b, y](Tape<S>& t) {
+  return t.rule(y, [a, b, y](OpBuilder<S>& t) {
     broadcast2(t, a, b, y, [&](const auto& A, const auto& B) {
       if (t.needs(a)) add_reduced(t, a, t.adj(y).array() * (A >= B).template cast<S>());
       if (t.needs(b)) add_reduced(t, b, t.adj(y).array() * (A < B).template cast<S>());
@@ -124,6 +136,14 @@ Var<S> log(Var<S> x) {
 template <class S>
 Var<S> tanh(Var<S> x) {
   return unary("tanh", x, [](const auto& X) { return X.tanh(); }, [](const auto&, const auto& Y) { return S(1) - Y.square(); });
+}
+template <class S>
+Var<S> sin(Var<S> x) {
+  return unary("sin", x, [](const auto& X) { return X.sin(); }, [](const auto& X, const auto&) { return X.cos(); });
+}
+template <class S>
+Var<S> cos(Var<S> x) {
+  return unary("cos", x, [](const auto& X) { return X.cos(); }, [](const auto& X, const auto&) { return -X.sin(); });
 }
 template <class S>
 Var<S> relu(Var<S> x) {
@@ -172,7 +192,7 @@ Var<S> clamp(Var<S> x, Same<S> lo, Same<S> hi) {
 
 template <class S>
 Var<S> detach(Var<S> x) {
-  Tape<S>& t = x.tape();
+  OpBuilder<S> t(x);
   detail::Shape s = detail::shape(t, x, "detach");
   Var<S> y = t.make("detach", s.rows, s.cols, {});  // no inputs: nothing flows back
   t.out(y) = t.val(x);
@@ -184,6 +204,8 @@ Var<S> detach(Var<S> x) {
   template Var<S> sub(Var<S>, Var<S>);                        \
   template Var<S> mul(Var<S>, Var<S>);                        \
   template Var<S> div(Var<S>, Var<S>);                        \
+  template Var<S> sub(Same<S>, Var<S>);                       \
+  template Var<S> div(Same<S>, Var<S>);                       \
   template Var<S> minimum(Var<S>, Var<S>);                    \
   template Var<S> maximum(Var<S>, Var<S>);                    \
   template Var<S> scale(Var<S>, Same<S>);                     \
@@ -192,6 +214,8 @@ Var<S> detach(Var<S> x) {
   template Var<S> exp(Var<S>);                                \
   template Var<S> log(Var<S>);                                \
   template Var<S> tanh(Var<S>);                               \
+  template Var<S> sin(Var<S>);                                \
+  template Var<S> cos(Var<S>);                                \
   template Var<S> relu(Var<S>);                               \
   template Var<S> elu(Var<S>, Same<S>);                       \
   template Var<S> sigmoid(Var<S>);                            \

@@ -9,14 +9,14 @@ using detail::shape;
 
 template <class S>
 Var<S> matmul(Var<S> a, Var<S> b) {
-  Tape<S>& t = detail::tape_of(a, b, "matmul");
+  OpBuilder<S> t = detail::builder_of(a, b, "matmul");
   Shape sa = shape(t, a, "matmul"), sb = shape(t, b, "matmul");
   if (sa.cols != sb.rows)
     throw Error(fmt::format("matmul: shapes {}x{} and {}x{} do not match (inner {} vs {})", sa.rows, sa.cols, sb.rows,
                             sb.cols, sa.cols, sb.rows));
   Var<S> y = t.make("matmul", sa.rows, sb.cols, {a, b});
   t.out(y).noalias() = t.val(a) * t.val(b);
-  return t.rule(y, [a, b, y](Tape<S>& t) {
+  return t.rule(y, [a, b, y](OpBuilder<S>& t) {
     if (t.needs(a)) t.add_adj(a, t.adj(y) * t.val(b).transpose());
     if (t.needs(b)) t.add_adj(b, t.val(a).transpose() * t.adj(y));
   });
@@ -24,7 +24,7 @@ Var<S> matmul(Var<S> a, Var<S> b) {
 
 template <class S>
 Var<S> affine(Var<S> x, Var<S> w, Var<S> b) {
-  Tape<S>& t = detail::tape_of(x, w, "affine");
+  OpBuilder<S> t = detail::builder_of(x, w, "affine");
   Shape sx = shape(t, x, "affine"), sw = shape(t, w, "affine"), sb = shape(t, b, "affine");
   if (sx.cols != sw.rows || sb.rows != 1 || sb.cols != sw.cols)
     throw Error(fmt::format("affine: x {}x{}, W {}x{}, b {}x{}: need x N x in, W in x out, b 1 x out", sx.rows, sx.cols,
@@ -33,7 +33,7 @@ Var<S> affine(Var<S> x, Var<S> w, Var<S> b) {
   MatMap<S> out = t.out(y);
   out.noalias() = t.val(x) * t.val(w);
   out.rowwise() += t.val(b).row(0);
-  return t.rule(y, [x, w, b, y](Tape<S>& t) {
+  return t.rule(y, [x, w, b, y](OpBuilder<S>& t) {
     if (t.needs(x)) t.add_adj(x, t.adj(y) * t.val(w).transpose());
     if (t.needs(w)) t.add_adj(w, t.val(x).transpose() * t.adj(y));
     if (t.needs(b)) t.add_adj(b, t.adj(y).colwise().sum());
@@ -42,16 +42,16 @@ Var<S> affine(Var<S> x, Var<S> w, Var<S> b) {
 
 template <class S>
 Var<S> transpose(Var<S> x) {
-  Tape<S>& t = x.tape();
+  OpBuilder<S> t(x);
   Shape s = shape(t, x, "transpose");
   Var<S> y = t.make("transpose", s.cols, s.rows, {x});
   t.out(y) = t.val(x).transpose();
-  return t.rule(y, [x, y](Tape<S>& t) { t.add_adj(x, t.adj(y).transpose()); });
+  return t.rule(y, [x, y](OpBuilder<S>& t) { t.add_adj(x, t.adj(y).transpose()); });
 }
 
 namespace {
 template <class S>
-Shape square_shape(Tape<S>& t, Var<S> m, const char* op) {
+Shape square_shape(const OpBuilder<S>& t, Var<S> m, const char* op) {
   Shape s = shape(t, m, op);
   if (s.rows != s.cols) throw Error(fmt::format("{}: matrix is {}x{}, not square", op, s.rows, s.cols));
   return s;
@@ -60,16 +60,16 @@ Shape square_shape(Tape<S>& t, Var<S> m, const char* op) {
 
 template <class S>
 Var<S> symmetrize(Var<S> m) {
-  Tape<S>& t = m.tape();
+  OpBuilder<S> t(m);
   Shape s = square_shape(t, m, "symmetrize");
   Var<S> y = t.make("symmetrize", s.rows, s.cols, {m});
   t.out(y) = S(0.5) * (t.val(m) + t.val(m).transpose());
-  return t.rule(y, [m, y](Tape<S>& t) { t.adj(m) += S(0.5) * (t.adj(y) + t.adj(y).transpose()); });
+  return t.rule(y, [m, y](OpBuilder<S>& t) { t.adj(m) += S(0.5) * (t.adj(y) + t.adj(y).transpose()); });
 }
 
 template <class S>
 Var<S> diag(Var<S> v) {
-  Tape<S>& t = v.tape();
+  OpBuilder<S> t(v);
   Shape s = shape(t, v, "diag");
   if (s.rows != 1 && s.cols != 1) throw Error(fmt::format("diag: input is {}x{}, not a vector", s.rows, s.cols));
   Index k = s.rows * s.cols;
@@ -77,16 +77,16 @@ Var<S> diag(Var<S> v) {
   MatMap<S> out = t.out(y);
   out.setZero();
   out.diagonal() = t.val(v).reshaped();
-  return t.rule(y, [v, y](Tape<S>& t) { t.adj(v).reshaped() += t.adj(y).diagonal(); });
+  return t.rule(y, [v, y](OpBuilder<S>& t) { t.adj(v).reshaped() += t.adj(y).diagonal(); });
 }
 
 template <class S>
 Var<S> diag_part(Var<S> m) {
-  Tape<S>& t = m.tape();
+  OpBuilder<S> t(m);
   Shape s = square_shape(t, m, "diag_part");
   Var<S> y = t.make("diag_part", s.rows, 1, {m});
   t.out(y) = t.val(m).diagonal();
-  return t.rule(y, [m, y](Tape<S>& t) { t.adj(m).diagonal() += t.adj(y).col(0); });
+  return t.rule(y, [m, y](OpBuilder<S>& t) { t.adj(m).diagonal() += t.adj(y).col(0); });
 }
 
 #define KOOP_LINALG(S)                                \

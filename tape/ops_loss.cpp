@@ -14,7 +14,7 @@ using detail::shape;
 template <class S>
 Var<S> gaussian_log_prob(Var<S> x, Var<S> mean, Var<S> log_std) {
   const char* op = "gaussian_log_prob";
-  Tape<S>& t = detail::tape_of(x, mean, op);
+  OpBuilder<S> t = detail::builder_of(x, mean, op);
   Shape sx = shape(t, x, op), sm = shape(t, mean, op), sl = shape(t, log_std, op);
   if (sx.rows != sm.rows || sx.cols != sm.cols || sl.cols != sx.cols || (sl.rows != 1 && sl.rows != sx.rows))
     throw Error(fmt::format("{}: x {}x{}, mean {}x{}, log_std {}x{}: need x and mean N x m, log_std 1 x m or N x m",
@@ -25,7 +25,7 @@ Var<S> gaussian_log_prob(Var<S> x, Var<S> mean, Var<S> log_std) {
     auto z = (t.val(x).array() - t.val(mean).array()) / L.exp();
     t.out(y) = (S(-0.5) * z.square() - L - half_log_2pi).rowwise().sum().matrix();
   });
-  return t.rule(y, [x, mean, log_std, y](Tape<S>& t) {
+  return t.rule(y, [x, mean, log_std, y](OpBuilder<S>& t) {
     const Index n = t.val(x).rows(), m = t.val(x).cols();
     broadcast<S>(t.val(log_std), n, m, [&](const auto& L) {
       auto g = t.adj(y).col(0).array().replicate(1, m);
@@ -39,24 +39,24 @@ Var<S> gaussian_log_prob(Var<S> x, Var<S> mean, Var<S> log_std) {
 
 template <class S>
 Var<S> gaussian_entropy(Var<S> log_std) {
-  Tape<S>& t = log_std.tape();
+  OpBuilder<S> t(log_std);
   Shape s = shape(t, log_std, "gaussian_entropy");
   Var<S> y = t.make("gaussian_entropy", s.rows, 1, {log_std});
   const S per_dim = S(0.5) * (S(1) + std::log(S(2) * std::numbers::pi_v<S>));
   t.out(y) = (t.val(log_std).rowwise().sum().array() + per_dim * static_cast<S>(s.cols)).matrix();
-  return t.rule(y, [log_std, y](Tape<S>& t) { t.adj(log_std).colwise() += t.adj(y).col(0); });
+  return t.rule(y, [log_std, y](OpBuilder<S>& t) { t.adj(log_std).colwise() += t.adj(y).col(0); });
 }
 
 template <class S>
 Var<S> mse(Var<S> a, Var<S> b) {
-  Tape<S>& t = detail::tape_of(a, b, "mse");
+  OpBuilder<S> t = detail::builder_of(a, b, "mse");
   Shape s = detail::broadcast_shape("mse", shape(t, a, "mse"), shape(t, b, "mse"));
   Var<S> y = t.make("mse", 1, 1, {a, b});
   const S inv = S(1) / static_cast<S>(s.rows * s.cols);
   broadcast<S>(t.val(a), s.rows, s.cols, [&](const auto& A) {
     broadcast<S>(t.val(b), s.rows, s.cols, [&](const auto& B) { t.out(y)(0, 0) = (A - B).square().sum() * inv; });
   });
-  return t.rule(y, [a, b, y, s, inv](Tape<S>& t) {
+  return t.rule(y, [a, b, y, s, inv](OpBuilder<S>& t) {
     const S g = S(2) * inv * t.adj(y)(0, 0);
     broadcast<S>(t.val(a), s.rows, s.cols, [&](const auto& A) {
       broadcast<S>(t.val(b), s.rows, s.cols, [&](const auto& B) {

@@ -9,63 +9,65 @@ using detail::shape;
 
 template <class S>
 Var<S> sum(Var<S> x) {
-  Tape<S>& t = x.tape();
+  OpBuilder<S> t(x);
   shape(t, x, "sum");
   Var<S> y = t.make("sum", 1, 1, {x});
   t.out(y)(0, 0) = t.val(x).sum();
-  return t.rule(y, [x, y](Tape<S>& t) { t.add_adj(x, Matrix<S>::Constant(t.val(x).rows(), t.val(x).cols(), t.adj(y)(0, 0))); });
+  return t.rule(y, [x, y](OpBuilder<S>& t) { t.add_adj(x, Matrix<S>::Constant(t.val(x).rows(), t.val(x).cols(), t.adj(y)(0, 0))); });
 }
 
 template <class S>
 Var<S> sum(Var<S> x, Dim d) {
-  Tape<S>& t = x.tape();
+  OpBuilder<S> t(x);
   Shape s = shape(t, x, "sum");
   if (d == Dim::Rows) {
     Var<S> y = t.make("sum_rows", 1, s.cols, {x});
     t.out(y) = t.val(x).colwise().sum();
-    return t.rule(y, [x, y](Tape<S>& t) { t.add_adj(x, t.adj(y).row(0).replicate(t.val(x).rows(), 1)); });
+    return t.rule(y, [x, y](OpBuilder<S>& t) { t.add_adj(x, t.adj(y).row(0).replicate(t.val(x).rows(), 1)); });
   }
   Var<S> y = t.make("sum_cols", s.rows, 1, {x});
   t.out(y) = t.val(x).rowwise().sum();
-  return t.rule(y, [x, y](Tape<S>& t) { t.add_adj(x, t.adj(y).col(0).replicate(1, t.val(x).cols())); });
+  return t.rule(y, [x, y](OpBuilder<S>& t) { t.add_adj(x, t.adj(y).col(0).replicate(1, t.val(x).cols())); });
 }
 
 template <class S>
 Var<S> mean(Var<S> x) {
-  Tape<S>& t = x.tape();
+  OpBuilder<S> t(x);
   Shape s = shape(t, x, "mean");
   Var<S> y = t.make("mean", 1, 1, {x});
   t.out(y)(0, 0) = t.val(x).mean();
   S inv = S(1) / static_cast<S>(s.rows * s.cols);
-  return t.rule(y, [x, y, inv](Tape<S>& t) {
+  return t.rule(y, [x, y, inv](OpBuilder<S>& t) {
     t.add_adj(x, Matrix<S>::Constant(t.val(x).rows(), t.val(x).cols(), inv * t.adj(y)(0, 0)));
   });
 }
 
 template <class S>
 Var<S> mean(Var<S> x, Dim d) {
-  Tape<S>& t = x.tape();
+  OpBuilder<S> t(x);
   Shape s = shape(t, x, "mean");
   if (d == Dim::Rows) {
     Var<S> y = t.make("mean_rows", 1, s.cols, {x});
     t.out(y) = t.val(x).colwise().mean();
     S inv = S(1) / static_cast<S>(s.rows);
-    return t.rule(y, [x, y, inv](Tape<S>& t) {
+    return t.rule(y, [x, y, inv](OpBuilder<S>& t) {
       t.add_adj(x, inv * t.adj(y).row(0).replicate(t.val(x).rows(), 1));
     });
   }
   Var<S> y = t.make("mean_cols", s.rows, 1, {x});
   t.out(y) = t.val(x).rowwise().mean();
   S inv = S(1) / static_cast<S>(s.cols);
-  return t.rule(y, [x, y, inv](Tape<S>& t) {
+  return t.rule(y, [x, y, inv](OpBuilder<S>& t) {
     t.add_adj(x, inv * t.adj(y).col(0).replicate(1, t.val(x).cols()));
   });
 }
 
+namespace {
+
 template <class S>
-Var<S> concat(const std::vector<Var<S>>& parts, Dim d) {
+Var<S> concat_parts(std::span<const Var<S>> parts, Dim d) {
   if (parts.empty()) throw Error("concat: no parts given");
-  Tape<S>& t = parts[0].tape();
+  OpBuilder<S> t(parts[0]);
   const bool rows = d == Dim::Rows;
   Shape first = shape(t, parts[0], "concat");
   Index total = 0;
@@ -76,8 +78,7 @@ Var<S> concat(const std::vector<Var<S>>& parts, Dim d) {
                               first.cols, rows ? "rows" : "cols"));
     total += rows ? s.rows : s.cols;
   }
-  Var<S> y = t.make("concat", rows ? total : first.rows, rows ? first.cols : total,
-                    std::span<const Var<S>>(parts.data(), parts.size()));
+  Var<S> y = t.make("concat", rows ? total : first.rows, rows ? first.cols : total, parts);
   MatMap<S> out = t.out(y);
   Index at = 0;
   for (const Var<S>& p : parts) {
@@ -87,7 +88,7 @@ Var<S> concat(const std::vector<Var<S>>& parts, Dim d) {
     at += rows ? v.rows() : v.cols();
   }
   auto n = static_cast<std::uint32_t>(parts.size());
-  return t.rule(y, [y, n, rows](Tape<S>& t) {
+  return t.rule(y, [y, n, rows](OpBuilder<S>& t) {
     Index at = 0;
     for (std::uint32_t i = 0; i < n; ++i) {
       Var<S> p = t.input(y, i);
@@ -101,16 +102,28 @@ Var<S> concat(const std::vector<Var<S>>& parts, Dim d) {
   });
 }
 
+}  // namespace
+
+template <class S>
+Var<S> concat(const std::vector<Var<S>>& parts, Dim d) {
+  return concat_parts<S>(std::span<const Var<S>>(parts.data(), parts.size()), d);
+}
+
+template <class S>
+Var<S> concat(std::initializer_list<Var<S>> parts, Dim d) {
+  return concat_parts<S>(std::span<const Var<S>>(parts.begin(), parts.size()), d);
+}
+
 template <class S>
 Var<S> slice(Var<S> x, Index row, Index col, Index rows, Index cols) {
-  Tape<S>& t = x.tape();
+  OpBuilder<S> t(x);
   Shape s = shape(t, x, "slice");
   if (row < 0 || col < 0 || rows < 0 || cols < 0 || row + rows > s.rows || col + cols > s.cols)
     throw Error(fmt::format("slice: block ({}, {}) of size {}x{} is outside the {}x{} input", row, col, rows, cols,
                             s.rows, s.cols));
   Var<S> y = t.make("slice", rows, cols, {x});
   t.out(y) = t.val(x).block(row, col, rows, cols);
-  return t.rule(y, [x, y, row, col](Tape<S>& t) {
+  return t.rule(y, [x, y, row, col](OpBuilder<S>& t) {
     t.adj(x).block(row, col, t.val(y).rows(), t.val(y).cols()) += t.adj(y);
   });
 }
@@ -121,6 +134,7 @@ Var<S> slice(Var<S> x, Index row, Index col, Index rows, Index cols) {
   template Var<S> mean(Var<S>);                                          \
   template Var<S> mean(Var<S>, Dim);                                     \
   template Var<S> concat(const std::vector<Var<S>>&, Dim);               \
+  template Var<S> concat(std::initializer_list<Var<S>>, Dim);            \
   template Var<S> slice(Var<S>, Index, Index, Index, Index);
 KOOP_REDUCE(float)
 KOOP_REDUCE(double)

@@ -1,5 +1,6 @@
 // Rule table: guarded solves and inverses. The m x m systems of the Riccati recursion are SPD in theory and
-// ill-conditioned in practice. Forward factorises, adding lambda*I when the factor fails or its condition
+// ill-conditioned in practice. Forward factorises (Cholesky for the _spd ops, partial-pivot LU otherwise) through
+// the one regularise-and-retry loop of tape/guarded.hpp, adding lambda*I when the factor fails or its condition
 // estimate exceeds guard().max_condition; lambda is a power of two, so it is constant near any point and the
 // backward rules below are the exact derivative of the function evaluated. Adjoints leaving a guarded node are
 // clipped to guard().clip_norm; non-finite ones are zeroed. Every event is counted in guard_stats().
@@ -10,6 +11,7 @@
 #include <cmath>
 #include <limits>
 
+#include "tape/guarded.hpp"
 #include "tape/ops_detail.hpp"
 
 namespace koop {
@@ -19,23 +21,13 @@ using detail::shape;
 
 namespace {
 
-/// Smallest power of two >= x (x > 0).
-double pow2_at_least(double x) { return std::ldexp(1.0, static_cast<int>(std::ceil(std::log2(x)))); }
-
 template <class M>
 double norm1(const M& m) {
   return static_cast<double>(m.cwiseAbs().colwise().sum().maxCoeff());
 }
 
-/// The next lambda to try after `attempt` failures; the last one makes any symmetric matrix definite.
-double next_lambda(double lambda, int attempt, double scale, const GuardConfig& g) {
-  if (attempt == 0) return pow2_at_least(10.0 * scale / g.max_condition);
-  if (attempt < g.max_tries) return lambda * 16.0;
-  return pow2_at_least(2.0 * scale + lambda);
-}
-
 template <class S>
-Shape square_shape(Tape<S>& t, Var<S> m, const char* op) {
+Shape square_shape(const OpBuilder<S>& t, Var<S> m, const char* op) {
   Shape s = shape(t, m, op);
   if (s.rows != s.cols) throw Error(fmt::format("{}: matrix is {}x{}, not square", op, s.rows, s.cols));
   return s;
@@ -70,7 +62,7 @@ void chol_solve(const Eigen::Ref<const Matrix<S>>& l, X&& x) {
 
 /// Condition estimate of L L^T whose 1-norm is `norm`: exact 1-norm condition for small sizes, else from diag(L).
 template <class S>
-double condition(Tape<S>& t, const Eigen::Ref<const Matrix<S>>& l, double norm) {
+double condition(const OpBuilder<S>& t, const Eigen::Ref<const Matrix<S>>& l, double norm) {
   const Index n = l.rows();
   if (n <= 32) {
     MatMap<S> inv(t.scratch(n * n), n, n);
@@ -87,13 +79,8 @@ double condition(Tape<S>& t, const Eigen::Ref<const Matrix<S>>& l, double norm) 
 }  // namespace
 
 template <class S>
-double guarded_cholesky(Tape<S>& t, ConstMatMap<S> m, MatMap<S> l) {
-  const GuardConfig& g = t.guard();
-  GuardStats& st = t.guard_stats_mut();
-  ++st.solves;
-  st.last_lambda = 0;
-  if (!m.allFinite()) {
-    ++st.non_finite;
+double guarded_cholesky(const OpBuilder<S>& t, ConstMatMap<S> m, MatMap<S> l) {
+  if (!begin_guarded_factorisation(t, m)) {
     l.setConstant(std::numeric_limits<S>::quiet_NaN());
     return 0;
   }
@@ -101,26 +88,17 @@ double guarded_cholesky(Tape<S>& t, ConstMatMap<S> m, MatMap<S> l) {
   MatMap<S> f(t.scratch(n * n), n, n);
   f = S(0.5) * (m + m.transpose());
   const double f_norm = norm1(f);
-  const double scale = f_norm > 0 ? f_norm : 1.0;
-  double lambda = 0;
-  for (int attempt = 0; attempt <= g.max_tries + 1; ++attempt) {
+  return regularise_until_accepted(t, f_norm, [&](double lambda) {
     l = f;
     l.diagonal().array() += static_cast<S>(lambda);
     Eigen::LLT<Eigen::Ref<Matrix<S>>> llt(l);
-    if (llt.info() == Eigen::Success && condition<S>(t, l, f_norm + lambda) <= g.max_condition) break;
-    lambda = next_lambda(lambda, attempt, scale, g);
-  }
-  if (lambda > 0) {
-    ++st.regularized;
-    st.last_lambda = lambda;
-    st.max_lambda = std::max(st.max_lambda, lambda);
-  }
-  return lambda;
+    return llt.info() == Eigen::Success && condition<S>(t, l, f_norm + lambda) <= t.guard().max_condition;
+  });
 }
 
 template <class S>
-void guard_adjoint(Tape<S>& t, MatMap<S> g) {
-  GuardStats& st = t.guard_stats_mut();
+void guard_adjoint(const OpBuilder<S>& t, MatMap<S> g) {
+  GuardStats& st = t.guard_stats();
   if (!g.allFinite()) {
     g.setZero();
     ++st.non_finite;
@@ -142,7 +120,7 @@ namespace {
 
 /// d := -sym(a b^T), the adjoint of M for an output built from sym(M).
 template <class S>
-MatMap<S> minus_sym_outer(Tape<S>& t, const Eigen::Ref<const Matrix<S>>& a, const Eigen::Ref<const Matrix<S>>& b) {
+MatMap<S> minus_sym_outer(const OpBuilder<S>& t, const Eigen::Ref<const Matrix<S>>& a, const Eigen::Ref<const Matrix<S>>& b) {
   const Index n = a.rows();
   MatMap<S> ab(t.scratch(n * n), n, n), d(t.scratch(n * n), n, n);
   ab.noalias() = a * b.transpose();
@@ -152,15 +130,15 @@ MatMap<S> minus_sym_outer(Tape<S>& t, const Eigen::Ref<const Matrix<S>>& a, cons
 
 /// Counts a non-finite result produced from finite inputs (a finite M with non-finite Y, or an overflow).
 template <class S>
-void count_non_finite(Tape<S>& t, ConstMatMap<S> m, ConstMatMap<S> out) {
-  if (m.allFinite() && !out.allFinite()) ++t.guard_stats_mut().non_finite;
+void count_non_finite(const OpBuilder<S>& t, ConstMatMap<S> m, ConstMatMap<S> out) {
+  if (m.allFinite() && !out.allFinite()) ++t.guard_stats().non_finite;
 }
 
 }  // namespace
 
 template <class S>
 Var<S> solve_spd(Var<S> m, Var<S> y) {
-  Tape<S>& t = detail::tape_of(m, y, "solve_spd");
+  OpBuilder<S> t = detail::builder_of(m, y, "solve_spd");
   Shape sm = square_shape(t, m, "solve_spd"), sy = shape(t, y, "solve_spd");
   if (sy.rows != sm.rows)
     throw Error(fmt::format("solve_spd: M is {}x{} but Y is {}x{}", sm.rows, sm.cols, sy.rows, sy.cols));
@@ -172,7 +150,7 @@ Var<S> solve_spd(Var<S> m, Var<S> y) {
   chol_solve<S>(l, t.out(x));
   count_non_finite(t, t.val(m), t.val(x));
   S* lp = l.data();
-  return t.rule(x, [m, y, x, lp](Tape<S>& t) {
+  return t.rule(x, [m, y, x, lp](OpBuilder<S>& t) {
     const Index n = t.val(m).rows(), p = t.val(x).cols();
     MatMap<S> g(t.scratch(n * p), n, p);  // G = F^-1 Xbar
     g = t.adj(x);
@@ -191,7 +169,7 @@ Var<S> solve_spd(Var<S> m, Var<S> y) {
 
 template <class S>
 Var<S> inverse_spd(Var<S> m) {
-  Tape<S>& t = m.tape();
+  OpBuilder<S> t(m);
   const Index n = square_shape(t, m, "inverse_spd").rows;
   Var<S> x = t.make("inverse_spd", n, n, {m});
   MatMap<S> l(t.scratch(n * n), n, n);
@@ -199,7 +177,7 @@ Var<S> inverse_spd(Var<S> m) {
   t.out(x).setIdentity();
   chol_solve<S>(l, t.out(x));
   count_non_finite(t, t.val(m), t.val(x));
-  return t.rule(x, [m, x](Tape<S>& t) {
+  return t.rule(x, [m, x](OpBuilder<S>& t) {
     const Index n = t.val(m).rows();
     MatMap<S> xbar_x(t.scratch(n * n), n, n);
     xbar_x.noalias() = t.adj(x) * t.val(x);
@@ -211,7 +189,7 @@ Var<S> inverse_spd(Var<S> m) {
 
 template <class S>
 Var<S> logdet_spd(Var<S> m) {
-  Tape<S>& t = m.tape();
+  OpBuilder<S> t(m);
   const Index n = square_shape(t, m, "logdet_spd").rows;
   Var<S> y = t.make("logdet_spd", 1, 1, {m});
   MatMap<S> l(t.scratch(n * n), n, n);
@@ -219,7 +197,7 @@ Var<S> logdet_spd(Var<S> m) {
   t.out(y)(0, 0) = S(2) * l.diagonal().array().log().sum();
   count_non_finite(t, t.val(m), t.val(y));
   S* lp = l.data();
-  return t.rule(y, [m, y, lp](Tape<S>& t) {
+  return t.rule(y, [m, y, lp](OpBuilder<S>& t) {
     const Index n = t.val(m).rows();
     MatMap<S> dm(t.scratch(n * n), n, n);  // ybar F^-1
     dm.setIdentity();
@@ -232,40 +210,25 @@ Var<S> logdet_spd(Var<S> m) {
 
 namespace {
 
-/// LU-factorises M + lambda I, choosing lambda from the reciprocal condition estimate; returns lambda.
+/// LU-factorises M + lambda I, accepting when the reciprocal condition estimate is within the guard; returns lambda.
 template <class S>
-double guarded_lu(Tape<S>& t, ConstMatMap<S> m, Eigen::PartialPivLU<Matrix<S>>& lu) {
-  const GuardConfig& g = t.guard();
-  GuardStats& st = t.guard_stats_mut();
-  ++st.solves;
-  st.last_lambda = 0;
-  if (!m.allFinite()) {
-    ++st.non_finite;
+double guarded_lu(const OpBuilder<S>& t, ConstMatMap<S> m, Eigen::PartialPivLU<Matrix<S>>& lu) {
+  if (!begin_guarded_factorisation(t, m)) {
     lu.compute(Matrix<S>::Identity(m.rows(), m.cols()) * std::numeric_limits<S>::quiet_NaN());
     return 0;
   }
-  const double m_norm = norm1(m);
-  const double scale = m_norm > 0 ? m_norm : 1.0;
-  double lambda = 0;
-  for (int attempt = 0; attempt <= g.max_tries + 1; ++attempt) {
+  return regularise_until_accepted(t, norm1(m), [&](double lambda) {
     lu.compute(m + static_cast<S>(lambda) * Matrix<S>::Identity(m.rows(), m.cols()));
     const double rc = static_cast<double>(lu.rcond());
-    if (std::isfinite(rc) && rc * g.max_condition >= 1.0) break;
-    lambda = next_lambda(lambda, attempt, scale, g);
-  }
-  if (lambda > 0) {
-    ++st.regularized;
-    st.last_lambda = lambda;
-    st.max_lambda = std::max(st.max_lambda, lambda);
-  }
-  return lambda;
+    return std::isfinite(rc) && rc * t.guard().max_condition >= 1.0;
+  });
 }
 
 }  // namespace
 
 template <class S>
 Var<S> solve(Var<S> m, Var<S> y) {
-  Tape<S>& t = detail::tape_of(m, y, "solve");
+  OpBuilder<S> t = detail::builder_of(m, y, "solve");
   Shape sm = square_shape(t, m, "solve"), sy = shape(t, y, "solve");
   if (sy.rows != sm.rows)
     throw Error(fmt::format("solve: M is {}x{} but Y is {}x{}", sm.rows, sm.cols, sy.rows, sy.cols));
@@ -274,7 +237,7 @@ Var<S> solve(Var<S> m, Var<S> y) {
   t.set_lambda(x, guarded_lu(t, t.val(m), lu));
   t.out(x) = lu.solve(t.val(y));
   count_non_finite(t, t.val(m), t.val(x));
-  return t.rule(x, [m, y, x, lu = std::move(lu)](Tape<S>& t) {
+  return t.rule(x, [m, y, x, lu = std::move(lu)](OpBuilder<S>& t) {
     const Index n = t.val(m).rows(), p = t.val(x).cols();
     MatMap<S> g(t.scratch(n * p), n, p);  // G = F^-T Xbar
     g = lu.transpose().solve(t.adj(x));
@@ -293,14 +256,14 @@ Var<S> solve(Var<S> m, Var<S> y) {
 
 template <class S>
 Var<S> inverse(Var<S> m) {
-  Tape<S>& t = m.tape();
+  OpBuilder<S> t(m);
   const Index n = square_shape(t, m, "inverse").rows;
   Var<S> x = t.make("inverse", n, n, {m});
   Eigen::PartialPivLU<Matrix<S>> lu(n);
   t.set_lambda(x, guarded_lu(t, t.val(m), lu));
   t.out(x) = lu.inverse();
   count_non_finite(t, t.val(m), t.val(x));
-  return t.rule(x, [m, x](Tape<S>& t) {
+  return t.rule(x, [m, x](OpBuilder<S>& t) {
     const Index n = t.val(m).rows();
     MatMap<S> xbar_xt(t.scratch(n * n), n, n), dm(t.scratch(n * n), n, n);
     xbar_xt.noalias() = t.adj(x) * t.val(x).transpose();
@@ -316,9 +279,9 @@ Var<S> inverse(Var<S> m) {
   template Var<S> logdet_spd(Var<S>);                                    \
   template Var<S> solve(Var<S>, Var<S>);                                 \
   template Var<S> inverse(Var<S>);                                       \
-  template double guarded_cholesky(Tape<S>&, ConstMatMap<S>, MatMap<S>); \
-  template void cholesky_solve(ConstMatMap<S>, MatMap<S>);               \
-  template void guard_adjoint(Tape<S>&, MatMap<S>);
+  template double guarded_cholesky(const OpBuilder<S>&, ConstMatMap<S>, MatMap<S>); \
+  template void cholesky_solve(ConstMatMap<S>, MatMap<S>);                         \
+  template void guard_adjoint(const OpBuilder<S>&, MatMap<S>);
 KOOP_SOLVE(float)
 KOOP_SOLVE(double)
 

@@ -1,5 +1,7 @@
 #include "tape/tape.hpp"
 
+#include "tape/op_builder.hpp"
+
 #include <atomic>
 #include <cstring>
 #include <ostream>
@@ -21,25 +23,33 @@ Index Var<S>::cols() const {
 }
 template <class S>
 ConstMatMap<S> Var<S>::value() const {
-  tape().check(*this, "Var::value");
-  return tape_->val(*this);
+  const detail::Node<S>& n = tape().node(*this);
+  return ConstMatMap<S>(n.value, n.rows, n.cols);
 }
 template <class S>
 ConstMatMap<S> Var<S>::grad() const {
-  const Node<S>& n = tape().node(*this);
+  const detail::Node<S>& n = tape().node(*this);
   if (!n.needs_grad) throw Error(fmt::format("Var::grad: node #{} ({}) does not require a gradient", id_, n.op));
-  MatMap<S> g = tape_->adj(*this);
+  MatMap<S> g = OpBuilder<S>(*tape_).adj(*this);
   return ConstMatMap<S>(g.data(), g.rows(), g.cols());
 }
 template <class S>
 S Var<S>::item() const {
-  const Node<S>& n = tape().node(*this);
+  const detail::Node<S>& n = tape().node(*this);
   if (n.rows != 1 || n.cols != 1) throw Error(fmt::format("Var::item: node #{} ({}) is {}x{}, not 1x1", id_, n.op, n.rows, n.cols));
   return n.value[0];
 }
 template <class S>
 bool Var<S>::requires_grad() const {
   return tape().node(*this).needs_grad;
+}
+template <class S>
+const char* Var<S>::op() const {
+  return tape().node(*this).op;
+}
+template <class S>
+double Var<S>::guard_lambda() const {
+  return tape().node(*this).lambda;
 }
 template <class S>
 Tape<S>& Var<S>::tape() const {
@@ -80,61 +90,24 @@ void Tape<S>::check(Var<S> x, const char* what) const {
 }
 
 template <class S>
-const Node<S>& Tape<S>::node(Var<S> x) const {
+const detail::Node<S>& Tape<S>::node(Var<S> x) const {
   check(x, "Var");
   return nodes_[x.id_];
 }
 
 template <class S>
-Var<S> Tape<S>::input(Var<S> y, std::uint32_t i) const {
-  const Node<S>& n = nodes_[y.id_];
-  return Var<S>(const_cast<Tape*>(this), inputs_[n.first_input + i], generation_);
-}
-
-template <class S>
-Var<S> Tape<S>::push(Node<S> n) {
+Var<S> Tape<S>::push(detail::Node<S> n) {
   auto id = static_cast<std::uint32_t>(nodes_.size());
   nodes_.push_back(n);
   return Var<S>(this, id, generation_);
 }
 
 template <class S>
-Var<S> Tape<S>::make(const char* op, Index rows, Index cols, std::span<const Var<S>> inputs) {
-  Node<S> n;
-  n.op = op;
-  n.rows = rows;
-  n.cols = cols;
-  n.first_input = static_cast<std::uint32_t>(inputs_.size());
-  n.num_inputs = static_cast<std::uint32_t>(inputs.size());
-  bool any = false;
-  for (const Var<S>& x : inputs) {
-    check(x, op);
-    inputs_.push_back(x.id_);
-    any = any || nodes_[x.id_].needs_grad;
-  }
-  n.needs_grad = any && grad_enabled_;
-  n.value = scratch(rows * cols);
-  return push(n);
-}
-
-template <class S>
 Var<S> Tape<S>::leaf(const Eigen::Ref<const Matrix<S>>& m, bool requires_grad) {
-  Var<S> y = leaf(m.rows(), m.cols(), requires_grad);
-  out(y) = m;
-  return done(y);
-}
-
-template <class S>
-Var<S> Tape<S>::leaf(Index rows, Index cols, bool requires_grad) {
-  if (rows < 0 || cols < 0) throw Error(fmt::format("leaf: negative shape {}x{}", rows, cols));
-  Node<S> n;
-  n.op = requires_grad ? "leaf" : "const";
-  n.rows = rows;
-  n.cols = cols;
-  n.first_input = static_cast<std::uint32_t>(inputs_.size());
-  n.needs_grad = requires_grad && grad_enabled_;
-  n.value = scratch(rows * cols);
-  return push(n);
+  OpBuilder<S> b(*this);
+  Var<S> y = b.leaf(m.rows(), m.cols(), requires_grad);
+  b.out(y) = m;
+  return b.done(y);
 }
 
 template <class S>
@@ -144,16 +117,17 @@ Var<S> Tape<S>::constant(const Eigen::Ref<const Matrix<S>>& m) {
 
 template <class S>
 Var<S> Tape<S>::filled(Index rows, Index cols, S v) {
-  Var<S> y = make("const", rows, cols, {});
-  out(y).setConstant(v);
-  return done(y);
+  OpBuilder<S> b(*this);
+  Var<S> y = b.make("const", rows, cols, {});
+  b.out(y).setConstant(v);
+  return b.done(y);
 }
 
 template <class S>
 Var<S> Tape<S>::param(Param<S>& p) {
   if (p.grad.rows() != p.value.rows() || p.grad.cols() != p.value.cols())
     p.grad = Matrix<S>::Zero(p.value.rows(), p.value.cols());
-  Node<S> n;
+  detail::Node<S> n;
   n.op = "param";
   n.rows = p.value.rows();
   n.cols = p.value.cols();
@@ -163,29 +137,18 @@ Var<S> Tape<S>::param(Param<S>& p) {
   n.needs_grad = p.requires_grad && grad_enabled_;
   n.grad = n.needs_grad ? p.grad.data() : nullptr;
   n.grad_live = n.needs_grad;
-  return done(push(n));
-}
-
-template <class S>
-MatMap<S> Tape<S>::adj(Var<S> x) {
-  Node<S>& n = nodes_[x.id_];
-  if (!n.grad) n.grad = scratch(n.rows * n.cols);
-  if (!n.grad_live) {
-    std::memset(static_cast<void*>(n.grad), 0, sizeof(S) * static_cast<std::size_t>(n.rows * n.cols));
-    n.grad_live = true;
-  }
-  return map(n.grad, x.id_);
+  return OpBuilder<S>(*this).done(push(n));
 }
 
 template <class S>
 void Tape<S>::backward(Var<S> y) {
   check(y, "backward");
-  const Node<S>& n = nodes_[y.id_];
+  const detail::Node<S>& n = nodes_[y.id_];
   if (n.rows != 1 || n.cols != 1)
     throw Error(fmt::format("backward: output #{} ({}) is {}x{}; pass a seed of that shape or reduce it to 1x1", y.id_,
                             n.op, n.rows, n.cols));
   if (!begin_backward(y)) return;
-  adj(y)(0, 0) += S(1);
+  OpBuilder<S>(*this).adj(y)(0, 0) += S(1);
   walk_back(y);
 }
 
@@ -196,7 +159,7 @@ void Tape<S>::backward(Var<S> y, const Eigen::Ref<const Matrix<S>>& seed) {
     throw Error(fmt::format("backward: seed is {}x{} but output #{} ({}) is {}x{}", seed.rows(), seed.cols(), y.id_,
                             nodes_[y.id_].op, nodes_[y.id_].rows, nodes_[y.id_].cols));
   if (!begin_backward(y)) return;
-  adj(y) += seed;
+  OpBuilder<S>(*this).adj(y) += seed;
   walk_back(y);
 }
 
@@ -210,11 +173,12 @@ bool Tape<S>::begin_backward(Var<S> y) {
 
 template <class S>
 void Tape<S>::walk_back(Var<S> y) {
+  OpBuilder<S> builder(*this);
   for (std::int64_t i = y.id_; i >= 0; --i) {
-    const Node<S>& n = nodes_[static_cast<std::size_t>(i)];
+    const detail::Node<S>& n = nodes_[static_cast<std::size_t>(i)];
     if (n.rule == ~0u || !n.grad_live) continue;
     const Rule& r = rules_[n.rule];
-    r.invoke(r.self, *this);
+    r.invoke(r.self, builder);
     if (anomaly_) anomaly_backward(static_cast<std::uint32_t>(i));
   }
 }
@@ -237,19 +201,11 @@ void Tape<S>::reset() {
 }
 
 template <class S>
-const char* Tape<S>::intern(const char* text) {
-  std::size_t len = std::strlen(text);
-  char* copy = static_cast<char*>(closures_.allocate(len + 1, 1));
-  std::memcpy(copy, text, len + 1);
-  return copy;
-}
-
-template <class S>
 void Tape<S>::anomaly_forward(std::uint32_t id) const {
-  const Node<S>& n = nodes_[id];
+  const detail::Node<S>& n = nodes_[id];
   std::string ins;
   for (std::uint32_t k = 0; k < n.num_inputs; ++k) {
-    const Node<S>& in = nodes_[inputs_[n.first_input + k]];
+    const detail::Node<S>& in = nodes_[inputs_[n.first_input + k]];
     ins += fmt::format("{}#{} {} {}x{}", k ? ", " : "", inputs_[n.first_input + k], in.op, in.rows, in.cols);
   }
   throw AnomalyError(fmt::format("anomaly: op '{}' (node #{}, {}x{}) produced NaN/Inf in its value; inputs: [{}]", n.op,
@@ -258,9 +214,9 @@ void Tape<S>::anomaly_forward(std::uint32_t id) const {
 
 template <class S>
 void Tape<S>::anomaly_backward(std::uint32_t id) const {
-  const Node<S>& n = nodes_[id];
+  const detail::Node<S>& n = nodes_[id];
   for (std::uint32_t k = 0; k < n.num_inputs; ++k) {
-    const Node<S>& in = nodes_[inputs_[n.first_input + k]];
+    const detail::Node<S>& in = nodes_[inputs_[n.first_input + k]];
     if (!in.grad_live || !in.grad) continue;
     if (!ConstMatMap<S>(in.grad, in.rows, in.cols).allFinite())
       throw AnomalyError(fmt::format(
@@ -274,7 +230,7 @@ void Tape<S>::print(std::ostream& os) const {
   os << fmt::format("tape<{}>: {} nodes, generation {}, {} KiB held\n", std::is_same_v<S, float> ? "float" : "double",
                     nodes_.size(), generation_, reserved_bytes() / 1024);
   for (std::size_t i = 0; i < nodes_.size(); ++i) {
-    const Node<S>& n = nodes_[i];
+    const detail::Node<S>& n = nodes_[i];
     std::string line = fmt::format("  #{:<4} {:<14} {:>11}", i, n.op, fmt::format("{}x{}", n.rows, n.cols));
     if (n.num_inputs) {
       line += " <-";
@@ -294,6 +250,63 @@ std::string Tape<S>::to_string() const {
   return os.str();
 }
 
+// ----- OpBuilder -----
+
+template <class S>
+Var<S> OpBuilder<S>::make(const char* op, Index rows, Index cols, std::span<const Var<S>> inputs) {
+  Tape<S>& t = *t_;
+  detail::Node<S> n;
+  n.op = op;
+  n.rows = rows;
+  n.cols = cols;
+  n.first_input = static_cast<std::uint32_t>(t.inputs_.size());
+  n.num_inputs = static_cast<std::uint32_t>(inputs.size());
+  bool any = false;
+  for (const Var<S>& x : inputs) {
+    t.check(x, op);
+    t.inputs_.push_back(x.id_);
+    any = any || t.nodes_[x.id_].needs_grad;
+  }
+  n.needs_grad = any && t.grad_enabled_;
+  n.value = scratch(rows * cols);
+  return t.push(n);
+}
+
+template <class S>
+Var<S> OpBuilder<S>::leaf(Index rows, Index cols, bool requires_grad) {
+  if (rows < 0 || cols < 0) throw Error(fmt::format("leaf: negative shape {}x{}", rows, cols));
+  Tape<S>& t = *t_;
+  detail::Node<S> n;
+  n.op = requires_grad ? "leaf" : "const";
+  n.rows = rows;
+  n.cols = cols;
+  n.first_input = static_cast<std::uint32_t>(t.inputs_.size());
+  n.needs_grad = requires_grad && t.grad_enabled_;
+  n.value = scratch(rows * cols);
+  return t.push(n);
+}
+
+template <class S>
+MatMap<S> OpBuilder<S>::adj(Var<S> x) const {
+  detail::Node<S>& n = node(x);
+  if (!n.grad) n.grad = scratch(n.rows * n.cols);
+  if (!n.grad_live) {
+    std::memset(static_cast<void*>(n.grad), 0, sizeof(S) * static_cast<std::size_t>(n.rows * n.cols));
+    n.grad_live = true;
+  }
+  return MatMap<S>(n.grad, n.rows, n.cols);
+}
+
+template <class S>
+const char* OpBuilder<S>::intern(const char* text) const {
+  std::size_t len = std::strlen(text);
+  char* copy = static_cast<char*>(t_->closures_.allocate(len + 1, 1));
+  std::memcpy(copy, text, len + 1);
+  return copy;
+}
+
+template class OpBuilder<float>;
+template class OpBuilder<double>;
 template class Tape<float>;
 template class Tape<double>;
 template class Var<float>;

@@ -1,16 +1,13 @@
 #pragma once
-// The reverse-mode tape: one node per matrix, nodes recorded in creation order (a topological order), storage
-// from an arena that reset() rewinds. See DESIGN.md section 3 and tape/README.md.
+// The reverse-mode tape as a training program sees it: one node per matrix, nodes recorded in creation order (a
+// topological order), storage from an arena that reset() rewinds. Ops are in tape/ops.hpp; the op author's side
+// of the tape is OpBuilder in tape/op_builder.hpp. See DESIGN.md section 3 and tape/README.md.
 
 #include <Eigen/Core>
 
 #include <cstdint>
-#include <initializer_list>
 #include <iosfwd>
-#include <new>
-#include <span>
 #include <string>
-#include <type_traits>
 #include <utility>
 #include <vector>
 
@@ -29,16 +26,21 @@ using ConstMatMap = Eigen::Map<const Matrix<S>, Eigen::AlignedMax>;
 
 template <class S>
 class Tape;
+template <class S>
+class OpBuilder;
 
 /// A trainable matrix living outside any tape. Using it on a tape makes a leaf whose adjoint is added into
-/// `grad`; gradients accumulate over backward passes until zero_grad(), as in PyTorch.
+/// `grad`; gradients accumulate over backward passes until zero_grad(), as in PyTorch. `value` may be written
+/// directly: caches built from parameters (KoopmanLqr's gains) compare the values they were built from, so no
+/// call is needed after a write.
 template <class S>
 struct Param {
   std::string name;
   Matrix<S> value;
   Matrix<S> grad;
   bool requires_grad = true;
-  /// Bumped by anything that changes `value` (optimisers, loaders), so caches built from it can tell they are stale.
+  /// A counter that optimisers, loaders and setters bump when they change `value`; informational (e.g. for a
+  /// caller that wants to know whether a step happened), nothing in the library relies on it for correctness.
   std::uint64_t version = 0;
 
   Param() = default;
@@ -48,9 +50,11 @@ struct Param {
 
   /// Sets the accumulated gradient to zero.
   void zero_grad() { grad.setZero(); }
-  /// Records that `value` changed.
+  /// Bumps `version`.
   void touch() { ++version; }
+  /// Number of rows of the value.
   Index rows() const { return value.rows(); }
+  /// Number of columns of the value.
   Index cols() const { return value.cols(); }
 };
 
@@ -72,6 +76,10 @@ class Var {
   S item() const;
   /// Whether gradients flow through this node.
   bool requires_grad() const;
+  /// Name of the op that made the node ("param", "matmul", a custom op's name, ...).
+  const char* op() const;
+  /// The lambda a guarded op (solve_spd, inverse, ...) added to its matrix to make it solvable; 0 if none.
+  double guard_lambda() const;
   /// The tape this node lives on.
   Tape<S>& tape() const;
   /// Position of the node on its tape.
@@ -83,6 +91,7 @@ class Var {
 
  private:
   friend class Tape<S>;
+  friend class OpBuilder<S>;
   Var(Tape<S>* t, std::uint32_t id, std::uint32_t gen) : tape_(t), id_(id), gen_(gen) {}
   Tape<S>* tape_ = nullptr;
   std::uint32_t id_ = 0;
@@ -112,7 +121,14 @@ struct GuardStats {
   std::uint64_t events() const { return regularized + clipped + non_finite; }
 };
 
-/// What a node stores; op authors reach it through Tape's accessors.
+/// Thrown by anomaly mode when an op produces a NaN or Inf.
+class AnomalyError : public Error {
+ public:
+  using Error::Error;
+};
+
+namespace detail {
+/// What a node stores; op authors reach it only through OpBuilder.
 template <class S>
 struct Node {
   S* value = nullptr;
@@ -128,14 +144,10 @@ struct Node {
   bool grad_live = false;  // adjoint written during the current backward pass
   double lambda = 0;       // regulariser added by a guarded op
 };
+}  // namespace detail
 
-/// Thrown by anomaly mode when an op produces a NaN or Inf.
-class AnomalyError : public Error {
- public:
-  using Error::Error;
-};
-
-/// A linear tape of matrix nodes for reverse-mode differentiation.
+/// A linear tape of matrix nodes for reverse-mode differentiation: what a training program records on. Ops
+/// (tape/ops.hpp) add nodes; writing a new op goes through OpBuilder (tape/op_builder.hpp) or custom_op.
 template <class S>
 class Tape {
  public:
@@ -151,8 +163,6 @@ class Tape {
   Var<S> constant(const Eigen::Ref<const Matrix<S>>& m);
   /// A leaf holding a copy of `m`; if requires_grad, its adjoint is readable through Var::grad().
   Var<S> leaf(const Eigen::Ref<const Matrix<S>>& m, bool requires_grad);
-  /// A rows x cols leaf whose value the caller writes through out(); for ops that copy values in without a temporary.
-  Var<S> leaf(Index rows, Index cols, bool requires_grad);
   /// A rows x cols constant filled with `v`.
   Var<S> filled(Index rows, Index cols, S v);
   /// A 1x1 constant.
@@ -168,13 +178,7 @@ class Tape {
   /// Forgets every node and rewinds the arena; handles made before become stale.
   void reset();
 
-  // ----- state -----
-  /// Number of nodes recorded since the last reset.
-  std::size_t size() const { return nodes_.size(); }
-  /// Incremented by every reset().
-  std::uint32_t generation() const { return generation_; }
-  /// A number no other tape of this process has.
-  std::uint64_t uid() const { return uid_; }
+  // ----- modes -----
   /// False inside a NoGrad scope.
   bool grad_enabled() const { return grad_enabled_; }
   /// Enables or disables gradient recording (prefer the NoGrad guard).
@@ -183,12 +187,22 @@ class Tape {
   void set_anomaly(bool on) { anomaly_ = on; }
   /// Whether anomaly mode is on.
   bool anomaly() const { return anomaly_; }
+
+  // ----- guarded solves -----
   /// Guard settings, read by guarded ops when they run.
   GuardConfig& guard() { return guard_; }
   /// Guard event counters.
   const GuardStats& guard_stats() const { return stats_; }
   /// Sets the guard counters to zero.
   void reset_guard_stats() { stats_ = GuardStats{}; }
+
+  // ----- state and printing -----
+  /// Number of nodes recorded since the last reset.
+  std::size_t size() const { return nodes_.size(); }
+  /// Incremented by every reset().
+  std::uint32_t generation() const { return generation_; }
+  /// A number no other tape of this process has.
+  std::uint64_t uid() const { return uid_; }
   /// Bytes the arenas hold from the heap.
   std::size_t reserved_bytes() const { return values_.reserved_bytes() + closures_.reserved_bytes(); }
   /// Writes one line per node: id, op, shape, inputs, parameter name, guard lambda.
@@ -196,63 +210,24 @@ class Tape {
   /// The printout as a string.
   std::string to_string() const;
 
-  // ----- for op authors: the rule table and custom ops are written with these -----
-  /// Records a node of the given shape whose value the caller fills through out(); checks every input.
-  Var<S> make(const char* op, Index rows, Index cols, std::span<const Var<S>> inputs);
-  /// make() with the inputs listed inline.
-  Var<S> make(const char* op, Index rows, Index cols, std::initializer_list<Var<S>> inputs) {
-    return make(op, rows, cols, std::span<const Var<S>>(inputs.begin(), inputs.size()));
-  }
-  /// Writable value of a node being computed.
-  MatMap<S> out(Var<S> y) { return map(nodes_[y.id_].value, y.id_); }
-  /// Value of a node.
-  ConstMatMap<S> val(Var<S> x) const {
-    const Node<S>& n = nodes_[x.id_];
-    return ConstMatMap<S>(n.value, n.rows, n.cols);
-  }
-  /// Adjoint of a node, zeroed on first use in a backward pass.
-  MatMap<S> adj(Var<S> x);
-  /// Adds the matrix expression e to x's adjoint; the first contribution of a backward pass is assigned instead, which
-  /// spares the zeroing pass adj() makes (most adjoints have one contribution).
-  template <class E>
-  void add_adj(Var<S> x, const Eigen::MatrixBase<E>& e);
-  /// Whether an adjoint must be computed for x.
-  bool needs(Var<S> x) const { return nodes_[x.id_].needs_grad; }
-  /// Registers the backward rule of y (only if y needs a gradient) and finishes it; returns y.
-  template <class F>
-  Var<S> rule(Var<S> y, F&& backward);
-  /// Finishes a node that has no backward rule; returns y.
-  Var<S> done(Var<S> y);
-  /// Arena storage for n scalars, valid until reset() (e.g. a factorisation kept for backward).
-  S* scratch(Index n) { return static_cast<S*>(values_.allocate(sizeof(S) * static_cast<std::size_t>(n))); }
-  /// Copies `text` into the arena; the result lives until reset().
-  const char* intern(const char* text);
-  /// The node behind a handle, after checking the handle belongs to this tape's current generation.
-  const Node<S>& node(Var<S> x) const;
-  /// The i-th input of node y.
-  Var<S> input(Var<S> y, std::uint32_t i) const;
-  /// Records the regulariser a guarded op added to y.
-  void set_lambda(Var<S> y, double lambda) { nodes_[y.id_].lambda = lambda; }
-  /// Guard counters, for guarded ops to update.
-  GuardStats& guard_stats_mut() { return stats_; }
-  /// Throws koop::Error if x is empty, from another tape or stale; `what` names the caller.
-  void check(Var<S> x, const char* what) const;
-
  private:
+  friend class OpBuilder<S>;
+  friend class Var<S>;
   struct Rule {
-    void (*invoke)(void* self, Tape& t);
+    void (*invoke)(void* self, OpBuilder<S>& t);
     void (*destroy)(void* self);
     void* self;
   };
-  MatMap<S> map(S* p, std::uint32_t id) { return MatMap<S>(p, nodes_[id].rows, nodes_[id].cols); }
-  Var<S> push(Node<S> n);
+  void check(Var<S> x, const char* what) const;
+  const detail::Node<S>& node(Var<S> x) const;
+  Var<S> push(detail::Node<S> n);
   bool begin_backward(Var<S> y);
   void walk_back(Var<S> y);
   void destroy_rules();
   [[noreturn]] void anomaly_forward(std::uint32_t id) const;
   void anomaly_backward(std::uint32_t id) const;
 
-  std::vector<Node<S>> nodes_;
+  std::vector<detail::Node<S>> nodes_;
   std::vector<std::uint32_t> inputs_;
   std::vector<Rule> rules_;
   Arena values_;
@@ -269,6 +244,7 @@ class Tape {
 template <class S>
 class NoGrad {
  public:
+  /// Turns recording off on `t` until the guard goes out of scope.
   explicit NoGrad(Tape<S>& t) : tape_(t), previous_(t.grad_enabled()) { t.set_grad_enabled(false); }
   ~NoGrad() { tape_.set_grad_enabled(previous_); }
   NoGrad(const NoGrad&) = delete;
@@ -278,50 +254,6 @@ class NoGrad {
   Tape<S>& tape_;
   bool previous_;
 };
-
-// ----- template members -----
-
-template <class S>
-template <class F>
-Var<S> Tape<S>::rule(Var<S> y, F&& backward) {
-  using Fn = std::decay_t<F>;
-  static_assert(alignof(Fn) <= 64, "backward closures must not need more than 64-byte alignment");
-  Node<S>& n = nodes_[y.id_];
-  if (n.needs_grad) {
-    void* mem = closures_.allocate(sizeof(Fn), alignof(Fn));
-    Rule r;
-    r.self = new (mem) Fn(std::forward<F>(backward));
-    r.invoke = [](void* self, Tape& t) { (*static_cast<Fn*>(self))(t); };
-    r.destroy = nullptr;
-    if constexpr (!std::is_trivially_destructible_v<Fn>) r.destroy = [](void* self) { static_cast<Fn*>(self)->~Fn(); };
-    n.rule = static_cast<std::uint32_t>(rules_.size());
-    rules_.push_back(r);
-  }
-  return done(y);
-}
-
-template <class S>
-Var<S> Tape<S>::done(Var<S> y) {
-  if (anomaly_) {
-    const Node<S>& n = nodes_[y.id_];
-    if (!ConstMatMap<S>(n.value, n.rows, n.cols).allFinite()) anomaly_forward(y.id_);
-  }
-  return y;
-}
-
-template <class S>
-template <class E>
-void Tape<S>::add_adj(Var<S> x, const Eigen::MatrixBase<E>& e) {
-  Node<S>& n = nodes_[x.id_];
-  if (!n.grad) n.grad = scratch(n.rows * n.cols);
-  MatMap<S> g = map(n.grad, x.id_);
-  if (n.grad_live) {
-    g.noalias() += e;
-  } else {
-    g.noalias() = e;
-    n.grad_live = true;
-  }
-}
 
 extern template class Tape<float>;
 extern template class Tape<double>;

@@ -111,7 +111,7 @@ TEST_CASE_TEMPLATE("reductions, concat and slice match Eigen", S, float, double)
   CHECK_MAT_NEAR(mean(X, Dim::Cols).value(), M(x.rowwise().mean()), tol<S>());
   M stacked(6, 3);
   stacked << x, y;
-  CHECK_MAT_NEAR(concat<S>({X, Y}, Dim::Rows).value(), stacked, 0);
+  CHECK_MAT_NEAR(concat({X, Y}, Dim::Rows).value(), stacked, 0);
   M side(4, 5);
   side << x, z;
   CHECK_MAT_NEAR(concat<S>({X, Z}, Dim::Cols).value(), side, 0);

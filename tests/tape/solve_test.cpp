@@ -31,7 +31,7 @@ TEST_CASE("a well-conditioned SPD matrix solves exactly like a plain Cholesky so
   CHECK_MAT_NEAR(x.value(), Md(m.llt().solve(y)), 1e-12);
   CHECK(t.guard_stats().solves == 1);
   CHECK(t.guard_stats().events() == 0);
-  CHECK(t.node(x).lambda == 0);
+  CHECK(x.guard_lambda() == 0);
 }
 
 TEST_CASE("singular, indefinite and badly conditioned matrices give a finite, regularised result") {
@@ -53,7 +53,7 @@ TEST_CASE("singular, indefinite and badly conditioned matrices give a finite, re
     Tape<double> t;
     Var<double> x = solve_spd(t.constant(in.m), t.constant(y));
     CHECK(x.value().allFinite());
-    const double lambda = t.node(x).lambda;
+    const double lambda = x.guard_lambda();
     CHECK(lambda > 0);
     CHECK(t.guard_stats().regularized == 1);
     CHECK(t.guard_stats().last_lambda == lambda);
@@ -70,7 +70,7 @@ TEST_CASE("backward differentiates the regularised function and does not refacto
   Md seed = rng.normal_matrix<double>(4, 2);
   Tape<double> t;
   Var<double> x = solve_spd(t.param(m), t.param(y));
-  const double lambda = t.node(x).lambda;
+  const double lambda = x.guard_lambda();
   REQUIRE(lambda > 0);
   const auto solves = t.guard_stats().solves;
   t.backward(x, seed);
@@ -138,7 +138,7 @@ TEST_CASE("the general solve regularises a singular matrix") {
   Md singular{{1.0, 2.0}, {2.0, 4.0}};
   Var<double> x = solve(t.constant(singular), t.constant(Md::Ones(2, 1)));
   CHECK(x.value().allFinite());
-  CHECK(t.node(x).lambda > 0);
+  CHECK(x.guard_lambda() > 0);
   CHECK(t.guard_stats().regularized == 1);
   Var<double> inv = inverse(t.constant(singular));
   CHECK(inv.value().allFinite());
