@@ -65,8 +65,12 @@ ParamList<S> Optimizer<S>::params() const {
 // ----- Adam -----
 
 template <class S>
-Adam<S>::Adam(std::vector<ParamGroup<S>> groups, const Def& def)
+Adam<S>::Adam(std::vector<ParamGroup<S>> groups, const AdamDef& def)
     : Optimizer<S>(std::move(groups)), def_(def), m_(zeros_like(this->groups_)), v_(zeros_like(this->groups_)) {}
+
+template <class S>
+Adam<S>::Adam(ParamList<S> params, double lr, const AdamDef& def)
+    : Adam(std::vector<ParamGroup<S>>{{"all", std::move(params), lr, 0.0}}, def) {}
 
 template <class S>
 void Adam<S>::step() {
@@ -128,8 +132,12 @@ void Adam<S>::load_state(const Archive& a, const std::string& prefix) {
 // ----- SGD -----
 
 template <class S>
-Sgd<S>::Sgd(std::vector<ParamGroup<S>> groups, const Def& def)
+Sgd<S>::Sgd(std::vector<ParamGroup<S>> groups, const SgdDef& def)
     : Optimizer<S>(std::move(groups)), def_(def), velocity_(zeros_like(this->groups_)) {}
+
+template <class S>
+Sgd<S>::Sgd(ParamList<S> params, double lr, const SgdDef& def)
+    : Sgd(std::vector<ParamGroup<S>>{{"all", std::move(params), lr, 0.0}}, def) {}
 
 template <class S>
 void Sgd<S>::step() {

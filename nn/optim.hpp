@@ -12,6 +12,7 @@
 
 namespace koop::nn {
 
+/// Parameters that share a learning rate and a weight decay.
 template <class S>
 struct ParamGroup {
   std::string name;
@@ -52,17 +53,32 @@ class Optimizer {
   std::int64_t steps_ = 0;
 };
 
+/// Adam's settings besides the per-group learning rate and weight decay (PyTorch's defaults).
+struct AdamDef {
+  double beta1 = 0.9;
+  double beta2 = 0.999;
+  double eps = 1e-8;
+  bool decoupled_weight_decay = false;  ///< AdamW: decay the weights directly instead of adding to the gradient
+};
+
+/// SGD's settings besides the per-group learning rate and weight decay.
+struct SgdDef {
+  double momentum = 0;
+};
+
 /// Adam (and AdamW when decoupled_weight_decay is set), with PyTorch's update formula.
+///
+///   nn::Adam<double> opt(policy.params(), 1e-3);                           // one group
+///   nn::Adam<double> opt({{"networks", nets, 2.5e-4}, {"koopman", mats, 1e-2}});  // groups
+///   nn::Adam<double> opt(policy.params(), 1e-3, {.eps = 1e-5});             // other settings by name
 template <class S>
 class Adam : public Optimizer<S> {
  public:
-  struct Def {
-    double beta1 = 0.9;
-    double beta2 = 0.999;
-    double eps = 1e-8;
-    bool decoupled_weight_decay = false;  ///< AdamW: decay the weights directly instead of adding to the gradient
-  };
-  Adam(std::vector<ParamGroup<S>> groups, const Def& def);
+  using Def = AdamDef;
+  /// Adam over parameter groups, each with its own learning rate and weight decay.
+  explicit Adam(std::vector<ParamGroup<S>> groups, const AdamDef& def = {});
+  /// Adam over one group "all" with learning rate lr and no weight decay.
+  Adam(ParamList<S> params, double lr, const AdamDef& def = {});
   void step() override;
   void save_state(Archive& a, const std::string& prefix = "optim/") const override;
   void load_state(const Archive& a, const std::string& prefix = "optim/") override;
@@ -76,10 +92,11 @@ class Adam : public Optimizer<S> {
 template <class S>
 class Sgd : public Optimizer<S> {
  public:
-  struct Def {
-    double momentum = 0;
-  };
-  Sgd(std::vector<ParamGroup<S>> groups, const Def& def);
+  using Def = SgdDef;
+  /// SGD over parameter groups, each with its own learning rate and weight decay.
+  explicit Sgd(std::vector<ParamGroup<S>> groups, const SgdDef& def = {});
+  /// SGD over one group "all" with learning rate lr and no weight decay.
+  Sgd(ParamList<S> params, double lr, const SgdDef& def = {});
   void step() override;
   void save_state(Archive& a, const std::string& prefix = "optim/") const override;
   void load_state(const Archive& a, const std::string& prefix = "optim/") override;

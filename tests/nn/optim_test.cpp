@@ -13,7 +13,7 @@ using Md = Matrix<double>;
 
 TEST_CASE("Adam's first two steps match the update written out by hand") {
   Param<double> p("p", Md{{1.0, -2.0}});
-  Adam<double> adam({{"all", {&p}, 0.1, 0.0}}, {});
+  Adam<double> adam({{"all", {&p}, 0.1, 0.0}});
   Md g1{{0.5, -1.0}}, g2{{0.2, 0.4}};
   p.grad = g1;
   adam.step();
@@ -33,7 +33,7 @@ TEST_CASE("Adam's first two steps match the update written out by hand") {
 
 TEST_CASE("parameter groups keep their own learning rates, and the scale multiplies them all") {
   Param<double> a("a", Md::Zero(1, 1)), b("b", Md::Zero(1, 1));
-  Sgd<double> sgd({{"nets", {&a}, 0.1, 0.0}, {"koopman", {&b}, 0.01, 0.0}}, {});
+  Sgd<double> sgd({{"nets", {&a}, 0.1, 0.0}, {"koopman", {&b}, 0.01, 0.0}});
   a.grad.setOnes();
   b.grad.setOnes();
   sgd.step();
@@ -50,7 +50,7 @@ TEST_CASE("parameter groups keep their own learning rates, and the scale multipl
 TEST_CASE("AdamW decays the weights directly; Adam adds the decay to the gradient") {
   Param<double> w1("w", Md::Constant(1, 1, 2.0)), w2("w", Md::Constant(1, 1, 2.0));
   Adam<double> adamw({{"g", {&w1}, 0.1, 0.5}}, {0.9, 0.999, 1e-8, true});
-  Adam<double> adam({{"g", {&w2}, 0.1, 0.5}}, {});
+  Adam<double> adam({{"g", {&w2}, 0.1, 0.5}});
   w1.grad.setZero();
   w2.grad.setZero();
   adamw.step();
@@ -71,7 +71,7 @@ TEST_CASE("SGD with momentum accumulates velocity") {
 
 TEST_CASE("Adam minimises a quadratic, in float and double") {
   Param<float> p("p", Matrix<float>::Constant(3, 1, 5.0f));
-  Adam<float> adam({{"g", {&p}, 0.05, 0.0}}, {});
+  Adam<float> adam({{"g", {&p}, 0.05, 0.0}});
   for (int i = 0; i < 500; ++i) {
     adam.zero_grad();
     p.grad = 2.0f * (p.value.array() - 1.0f).matrix();
@@ -82,13 +82,13 @@ TEST_CASE("Adam minimises a quadratic, in float and double") {
 
 TEST_CASE("the optimiser refuses a parameter listed twice") {
   Param<double> p("p", Md::Zero(1, 1));
-  CHECK_THROWS_WITH_AS(Adam<double>({{"a", {&p}, 0.1}, {"b", {&p}, 0.1}}, {}), doctest::Contains("'p' appears twice"),
+  CHECK_THROWS_WITH_AS(Adam<double>({{"a", {&p}, 0.1}, {"b", {&p}, 0.1}}), doctest::Contains("'p' appears twice"),
                        Error);
 }
 
 TEST_CASE("Adam state round-trips through an archive and continues identically") {
   Param<double> p("p", Md{{1.0, 2.0}}), q("p", Md{{1.0, 2.0}});
-  Adam<double> a({{"g", {&p}, 0.1}}, {}), b({{"g", {&q}, 0.1}}, {});
+  Adam<double> a({{"g", {&p}, 0.1}}, {}), b({{"g", {&q}, 0.1}});
   for (int i = 0; i < 3; ++i) {
     p.grad = Md{{0.3 * i, -0.2}};
     a.step();
@@ -134,7 +134,7 @@ TEST_CASE("a linear schedule goes from start to end and stays there") {
 
 TEST_CASE("optimiser state with a step count or moment no run produces is refused, leaving the state as it was") {
   Param<double> p("p", Md{{1.0, 2.0}});
-  Adam<double> a({{"g", {&p}, 0.1}}, {});
+  Adam<double> a({{"g", {&p}, 0.1}});
   p.grad = Md{{0.3, -0.2}};
   a.step();
   Archive good;
@@ -148,4 +148,37 @@ TEST_CASE("optimiser state with a step count or moment no run produces is refuse
   negative.put<double>("optim/v/p", Md{{-1.0, 1.0}});
   CHECK_THROWS_WITH_AS(a.load_state(negative), doctest::Contains("negative second moment"), Error);
   CHECK(a.steps() == 1);
+}
+
+TEST_CASE("optimisers read naturally: one group from a list and a rate, groups without trailing settings") {
+  Param<double> p("p", Md{{1.0, -2.0}}), q("q", Md{{1.0, -2.0}});
+  Adam<double> one({&p}, 0.1);
+  Adam<double> grouped({{"all", {&q}, 0.1}});
+  for (int i = 0; i < 3; ++i) {
+    p.grad = Md{{0.5, -0.25}} * (i + 1);
+    q.grad = p.grad;
+    one.step();
+    grouped.step();
+  }
+  CHECK(p.value == q.value);
+  REQUIRE(one.groups().size() == 1);
+  CHECK(one.groups()[0].name == "all");
+  CHECK(one.groups()[0].lr == 0.1);
+  CHECK(one.groups()[0].weight_decay == 0);
+
+  Param<double> r("r", Md{{1.0}}), s("s", Md{{1.0}});
+  Adam<double> loose({&r}, 0.1, {.eps = 1.0}), tight({&s}, 0.1);
+  r.grad = s.grad = Md{{1e-3}};
+  loose.step();
+  tight.step();
+  CHECK(std::abs(r.value(0, 0) - 1.0) < std::abs(s.value(0, 0) - 1.0));  // eps 1 damps the step
+
+  Param<double> u("u", Md{{1.0}}), w("w", Md{{1.0}});
+  Sgd<double> plain({&u}, 0.5), with_momentum({{"g", {&w}, 0.5}}, {.momentum = 0.9});
+  u.grad = w.grad = Md{{1.0}};
+  plain.step();
+  with_momentum.step();
+  with_momentum.step();
+  CHECK(u.value(0, 0) == doctest::Approx(0.5));
+  CHECK(w.value(0, 0) == doctest::Approx(1.0 - 0.5 - 0.5 * 1.9));
 }
