@@ -76,11 +76,11 @@ void register_koopman_cases(GradcheckRegistry& r) {
     return p.matrix_norm_loss(t);
   }));
   r.add(koopman_case("koopman.multi_step_fit_loss", d, [](K& p, Tape<double>& t, const Transitions<double>& b) {
-    return p.multi_step_fit_loss(t, {b.x, b.x_next, b.x}, {b.u, scale(b.u, -0.5)});
+    return p.multi_step_fit_loss(t, {b.x, b.x_next, b.x}, {b.u, -0.5 * b.u});
   }));
   r.add(koopman_case("koopman.total_loss", d, [](K& p, Tape<double>& t, const Transitions<double>& b) {
     KoopmanForward<double> f = p.forward(t, b.x);
-    return add(add(mean(square(f.u)), p.fit_loss(t, b, &f)), add(p.recons_loss(t, b.x, &f), p.matrix_norm_loss(t)));
+    return (mean(square(f.u)) + p.fit_loss(t, b, &f)) + (p.recons_loss(t, b.x, &f) + p.matrix_norm_loss(t));
   }));
 
   K::Def state_goal = d, origin = d, full_q = d, learn_r = d, ls = d;

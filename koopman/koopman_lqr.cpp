@@ -2,8 +2,10 @@
 
 #include <algorithm>
 #include <cmath>
+#include <cstring>
 #include <limits>
 
+#include <Eigen/Cholesky>
 #include <Eigen/Eigenvalues>
 
 #include <fmt/format.h>
@@ -28,6 +30,9 @@ void validate(const std::string& name, const Def& d) {
   if (d.least_squares && !(d.least_squares_reg > 0))
     throw Error(fmt::format("{}: least-squares regulariser must be positive", name));
 }
+
+/// The full-Q parameterisation adds this to L L^T, so that Q stays definite when L is singular.
+constexpr double kFullQEpsilon = 1e-6;
 
 }  // namespace
 
@@ -117,15 +122,16 @@ Var<S> KoopmanLqr<S>::decode(Tape<S>& t, Var<S> z) {
 }
 
 template <class S>
-Var<S> KoopmanLqr<S>::q_matrix(Tape<S>& t) {
+Var<S> KoopmanLqr<S>::q_var(Tape<S>& t) {
   if (!def_.full_q) return diag(exp(t.param(log_q)));
   const Index k = def_.latent_dim;
-  Var<S> lower = mul(t.param(q_factor), t.constant(Matrix<S>(Matrix<S>::Ones(k, k).template triangularView<Eigen::Lower>())));
-  return add(matmul(lower, transpose(lower)), t.constant(Matrix<S>::Identity(k, k) * static_cast<S>(1e-6)));
+  const Matrix<S> lower_mask = Matrix<S>::Ones(k, k).template triangularView<Eigen::Lower>();
+  Var<S> lower = t.param(q_factor) * t.constant(lower_mask);
+  return matmul(lower, transpose(lower)) + t.constant(Matrix<S>::Identity(k, k) * static_cast<S>(kFullQEpsilon));
 }
 
 template <class S>
-Var<S> KoopmanLqr<S>::r_matrix(Tape<S>& t) {
+Var<S> KoopmanLqr<S>::r_var(Tape<S>& t) {
   return diag(exp(t.param(log_r)));
 }
 
@@ -141,14 +147,14 @@ Var<S> KoopmanLqr<S>::q_goal(Tape<S>& t, Var<S> q) {
 
 template <class S>
 KoopmanForward<S> KoopmanLqr<S>::lqr(Tape<S>& t, Var<S> phi_x, Var<S> av, Var<S> bv, RiccatiSolver<S>& solver) {
-  Var<S> q = q_matrix(t);
+  Var<S> q = q_var(t);
   KoopmanForward<S> f;
   f.phi = phi_x;
   f.a = av;
   f.b = bv;
   solver.guard() = guard_;  // one guard for the training tape and the cached act() path
-  f.lqr = solver(av, bv, q, r_matrix(t), q_goal(t, q), def_.horizon);
-  f.u = sub(transpose(f.lqr.k0), matmul(phi_x, transpose(f.lqr.K0)));
+  f.lqr = solver(av, bv, q, r_var(t), q_goal(t, q), def_.horizon);
+  f.u = transpose(f.lqr.k0) - matmul(phi_x, transpose(f.lqr.K0));
   return f;
 }
 
@@ -170,8 +176,8 @@ KoopmanForward<S> KoopmanLqr<S>::forward(Tape<S>& t, Var<S> x, const Transitions
 
 template <class S>
 Var<S> KoopmanLqr<S>::cost_to_go(const KoopmanForward<S>& f) {
-  Var<S> quadratic = sum(mul(matmul(f.phi, f.lqr.S0), f.phi), Dim::Cols);
-  return sub(quadratic, scale(matmul(f.phi, f.lqr.s0), S(2)));
+  Var<S> quadratic = sum(matmul(f.phi, f.lqr.S0) * f.phi, Dim::Cols);
+  return quadratic - S(2) * matmul(f.phi, f.lqr.s0);
 }
 
 // ----- losses -----
@@ -191,7 +197,7 @@ template <class S>
 Var<S> element_mse(Var<S> d, Var<S> mask = {}) {
   if (!mask.valid()) return mean(square(d));
   const S rows = std::max(S(1), mask.value().sum());
-  return scale(sum(mul(square(d), mask)), S(1) / (rows * static_cast<S>(d.cols())));
+  return sum(square(d) * mask) / (rows * static_cast<S>(d.cols()));
 }
 }  // namespace
 
@@ -210,23 +216,23 @@ Var<S> KoopmanLqr<S>::fit_loss(Tape<S>& t, const Transitions<S>& batch, const Ko
     bv = t.param(b);
   }
   Var<S> z = f && f->x.is(batch.x) ? f->phi : encode(t, batch.x);
-  Var<S> pred = add(matmul(z, transpose(av)), matmul(batch.u, transpose(bv)));
+  Var<S> pred = matmul(z, transpose(av)) + matmul(batch.u, transpose(bv));
   if (mask.valid() && (mask.rows() != batch.x.rows() || mask.cols() != 1))
     throw Error(fmt::format("{}: the fit mask is {}x{}, the batch has {} rows", name_, mask.rows(), mask.cols(),
                             batch.x.rows()));
-  return element_mse(sub(encode(t, batch.x_next), pred), mask);
+  return element_mse(encode(t, batch.x_next) - pred, mask);
 }
 
 template <class S>
 Var<S> KoopmanLqr<S>::recons_loss(Tape<S>& t, Var<S> x, const KoopmanForward<S>* f) {
   Var<S> z = f && f->x.is(x) ? f->phi : encode(t, x);
-  return element_mse(sub(decode(t, z), x));
+  return element_mse(decode(t, z) - x);
 }
 
 template <class S>
 Var<S> KoopmanLqr<S>::matrix_norm_loss(Tape<S>& t) {
   const S eps = static_cast<S>(1e-12);
-  return add(sqrt(shift(sum(square(t.param(a))), eps)), sqrt(shift(sum(square(t.param(b))), eps)));
+  return sqrt(sum(square(t.param(a))) + eps) + sqrt(sum(square(t.param(b))) + eps);
 }
 
 template <class S>
@@ -242,11 +248,11 @@ Var<S> KoopmanLqr<S>::multi_step_fit_loss(Tape<S>& t, const std::vector<Var<S>>&
   for (std::size_t h = 0; h < us.size(); ++h) {
     if (us[h].cols() != def_.action_dim || us[h].rows() != xs[0].rows())
       throw Error(fmt::format("{}: action batch {} is {}x{}", name_, h, us[h].rows(), us[h].cols()));
-    z = add(matmul(z, at), matmul(us[h], bt));
-    Var<S> term = element_mse(sub(encode(t, xs[h + 1]), z));
-    total = h == 0 ? term : add(total, term);
+    z = matmul(z, at) + matmul(us[h], bt);
+    Var<S> term = element_mse(encode(t, xs[h + 1]) - z);
+    total = h == 0 ? term : total + term;
   }
-  return scale(total, S(1) / static_cast<S>(us.size()));
+  return total / static_cast<S>(us.size());
 }
 
 template <class S>
@@ -254,29 +260,174 @@ std::pair<Var<S>, Var<S>> KoopmanLqr<S>::least_squares_ab(Tape<S>& t, const Tran
   check_batch(name_, batch, def_.state_dim, def_.action_dim);
   const Index k = def_.latent_dim, m = def_.action_dim;
   const S inv_n = S(1) / static_cast<S>(batch.x.rows());
-  Var<S> zu = concat<S>({encode(t, batch.x), batch.u}, Dim::Cols);
+  Var<S> zu = concat({encode(t, batch.x), batch.u}, Dim::Cols);
   Var<S> zut = transpose(zu);
-  Var<S> gram = add(scale(matmul(zut, zu), inv_n),
-                    t.constant(Matrix<S>::Identity(k + m, k + m) * static_cast<S>(def_.least_squares_reg)));
-  Var<S> w = solve_spd(gram, scale(matmul(zut, encode(t, batch.x_next)), inv_n));  // [A^T; B^T]
+  Var<S> gram = matmul(zut, zu) * inv_n +
+                t.constant(Matrix<S>::Identity(k + m, k + m) * static_cast<S>(def_.least_squares_reg));
+  Var<S> w = solve_spd(gram, matmul(zut, encode(t, batch.x_next)) * inv_n);  // [A^T; B^T]
   Var<S> av = transpose(slice(w, 0, 0, k, k)), bv = transpose(slice(w, k, 0, m, k));
   ls_a_ = av.value();
   ls_b_ = bv.value();
-  ++ls_version_;
   return {av, bv};
+}
+
+// ----- the LQR matrices -----
+
+namespace {
+
+/// Throws koop::Error unless m is rows x cols and finite; `what` names the setter.
+template <class S>
+void check_matrix(const std::string& what, const Eigen::Ref<const Matrix<S>>& m, Index rows, Index cols) {
+  if (m.rows() != rows || m.cols() != cols)
+    throw Error(fmt::format("{}: the matrix is {}x{}, it must be {}x{}", what, m.rows(), m.cols(), rows, cols));
+  if (!m.allFinite()) throw Error(fmt::format("{}: the matrix has a NaN or Inf", what));
+}
+
+/// The entries of a vector argument (k x 1 or 1 x k) as a 1 x size row, after checking its size and that every
+/// entry is finite and above `floor`.
+template <class S>
+Matrix<S> checked_row(const std::string& what, const Eigen::Ref<const Matrix<S>>& v, Index size, double floor) {
+  if ((v.rows() != 1 && v.cols() != 1) || v.size() != size)
+    throw Error(fmt::format("{}: the argument is {}x{}, it must be a vector of {} entries", what, v.rows(), v.cols(),
+                            size));
+  Matrix<S> row = v.reshaped(1, size);
+  for (Index j = 0; j < size; ++j)
+    if (!std::isfinite(static_cast<double>(row(0, j))) || !(static_cast<double>(row(0, j)) > floor))
+      throw Error(fmt::format("{}: entry {} is {}; every entry must be finite and above {}", what, j, row(0, j),
+                              floor));
+  return row;
+}
+
+}  // namespace
+
+template <class S>
+Matrix<S> KoopmanLqr<S>::a_matrix() const {
+  return def_.least_squares ? ls_a_ : a.value;
+}
+
+template <class S>
+Matrix<S> KoopmanLqr<S>::b_matrix() const {
+  return def_.least_squares ? ls_b_ : b.value;
+}
+
+template <class S>
+Matrix<S> KoopmanLqr<S>::q_matrix() const {
+  const Index k = def_.latent_dim;
+  if (!def_.full_q) return Matrix<S>(log_q.value.row(0).array().exp().matrix().asDiagonal());
+  const Matrix<S> lower = q_factor.value.template triangularView<Eigen::Lower>();
+  return lower * lower.transpose() + Matrix<S>::Identity(k, k) * static_cast<S>(kFullQEpsilon);
+}
+
+template <class S>
+Matrix<S> KoopmanLqr<S>::r_matrix() const {
+  return Matrix<S>(log_r.value.row(0).array().exp().matrix().asDiagonal());
+}
+
+template <class S>
+void KoopmanLqr<S>::set_a(const Eigen::Ref<const Matrix<S>>& a_new) {
+  const std::string what = name_ + ".set_a";
+  if (def_.least_squares) throw Error(what + ": in least-squares mode A is fitted to each batch, not set");
+  check_matrix<S>(what, a_new, def_.latent_dim, def_.latent_dim);
+  a.value = a_new;
+  a.touch();
+}
+
+template <class S>
+void KoopmanLqr<S>::set_b(const Eigen::Ref<const Matrix<S>>& b_new) {
+  const std::string what = name_ + ".set_b";
+  if (def_.least_squares) throw Error(what + ": in least-squares mode B is fitted to each batch, not set");
+  check_matrix<S>(what, b_new, def_.latent_dim, def_.action_dim);
+  b.value = b_new;
+  b.touch();
+}
+
+template <class S>
+void KoopmanLqr<S>::set_q_diagonal(const Eigen::Ref<const Matrix<S>>& d) {
+  const std::string what = name_ + ".set_q_diagonal";
+  const Index k = def_.latent_dim;
+  if (!def_.full_q) {
+    log_q.value = checked_row<S>(what, d, k, 0.0).array().log().matrix();
+    log_q.touch();
+    return;
+  }
+  const Matrix<S> row = checked_row<S>(what, d, k, kFullQEpsilon);
+  q_factor.value = (row.array() - static_cast<S>(kFullQEpsilon)).sqrt().matrix().asDiagonal();
+  q_factor.touch();
+}
+
+template <class S>
+void KoopmanLqr<S>::set_q(const Eigen::Ref<const Matrix<S>>& q_new) {
+  const std::string what = name_ + ".set_q";
+  const Index k = def_.latent_dim;
+  check_matrix<S>(what, q_new, k, k);
+  if (!def_.full_q) {
+    if (!Matrix<S>(q_new).isDiagonal(S(0)))
+      throw Error(what + ": Q must be diagonal (Q = diag(exp(log_q))); build the policy with full_q for a full Q");
+    set_q_diagonal(Matrix<S>(q_new.diagonal()));
+    return;
+  }
+  if (!(q_new - q_new.transpose()).isZero(S(0))) throw Error(what + ": Q must be symmetric");
+  const Matrix<double> shifted =
+      q_new.template cast<double>() - kFullQEpsilon * Matrix<double>::Identity(k, k);
+  Eigen::LLT<Matrix<double>> llt(shifted);
+  if (llt.info() != Eigen::Success)
+    throw Error(fmt::format("{}: Q - {:g} I must be positive definite (Q = L L^T + {:g} I)", what, kFullQEpsilon,
+                            kFullQEpsilon));
+  q_factor.value = Matrix<double>(llt.matrixL()).template cast<S>();
+  q_factor.touch();
+}
+
+template <class S>
+void KoopmanLqr<S>::set_r_diagonal(const Eigen::Ref<const Matrix<S>>& d) {
+  log_r.value = checked_row<S>(name_ + ".set_r_diagonal", d, def_.action_dim, 0.0).array().log().matrix();
+  log_r.touch();
+}
+
+template <class S>
+void KoopmanLqr<S>::set_goal(const Eigen::Ref<const Matrix<S>>& g) {
+  const std::string what = name_ + ".set_goal";
+  if (def_.goal == GoalMode::Origin) throw Error(what + ": the goal mode is 'origin', which has no goal to set");
+  const Index size = def_.goal == GoalMode::Latent ? def_.latent_dim : def_.state_dim;
+  goal.value = checked_row<S>(what, g, size, -std::numeric_limits<double>::infinity());
+  goal.touch();
 }
 
 // ----- the real-time path -----
 
 template <class S>
+template <class F>
+void KoopmanLqr<S>::for_each_cache_input(F&& f) const {
+  f(def_.least_squares ? ls_a_ : a.value);
+  f(def_.least_squares ? ls_b_ : b.value);
+  f(def_.full_q ? q_factor.value : log_q.value);
+  f(log_r.value);
+  f(goal.value);
+  if (def_.goal == GoalMode::State)  // phi(goal) enters the recursion
+    for (const nn::Linear<S>& l : phi.layers) {
+      f(l.weight.value);
+      f(l.bias.value);
+    }
+}
+
+namespace {
+/// Same shape and the same bits (so a NaN equals itself and a cache built from it is not rebuilt on every call).
+template <class S>
+bool same_bits(const Matrix<S>& x, const Matrix<S>& y) {
+  return x.rows() == y.rows() && x.cols() == y.cols() &&
+         (x.size() == 0 || std::memcmp(x.data(), y.data(), sizeof(S) * static_cast<std::size_t>(x.size())) == 0);
+}
+}  // namespace
+
+template <class S>
 bool KoopmanLqr<S>::cache_fresh() const {
+  if (!cache_built_ || !(cache_guard_ == guard_)) return false;
   std::size_t i = 0;
   bool fresh = true;
-  const_cast<KoopmanLqr*>(this)->for_each_param([&](Param<S>& p, bool) {
-    fresh = fresh && i < cache_versions_.size() && cache_versions_[i] == p.version;
+  for_each_cache_input([&](const Matrix<S>& m) {
+    fresh = fresh && i < cache_inputs_.size() && same_bits(cache_inputs_[i], m);
     ++i;
   });
-  return fresh && i + 1 == cache_versions_.size() && cache_versions_[i] == ls_version_ && cache_guard_ == guard_;
+  return fresh && i == cache_inputs_.size();
 }
 
 template <class S>
@@ -290,10 +441,17 @@ void KoopmanLqr<S>::refresh() {
   cache_k_ = f.lqr.K0.value();
   cache_kff_ = f.lqr.k0.value();
   cache_s0_ = f.lqr.S0.value();
-  cache_versions_.clear();
-  for_each_param([&](Param<S>& p, bool) { cache_versions_.push_back(p.version); });
-  cache_versions_.push_back(ls_version_);
+  std::size_t i = 0;
+  for_each_cache_input([&](const Matrix<S>& m) {
+    if (i < cache_inputs_.size())
+      cache_inputs_[i] = m;  // reuses the storage when the shape is unchanged
+    else
+      cache_inputs_.push_back(m);
+    ++i;
+  });
+  cache_inputs_.resize(i);
   cache_guard_ = guard_;
+  cache_built_ = true;
 }
 
 template <class S>

@@ -107,9 +107,37 @@ class KoopmanLqr {
   /// Both groups.
   nn::ParamList<S> params();
 
+  // ----- the LQR matrices as the recursion sees them -----
+  /// A (k x k): the parameter, or the last least-squares fit in least-squares mode.
+  Matrix<S> a_matrix() const;
+  /// B (k x m): the parameter, or the last least-squares fit in least-squares mode.
+  Matrix<S> b_matrix() const;
+  /// Q (k x k): diag(exp(log_q)), or L L^T + 1e-6 I with L the lower triangle of q_factor (Def::full_q).
+  Matrix<S> q_matrix() const;
+  /// R (m x m): diag(exp(log_r)).
+  Matrix<S> r_matrix() const;
+  /// Sets A (k x k). Throws koop::Error on a wrong shape, a NaN or Inf, or in least-squares mode (A is fitted).
+  void set_a(const Eigen::Ref<const Matrix<S>>& a_new);
+  /// Sets B (k x m). Throws koop::Error on a wrong shape, a NaN or Inf, or in least-squares mode (B is fitted).
+  void set_b(const Eigen::Ref<const Matrix<S>>& b_new);
+  /// Sets Q = diag(d) from its k positive diagonal entries (a k x 1 or 1 x k vector): log_q = log d, or in full-Q
+  /// mode q_factor = diag(sqrt(d - 1e-6)), each entry then above 1e-6. Throws koop::Error otherwise.
+  void set_q_diagonal(const Eigen::Ref<const Matrix<S>>& d);
+  /// Sets Q (k x k): diagonal mode takes a diagonal Q with a positive diagonal; full-Q mode any symmetric Q with
+  /// Q - 1e-6 I positive definite (q_factor becomes its Cholesky factor). Throws koop::Error otherwise.
+  void set_q(const Eigen::Ref<const Matrix<S>>& q_new);
+  /// Sets R = diag(d) from its m positive diagonal entries: log_r = log d. Throws koop::Error otherwise.
+  void set_r_diagonal(const Eigen::Ref<const Matrix<S>>& d);
+  /// Sets the goal: the latent goal (k entries) in GoalMode::Latent, the state goal (n entries) in GoalMode::State;
+  /// throws koop::Error in GoalMode::Origin or on a wrong size.
+  void set_goal(const Eigen::Ref<const Matrix<S>>& g);
+
+  // ----- the real-time path -----
   /// Recomputes the cached K0 and k0 from the current parameters (no tape is kept).
   void refresh();
-  /// Whether the cache was built from the current parameter versions.
+  /// Whether the cache was built from the current values of everything the recursion reads (A, B, Q, R, the
+  /// goal, phi's weights in GoalMode::State, the least-squares fit) and the current guard settings. The cache
+  /// compares the values themselves, so any write to a parameter, however it is made, makes it stale.
   bool cache_fresh() const;
   /// u = -K0 phi(x) + k0 for one state with no tape and, once warm, no heap allocation. Refreshes a stale cache
   /// first (call refresh() outside a real-time loop to keep that out of it). Throws on wrong sizes or NaN/Inf.
@@ -117,40 +145,46 @@ class KoopmanLqr {
   /// act() for a batch of states (N x n) into u (N x m), as rollouts of many envs need; allocation-free once warm
   /// for a given N.
   void act_batch(const Eigen::Ref<const Matrix<S>>& x, Eigen::Ref<Matrix<S>> u);
-  /// The cached feedback K0 (m x k) and feedforward k0 (m x 1).
+  /// The cached feedback K0 (m x k), as of the last refresh().
   const Matrix<S>& cached_gain() const { return cache_k_; }
+  /// The cached feedforward k0 (m x 1), as of the last refresh().
   const Matrix<S>& cached_feedforward() const { return cache_kff_; }
 
   /// Guard settings of the Riccati solves, shared by the training recursion and the cached one of act().
   GuardConfig& guard() { return guard_; }
   /// Spectral radius of A, |S0| and |K0| of the cached recursion (refreshed first if stale).
   Diagnostics diagnostics();
+  /// The definition the module was built from.
   const Def& def() const { return def_; }
 
-  nn::Mlp<S> phi;
-  nn::Mlp<S> decoder;
-  Param<S> a, b;   ///< k x k, k x m
-  Param<S> log_q;  ///< 1 x k (diagonal Q)
-  Param<S> q_factor;  ///< k x k lower-triangular factor (full Q)
-  Param<S> log_r;  ///< 1 x m
-  Param<S> goal;   ///< 1 x k (Latent) or 1 x n (State); empty for Origin
+  // The parameters. Writing their values directly is fine (the cache notices); the setters above say what the
+  // values mean and check them.
+  nn::Mlp<S> phi;       ///< the observable n -> k
+  nn::Mlp<S> decoder;   ///< k -> n, for the reconstruction loss (empty without Def::decoder)
+  Param<S> a, b;        ///< A (k x k) and B (k x m); unused in least-squares mode
+  Param<S> log_q;       ///< 1 x k: Q = diag(exp(log_q)) (empty in full-Q mode)
+  Param<S> q_factor;    ///< k x k: Q = L L^T + 1e-6 I, L its lower triangle (full-Q mode only)
+  Param<S> log_r;       ///< 1 x m: R = diag(exp(log_r))
+  Param<S> goal;        ///< 1 x k (Latent) or 1 x n (State); empty for Origin
 
  private:
-  Var<S> q_matrix(Tape<S>& t);
-  Var<S> r_matrix(Tape<S>& t);
+  Var<S> q_var(Tape<S>& t);
+  Var<S> r_var(Tape<S>& t);
   Var<S> q_goal(Tape<S>& t, Var<S> q);
   KoopmanForward<S> lqr(Tape<S>& t, Var<S> phi_x, Var<S> a, Var<S> b, RiccatiSolver<S>& solver);
   template <class F>
   void for_each_param(F&& f);
+  template <class F>
+  void for_each_cache_input(F&& f) const;
 
   Def def_;
   std::string name_;
   GuardConfig guard_, cache_guard_;
   RiccatiSolver<S> train_solver_, cache_solver_;
   Matrix<S> ls_a_, ls_b_;  // last least-squares fit
-  std::uint64_t ls_version_ = 0;
   Matrix<S> cache_k_, cache_kff_, cache_s0_;
-  std::vector<std::uint64_t> cache_versions_;  // of every parameter, then the least-squares fit
+  std::vector<Matrix<S>> cache_inputs_;  // copies of what the cached recursion read, in for_each_cache_input order
+  bool cache_built_ = false;
   typename nn::Mlp<S>::Workspace act_ws_;
   Tape<S> cache_tape_;
 };

@@ -12,7 +12,7 @@ KoopmanResidual<S>::KoopmanResidual(const std::string& name, const Def& def, Rng
 template <class S>
 KoopmanForward<S> KoopmanResidual<S>::forward(Tape<S>& t, Var<S> x, const Transitions<S>* fit_batch) {
   KoopmanForward<S> f = koopman.forward(t, x, fit_batch);
-  f.u = add(f.u, residual(t, x));
+  f.u += residual(t, x);
   return f;
 }
 

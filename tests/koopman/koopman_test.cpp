@@ -2,7 +2,9 @@
 
 #include <doctest/doctest.h>
 
+#include <cmath>
 #include <filesystem>
+#include <functional>
 #include <vector>
 
 #include "approx.hpp"
@@ -56,7 +58,7 @@ TEST_CASE("the cached act equals the tape path to 1e-12 for every goal mode") {
 TEST_CASE("a parameter update makes the cache stale, and act never uses a stale one") {
   Rng rng(2);
   KoopmanLqr<double> policy("k", def_for(GoalMode::Latent), rng);
-  nn::Adam<double> adam({{"net", policy.network_params(), 1e-2}, {"koopman", policy.koopman_params(), 1e-2}}, {});
+  nn::Adam<double> adam({{"net", policy.network_params(), 1e-2}, {"koopman", policy.koopman_params(), 1e-2}});
   Md xs = rng.normal_matrix<double>(3, 5);
   Md before = act_batch(policy, xs);
   Tape<double> t;
@@ -213,4 +215,114 @@ TEST_CASE("act_batch equals act row by row") {
   CHECK_MAT_NEAR(u, act_batch(policy, xs), 1e-14);
   Md wrong(6, 2);
   CHECK_THROWS_AS(policy.act_batch(xs, wrong), Error);
+}
+
+TEST_CASE("writing a parameter's value directly, as a user would, makes act() use the new value") {
+  for (GoalMode g : {GoalMode::Latent, GoalMode::State}) {
+    Rng rng(13);
+    KoopmanLqr<double> policy("k", def_for(g), rng);
+    Md xs = rng.normal_matrix<double>(3, 5);
+    policy.refresh();
+    REQUIRE(policy.cache_fresh());
+    const Md before = act_batch(policy, xs);
+    // Each write, with no touch() and no refresh(): the cache must notice and act() must follow.
+    std::vector<std::function<void()>> writes = {
+        [&] { policy.a.value(0, 0) += 0.5; },
+        [&] { policy.b.value(1, 1) -= 0.3; },
+        [&] { policy.log_q.value(0, 2) = 1.5; },
+        [&] { policy.log_r.value.setConstant(-0.7); },
+        [&] { policy.goal.value.setConstant(0.25); },
+    };
+    if (g == GoalMode::State) writes.push_back([&] { policy.phi.layers[0].weight.value(0, 0) += 0.4; });
+    Md previous = before;
+    for (std::size_t i = 0; i < writes.size(); ++i) {
+      CAPTURE(i);
+      writes[i]();
+      CHECK_FALSE(policy.cache_fresh());
+      const Md now = act_batch(policy, xs);
+      CHECK(policy.cache_fresh());
+      Tape<double> t;
+      CHECK_MAT_NEAR(now, policy.policy(t, t.constant(xs)).value(), 1e-12);
+      CHECK(test::max_diff(now, previous) > 1e-9);
+      previous = now;
+    }
+  }
+}
+
+TEST_CASE("a write that restores the old values leaves the cache fresh; the guard settings count too") {
+  Rng rng(14);
+  KoopmanLqr<double> policy("k", def_for(GoalMode::Latent), rng);
+  policy.refresh();
+  const double a00 = policy.a.value(0, 0);
+  policy.a.value(0, 0) = a00 + 1;
+  CHECK_FALSE(policy.cache_fresh());
+  policy.a.value(0, 0) = a00;
+  CHECK(policy.cache_fresh());
+  policy.guard().clip_norm = 17;
+  CHECK_FALSE(policy.cache_fresh());
+}
+
+TEST_CASE("the matrix setters write what the recursion reads, and the getters read it back") {
+  Rng rng(15);
+  KoopmanLqr<double> policy("k", def_for(GoalMode::Latent), rng);
+  const Md a = rng.normal_matrix<double>(4, 4) * 0.3, b = rng.normal_matrix<double>(4, 2);
+  policy.set_a(a);
+  policy.set_b(b);
+  policy.set_q_diagonal(Md{{1.0, 2.0, 3.0, 4.0}});
+  policy.set_r_diagonal(Md{{0.5}, {0.25}});
+  policy.set_goal(Md{{0.1, -0.2, 0.3, 0.0}});
+  CHECK(policy.a_matrix() == a);
+  CHECK(policy.b_matrix() == b);
+  CHECK_MAT_NEAR(policy.q_matrix(), Md(Md{{1.0, 2.0, 3.0, 4.0}}.row(0).asDiagonal()), 1e-15);
+  CHECK_MAT_NEAR(policy.log_q.value, Md(Md{{1.0, 2.0, 3.0, 4.0}}.array().log()), 1e-15);
+  CHECK_MAT_NEAR(policy.r_matrix(), Md(Md{{0.5, 0.25}}.row(0).asDiagonal()), 1e-15);
+  CHECK_MAT_NEAR(policy.goal.value, (Md{{0.1, -0.2, 0.3, 0.0}}), 0);
+  policy.set_q(Md(Md{{2.0, 1.0, 1.0, 1.0}}.row(0).asDiagonal()));
+  CHECK_MAT_NEAR(policy.log_q.value, (Md{{std::log(2.0), 0.0, 0.0, 0.0}}), 1e-15);
+
+  // The recursion on a tape with exactly these matrices gives act()'s gains.
+  Tape<double> t;
+  const Md q = policy.q_matrix();
+  RiccatiTerms<double> lqr = riccati<double>(t.constant(a), t.constant(b), t.constant(q),
+                                             t.constant(policy.r_matrix()),
+                                             t.constant(Md(q * policy.goal.value.transpose())), 5);
+  policy.refresh();
+  CHECK_MAT_NEAR(policy.cached_gain(), lqr.K0.value(), 1e-10);
+  CHECK_MAT_NEAR(policy.cached_feedforward(), lqr.k0.value(), 1e-10);
+
+  CHECK_THROWS_WITH_AS(policy.set_a(Md::Ones(3, 4)), doctest::Contains("k.set_a: the matrix is 3x4, it must be 4x4"),
+                       Error);
+  CHECK_THROWS_WITH_AS(policy.set_b(Md::Constant(4, 2, NAN)), doctest::Contains("k.set_b: the matrix has a NaN"),
+                       Error);
+  CHECK_THROWS_WITH_AS(policy.set_q_diagonal(Md{{1.0, 2.0, 3.0}}), doctest::Contains("k.set_q_diagonal"), Error);
+  CHECK_THROWS_WITH_AS(policy.set_q_diagonal(Md{{1.0, 0.0, 3.0, 1.0}}), doctest::Contains("entry 1 is 0"), Error);
+  CHECK_THROWS_WITH_AS(policy.set_q(Md::Ones(4, 4)), doctest::Contains("must be diagonal"), Error);
+  CHECK_THROWS_WITH_AS(policy.set_r_diagonal(Md{{-1.0, 1.0}}), doctest::Contains("k.set_r_diagonal: entry 0"), Error);
+  CHECK_THROWS_AS(policy.set_goal(Md::Ones(1, 5)), Error);
+  CHECK(policy.a_matrix() == a);  // refused writes leave everything as it was
+}
+
+TEST_CASE("full-Q mode: set_q takes any SPD Q and q_matrix() returns it") {
+  Rng rng(16);
+  KoopmanLqr<double>::Def d = def_for(GoalMode::Origin);
+  d.full_q = true;
+  KoopmanLqr<double> policy("k", d, rng);
+  const Md l = rng.normal_matrix<double>(4, 4);
+  const Md q = l * l.transpose() + Md::Identity(4, 4);
+  policy.set_q(q);
+  CHECK_MAT_NEAR(policy.q_matrix(), q, 1e-12);
+  policy.set_q_diagonal(Md{{1.0, 2.0, 3.0, 4.0}});
+  CHECK_MAT_NEAR(policy.q_matrix(), Md(Md{{1.0, 2.0, 3.0, 4.0}}.row(0).asDiagonal()), 1e-12);
+  CHECK_THROWS_WITH_AS(policy.set_q(-q), doctest::Contains("positive definite"), Error);
+  CHECK_THROWS_WITH_AS(policy.set_goal(Md::Ones(1, 4)), doctest::Contains("'origin'"), Error);
+}
+
+TEST_CASE("least-squares mode: A and B come from the fit and cannot be set") {
+  Rng rng(17);
+  KoopmanLqr<double>::Def d = def_for(GoalMode::Origin);
+  d.least_squares = true;
+  KoopmanLqr<double> policy("k", d, rng);
+  CHECK_THROWS_WITH_AS(policy.set_a(Md::Identity(4, 4)), doctest::Contains("least-squares"), Error);
+  CHECK_THROWS_WITH_AS(policy.set_b(Md::Ones(4, 2)), doctest::Contains("least-squares"), Error);
+  CHECK(policy.a_matrix().rows() == 4);
 }

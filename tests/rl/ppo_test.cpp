@@ -123,17 +123,15 @@ TEST_CASE("a non-finite loss skips the update and leaves the parameters intact")
   }
 }
 
-TEST_CASE("a non-finite value inside the Riccati recursion skips the step and is counted per iteration") {
+TEST_CASE("a NaN written into A reaches the rollout at once, and iterate() refuses it before any update") {
+  // The cached gains of act() follow the parameters' values (no touch() needed), so the rollout's actions are
+  // NaN as soon as A is: the VecEnv refuses them with a clear error, and nothing is updated.
   Setup s(PolicyKind::Koopman);
   s.ppo.iterate();
   s.policy.koopman()->a.value(0, 0) = std::numeric_limits<float>::quiet_NaN();
   std::vector<Matrix<float>> before;
   for (Param<float>* p : s.policy.params()) before.push_back(p->value);
-  const PpoConfig c = small_config();
-  IterationStats st;
-  CHECK_NOTHROW(st = s.ppo.iterate());  // the rollout acts through the cached gains, NaN included, without a crash
-  CHECK(st.skipped_updates == c.num_minibatches * c.update_epochs);
-  CHECK(st.non_finite_events > 0);
+  CHECK_THROWS_WITH_AS(s.ppo.iterate(), doctest::Contains("is not finite"), envs::EnvError);
   std::size_t i = 0;
   for (Param<float>* p : s.policy.params()) CHECK((p->value.array() == before[i++].array() || p->value.array().isNaN()).all());
 }
