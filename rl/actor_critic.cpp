@@ -96,7 +96,7 @@ template <class S>
 Var<S> ActorCritic<S>::log_std(Tape<S>& t) {
   Var<S> p = t.param(log_std_);
   if (!def_.shared_log_std) return p;
-  return add(t.filled(1, def_.act_dim, S(0)), p);
+  return t.filled(1, def_.act_dim, S(0)) + p;
 }
 
 template <class S>

@@ -238,23 +238,23 @@ void Ppo::update(IterationStats& s) {
       PpoLossTerms<float> terms =
           ppo_loss_terms(new_logprob, t.constant(mb_logprob), t.constant(mb_adv), policy_.value(t, obs),
                          t.constant(mb_oldv), t.constant(mb_ret), log_std, clip, config_.clip_vloss);
-      Var<float> loss = add(sub(terms.policy, scale(terms.entropy, static_cast<float>(config_.ent_coef))),
-                            scale(terms.value, static_cast<float>(config_.vf_coef)));
+      const auto coef = [](double c) { return static_cast<float>(c); };
+      Var<float> loss = terms.policy - coef(config_.ent_coef) * terms.entropy + coef(config_.vf_coef) * terms.value;
       // The Koopman auxiliary losses (paper Eq. 20) on this minibatch's transitions (x, clipped u, x').
       Var<float> fit, recons, norm;
       if (kp) {
         koopman::Transitions<float> tr{obs, t.constant(mb_clipped), t.constant(mb_next)};
         if (config_.fit_coef != 0) {
           fit = kp->fit_loss(t, tr, &actor.koopman, any_masked ? t.constant(mb_mask) : Var<float>{});
-          loss = add(loss, scale(fit, static_cast<float>(config_.fit_coef)));
+          loss += coef(config_.fit_coef) * fit;
         }
         if (kp->def().decoder && config_.recons_coef != 0) {
           recons = kp->recons_loss(t, obs, &actor.koopman);
-          loss = add(loss, scale(recons, static_cast<float>(config_.recons_coef)));
+          loss += coef(config_.recons_coef) * recons;
         }
         if (config_.matrix_norm_coef != 0) {
           norm = kp->matrix_norm_loss(t);
-          loss = add(loss, scale(norm, static_cast<float>(config_.matrix_norm_coef)));
+          loss += coef(config_.matrix_norm_coef) * norm;
         }
       }
       t.backward(loss);

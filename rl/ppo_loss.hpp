@@ -20,14 +20,16 @@ template <class S>
 PpoLossTerms<S> ppo_loss_terms(Var<S> new_logprob, Var<S> old_logprob, Var<S> advantages, Var<S> values,
                                Var<S> old_values, Var<S> returns, Var<S> log_std, S clip, bool clip_value) {
   PpoLossTerms<S> l;
-  l.log_ratio = sub(new_logprob, old_logprob);
+  l.log_ratio = new_logprob - old_logprob;
   l.ratio = exp(l.log_ratio);
-  l.policy = mean(maximum(neg(mul(advantages, l.ratio)), neg(mul(advantages, clamp(l.ratio, 1 - clip, 1 + clip)))));
+  // L_clip = mean(max(-A r, -A clip(r, 1 - eps, 1 + eps)))
+  l.policy = mean(maximum(-(advantages * l.ratio), -(advantages * clamp(l.ratio, 1 - clip, 1 + clip))));
   if (clip_value) {
-    Var<S> clipped = add(old_values, clamp(sub(values, old_values), -clip, clip));
-    l.value = scale(mean(maximum(square(sub(values, returns)), square(sub(clipped, returns)))), S(0.5));
+    // L_v = 0.5 mean(max((v - R)^2, (v_clipped - R)^2)), v_clipped = v_old + clip(v - v_old, -eps, eps)
+    Var<S> clipped = old_values + clamp(values - old_values, -clip, clip);
+    l.value = S(0.5) * mean(maximum(square(values - returns), square(clipped - returns)));
   } else {
-    l.value = scale(mean(square(sub(values, returns))), S(0.5));
+    l.value = S(0.5) * mean(square(values - returns));
   }
   l.entropy = mean(gaussian_entropy(log_std));
   return l;
