@@ -81,7 +81,7 @@ void act_case(benchmark::State& state, Index hidden) {
 void train_case(benchmark::State& state, Index batch) {
   Rng rng(13);
   KoopmanLqr<float> policy("policy", policy_def(4, 5, 64), rng);
-  nn::Adam<float> opt({{"networks", policy.network_params(), 2.5e-4}, {"koopman", policy.koopman_params(), 1e-2}}, {});
+  nn::Adam<float> opt({{"networks", policy.network_params(), 2.5e-4}, {"koopman", policy.koopman_params(), 1e-2}});
   const Mf x = rng.normal_matrix<float>(batch, kStateDim), u = rng.normal_matrix<float>(batch, kActionDim),
            x_next = rng.normal_matrix<float>(batch, kStateDim);
   Tape<float> t;
@@ -89,8 +89,7 @@ void train_case(benchmark::State& state, Index batch) {
     opt.zero_grad();
     koopman::Transitions<float> batch_vars{t.constant(x), t.constant(u), t.constant(x_next)};
     koopman::KoopmanForward<float> f = policy.forward(t, batch_vars.x);
-    Var<float> loss = add(add(mean(square(f.u)), policy.fit_loss(t, batch_vars, &f)),
-                          policy.recons_loss(t, batch_vars.x, &f));
+    Var<float> loss = mean(square(f.u)) + policy.fit_loss(t, batch_vars, &f) + policy.recons_loss(t, batch_vars.x, &f);
     t.backward(loss);
     opt.step();
     t.reset();

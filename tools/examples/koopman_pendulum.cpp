@@ -49,7 +49,7 @@ int main(int argc, char** argv) {
   def.horizon = 20;
   def.goal = koopman::GoalMode::Origin;
   koopman::KoopmanLqr<double> policy("pendulum", def, rng);
-  nn::Adam<double> adam({{"networks", policy.network_params(), 1e-3}, {"koopman", policy.koopman_params(), 1e-2}}, {});
+  nn::Adam<double> adam({{"networks", policy.network_params(), 1e-3}, {"koopman", policy.koopman_params(), 1e-2}});
 
   const Index batch = 256;
   auto minibatch = [&](const M& m, Index start) { return t.constant(m.middleRows(start, batch)); };
@@ -59,7 +59,7 @@ int main(int argc, char** argv) {
     adam.zero_grad();
     koopman::Transitions<double> tr{minibatch(x, start), minibatch(u, start), minibatch(x_next, start)};
     Var<double> fit = policy.fit_loss(t, tr), recons = policy.recons_loss(t, tr.x);
-    t.backward(add(fit, recons));
+    t.backward(fit + recons);
     adam.step();
     if (it % 100 == 0) std::printf("model   %4d  fit %.5f  recons %.5f\n", it, fit.item(), recons.item());
   }
@@ -72,7 +72,7 @@ int main(int argc, char** argv) {
     koopman::Transitions<double> tr{minibatch(x, start), minibatch(u, start), minibatch(x_next, start)};
     koopman::KoopmanForward<double> f = policy.forward(t, tr.x);
     Var<double> bc = mse(f.u, minibatch(u_expert, start));
-    Var<double> loss = add(bc, scale(add(policy.fit_loss(t, tr, &f), policy.recons_loss(t, tr.x)), 0.1));
+    Var<double> loss = bc + 0.1 * (policy.fit_loss(t, tr, &f) + policy.recons_loss(t, tr.x));
     t.backward(loss);
     adam.step();
     if (it % 100 == 0) std::printf("clone   %4d  bc %.5f  loss %.5f\n", it, bc.item(), loss.item());
