@@ -12,6 +12,7 @@
 
 #include <cstdint>
 #include <initializer_list>
+#include <limits>
 #include <utility>
 
 #include "tape/op_builder.hpp"
@@ -68,12 +69,14 @@ class OpContext {
 };
 
 /// Records a user-defined op with a rows x cols output. `name` is copied; the lambdas receive an OpContext<S>&.
+/// The output starts as NaN, so an element the forward does not write is visible (anomaly mode names the op).
 template <class S, class Forward, class Backward>
 Var<S> custom_op(Tape<S>& t, const char* name, std::initializer_list<Var<S>> inputs, Index rows, Index cols,
                  Forward&& forward, Backward&& backward) {
   if (rows < 0 || cols < 0) detail::throw_custom_shape_error(name, rows, cols);
   OpBuilder<S> b(t);
   Var<S> y = b.make(b.intern(name), rows, cols, inputs);
+  b.out(y).setConstant(std::numeric_limits<S>::quiet_NaN());  // an element forward leaves unwritten shows up
   OpContext<S> ctx(b, y);
   forward(ctx);
   return b.rule(y, [y, bw = std::forward<Backward>(backward)](OpBuilder<S>& builder) mutable {

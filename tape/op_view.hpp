@@ -80,6 +80,7 @@ class WriteView {
  public:
   /// A view of `m` named `name` in errors.
   WriteView(M m, detail::ViewName name) : map_(m), name_(name) {}
+  /// Another view of the same matrix.
   WriteView(const WriteView&) = default;
 
   /// Number of rows.

@@ -137,3 +137,14 @@ TEST_CASE("a custom op's name and negative shapes are checked before the forward
                        doctest::Contains("custom_op 'negative': negative output shape -1x2"), Error);
   CHECK_FALSE(ran);
 }
+
+TEST_CASE("an output element the forward leaves unwritten is NaN, and anomaly mode names the op") {
+  Tape<double> t;
+  Var<double> x = t.leaf(Md::Ones(2, 2), true);
+  Var<double> y = op_with_forward(x, 2, 2, [](Ctx& c) { c.out().col(0) = c.in(0).col(0); });
+  CHECK(y.value().col(0).allFinite());
+  CHECK(y.value().col(1).array().isNaN().all());
+  t.set_anomaly(true);
+  CHECK_THROWS_WITH_AS(op_with_forward(x, 2, 2, [](Ctx& c) { c.out()(0, 0) = 1; }),
+                       doctest::Contains("op 'misused'"), AnomalyError);
+}
