@@ -7,7 +7,7 @@
 #include "tape/custom_op.hpp"
 #include "tape/gradcheck.hpp"
 #include "tape/ops.hpp"
-#include "tape/rng.hpp"
+#include "core/rng.hpp"
 
 using namespace koop;
 using Md = Matrix<double>;

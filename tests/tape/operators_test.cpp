@@ -9,7 +9,7 @@
 #include "tape/gradcheck.hpp"
 #include "tape/op_builder.hpp"
 #include "tape/ops.hpp"
-#include "tape/rng.hpp"
+#include "core/rng.hpp"
 
 using namespace koop;
 using Md = Matrix<double>;
