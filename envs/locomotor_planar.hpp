@@ -76,4 +76,20 @@ inline Robot planar_robot(const char* name, double power, std::vector<Geom> tors
   return r;
 }
 
+/// Adds the leg walker2d.xml and hopper.xml share below the torso of a planar_robot(): thigh (hip at z 1.05) and
+/// leg (knee at 0.6), both in [−150°, 0] with power_coef 100, and a foot hinged at the ankle (z 0.1) in [−45°, 45°]
+/// reaching from `heel` to `toe` metres along x, radius 0.06. `suffix` ends each name ("", "_left"); the foot is
+/// added to the robot's observed feet.
+inline void add_planar_leg(Robot& r, const std::string& suffix, double heel, double toe, double foot_power_coef) {
+  const Eigen::Vector3d hip(0, 0, 1.05), knee(0, 0, 0.6), ankle(0, 0, 0.1), origin(0, 0, 0);
+  const int thigh = static_cast<int>(r.bodies.size());
+  const Geom thigh_geom = segment(hip, knee, 0.05), leg_geom = segment(knee, ankle, 0.04);
+  const Geom foot_geom = segment(ankle + Eigen::Vector3d(heel, 0, 0), ankle + Eigen::Vector3d(toe, 0, 0), 0.06);
+  r.bodies.push_back(planar_hinge(("thigh" + suffix).c_str(), 2, hip, origin, -150, 0, thigh_geom, 100));
+  r.bodies.push_back(planar_hinge(("leg" + suffix).c_str(), thigh, knee, hip, -150, 0, leg_geom, 100));
+  r.bodies.push_back(planar_hinge(("foot" + suffix).c_str(), thigh + 1, ankle, knee, -45, 45, foot_geom,
+                                  foot_power_coef));
+  r.feet.push_back(thigh + 2);
+}
+
 }  // namespace koop::envs::locomotor

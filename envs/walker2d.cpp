@@ -9,23 +9,13 @@ namespace koop::envs {
 
 namespace {
 
-using locomotor::planar_hinge;
 using locomotor::segment;
 
 /// walker2d.xml as pybullet reads it (density 1000), with Walker2D's power 0.4 and foot power_coef 30.
 locomotor::Robot walker() {
   // ignorey, the torso's pitch hinge, sits at the world origin: the torso's centre is 1.25 m above it.
   locomotor::Robot r = locomotor::planar_robot("Walker2D", 0.4, {segment({0, 0, 1.45}, {0, 0, 1.05}, 0.05)});
-  const Eigen::Vector3d hip(0, 0, 1.05), knee(0, 0, 0.6), ankle(0, 0, 0.1), origin(0, 0, 0);
-  for (const char* side : {"", "_left"}) {
-    const int thigh = static_cast<int>(r.bodies.size());
-    const std::string s(side);
-    r.bodies.push_back(planar_hinge(("thigh" + s).c_str(), 2, hip, origin, -150, 0, segment(hip, knee, 0.05), 100));
-    r.bodies.push_back(planar_hinge(("leg" + s).c_str(), thigh, knee, hip, -150, 0, segment(knee, ankle, 0.04), 100));
-    r.bodies.push_back(planar_hinge(("foot" + s).c_str(), thigh + 1, ankle, knee, -45, 45,
-                                    segment(ankle, ankle + Eigen::Vector3d(0.2, 0, 0), 0.06), 30));
-    r.feet.push_back(thigh + 2);
-  }
+  for (const char* side : {"", "_left"}) locomotor::add_planar_leg(r, side, 0.0, 0.2, 30);
   return r;
 }
 
