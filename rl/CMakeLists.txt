@@ -7,6 +7,6 @@ add_custom_command(OUTPUT ${embedded}
   DEPENDS ${koop_configs} ${PROJECT_SOURCE_DIR}/cmake/EmbedConfigs.cmake
   COMMENT "Embedding configs/*.toml")
 
-add_library(koop_rl normalize.cpp gae.cpp actor_critic.cpp ppo.cpp config.cpp evaluate.cpp run.cpp run_dir.cpp trainer.cpp ${embedded})
+add_library(koop_rl normalize.cpp gae.cpp actor_critic.cpp ppo.cpp replay_buffer.cpp sac.cpp config.cpp evaluate.cpp run.cpp run_dir.cpp trainer.cpp ${embedded})
 target_link_libraries(koop_rl PUBLIC koop_koopman koop_envs PRIVATE tomlplusplus::tomlplusplus)
 koop_library(koop_rl rl)

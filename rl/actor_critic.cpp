@@ -53,12 +53,17 @@ ActorCritic<S>::ActorCritic(const ActorCriticDef& def, Rng& rng) : def_(def) {
   if (def.obs_dim <= 0 || def.act_dim <= 0)
     throw Error(fmt::format("policy: observation and action sizes must be positive (got {} and {})", def.obs_dim,
                             def.act_dim));
+  if (def.squashed && !(def.log_std_min < def.log_std_max))
+    throw Error(fmt::format("policy: log_std_min ({}) must be below log_std_max ({})", def.log_std_min, def.log_std_max));
   switch (def.kind) {
-    case PolicyKind::Mlp:
-      actor_mlp_ = nn::Mlp<S>("actor", nn::Mlp<S>::Def::layers(def.obs_dim, def.actor_hidden, def.act_dim, def.activation,
+    case PolicyKind::Mlp: {
+      // Squashed: one network with two heads side by side, the mean and the (pre-rescale) log-std.
+      const Index outputs = def.squashed ? 2 * def.act_dim : def.act_dim;
+      actor_mlp_ = nn::Mlp<S>("actor", nn::Mlp<S>::Def::layers(def.obs_dim, def.actor_hidden, outputs, def.activation,
                                                   def.actor_output_gain),
                               rng);
       break;
+    }
     case PolicyKind::Koopman:
       koopman_ = std::make_unique<koopman::KoopmanLqr<S>>("actor", koopman_def<S>(def), rng);
       break;
@@ -72,10 +77,37 @@ ActorCritic<S>::ActorCritic(const ActorCriticDef& def, Rng& rng) : def_(def) {
       break;
     }
   }
-  critic_ = nn::Mlp<S>("critic", nn::Mlp<S>::Def::layers(def.obs_dim, def.critic_hidden, 1, def.activation), rng);
-  log_std_ = Param<S>("log_std", Matrix<S>::Constant(1, def.shared_log_std ? 1 : def.act_dim,
-                                                      static_cast<S>(def.log_std_init)));
+  if (!def.squashed)
+    critic_ = nn::Mlp<S>("critic", nn::Mlp<S>::Def::layers(def.obs_dim, def.critic_hidden, 1, def.activation), rng);
+  // The squashed mlp kind's log-std is its network's second head; the others keep a state-independent one.
+  if (!(def.squashed && def.kind == PolicyKind::Mlp))
+    log_std_ = Param<S>("log_std", Matrix<S>::Constant(1, def.shared_log_std ? 1 : def.act_dim,
+                                                        static_cast<S>(def.log_std_init)));
+  if (def.squashed) {
+    squash_low_ = Eigen::Array<S, 1, Eigen::Dynamic>::Constant(def.act_dim, S(-1));
+    squash_half_range_ = Eigen::Array<S, 1, Eigen::Dynamic>::Constant(def.act_dim, S(1));
+    if (def.action_low.size() == def.act_dim && def.action_high.size() == def.act_dim) {
+      if (!def.action_low.allFinite() || !def.action_high.allFinite() ||
+          (def.action_high.array() <= def.action_low.array()).any())
+        throw Error("policy: a squashed policy needs finite action bounds with low < high");
+      const Eigen::VectorXd half_range = 0.5 * (def.action_high - def.action_low);
+      for (Index j = 0; j < def.act_dim; ++j) {
+        squash_low_(j) = static_cast<S>(def.action_low(j));
+        squash_half_range_(j) = static_cast<S>(half_range(j));
+      }
+    }
+  }
 }
+
+namespace {
+
+/// The squashed mlp kind's log-std head: lo + (hi - lo) (tanh(raw) + 1) / 2, smooth and bounded.
+template <class S>
+Var<S> rescaled_log_std(Var<S> raw, double lo, double hi) {
+  return static_cast<S>(lo) + static_cast<S>(0.5 * (hi - lo)) * (tanh(raw) + S(1));
+}
+
+}  // namespace
 
 template <class S>
 typename ActorCritic<S>::ActorOut ActorCritic<S>::actor(Tape<S>& t, Var<S> obs) {
@@ -86,14 +118,23 @@ typename ActorCritic<S>::ActorOut ActorCritic<S>::actor(Tape<S>& t, Var<S> obs) 
   } else if (residual_) {
     out.koopman = residual_->forward(t, obs);
     out.mean = out.koopman.u;
+  } else if (def_.squashed) {
+    const Var<S> heads = actor_mlp_(t, obs);
+    const Index m = def_.act_dim;
+    out.mean = slice(heads, 0, 0, heads.rows(), m);
+    out.log_std = rescaled_log_std(slice(heads, 0, m, heads.rows(), m), def_.log_std_min, def_.log_std_max);
+    return out;
   } else {
     out.mean = actor_mlp_(t, obs);
   }
+  out.log_std = log_std(t);
   return out;
 }
 
 template <class S>
 Var<S> ActorCritic<S>::log_std(Tape<S>& t) {
+  if (def_.squashed && def_.kind == PolicyKind::Mlp)
+    throw Error("policy: the squashed mlp policy's log-std depends on the state; use actor(t, obs).log_std");
   Var<S> p = t.param(log_std_);
   if (!def_.shared_log_std) return p;
   return t.filled(1, def_.act_dim, S(0)) + p;
@@ -101,6 +142,7 @@ Var<S> ActorCritic<S>::log_std(Tape<S>& t) {
 
 template <class S>
 Var<S> ActorCritic<S>::value(Tape<S>& t, Var<S> obs) {
+  if (!has_value()) throw Error("policy: a squashed (SAC) policy has no value function");
   return critic_(t, obs);
 }
 
@@ -108,7 +150,31 @@ template <class S>
 void ActorCritic<S>::mean_batch(const Eigen::Ref<const Matrix<S>>& obs, Eigen::Ref<Matrix<S>> mean) {
   if (koopman_) koopman_->act_batch(obs, mean);
   else if (residual_) residual_->act_batch(obs, mean);
+  else if (def_.squashed) mean = actor_mlp_.infer(obs, actor_ws_).leftCols(def_.act_dim);
   else mean = actor_mlp_.infer(obs, actor_ws_);
+}
+
+template <class S>
+void ActorCritic<S>::distribution_batch(const Eigen::Ref<const Matrix<S>>& obs, Eigen::Ref<Matrix<S>> mean,
+                                        Eigen::Ref<Matrix<S>> log_std) {
+  if (def_.squashed && def_.kind == PolicyKind::Mlp) {
+    const Matrix<S>& heads = actor_mlp_.infer(obs, actor_ws_);
+    const Index m = def_.act_dim;
+    mean = heads.leftCols(m);
+    const S lo = static_cast<S>(def_.log_std_min), half = static_cast<S>(0.5 * (def_.log_std_max - def_.log_std_min));
+    log_std = (lo + half * (heads.rightCols(m).array().tanh() + S(1))).matrix();
+    return;
+  }
+  mean_batch(obs, mean);
+  const Matrix<S> row = def_.shared_log_std ? Matrix<S>::Constant(1, def_.act_dim, log_std_.value(0, 0)) : log_std_.value;
+  log_std = row.replicate(obs.rows(), 1);
+}
+
+template <class S>
+void ActorCritic<S>::squash_to_env(Eigen::Ref<Matrix<S>> u) const {
+  if (!def_.squashed) throw Error("policy: squash_to_env() is for squashed (SAC) policies");
+  for (Index i = 0; i < u.rows(); ++i)
+    u.row(i) = (squash_low_ + (u.row(i).array().tanh() + S(1)) * squash_half_range_).matrix();
 }
 
 template <class S>
@@ -117,7 +183,12 @@ void ActorCritic<S>::value_batch(const Eigen::Ref<const Matrix<S>>& obs, Eigen::
 }
 
 template <class S>
-Matrix<S> ActorCritic<S>::std_dev() const {
+Matrix<S> ActorCritic<S>::std_dev() {
+  if (def_.squashed && def_.kind == PolicyKind::Mlp) {
+    Matrix<S> zero = Matrix<S>::Zero(1, def_.obs_dim), mean(1, def_.act_dim), log_std(1, def_.act_dim);
+    distribution_batch(zero, mean, log_std);
+    return log_std.array().exp();
+  }
   Matrix<S> s = log_std_.value.array().exp();
   if (def_.shared_log_std) return Matrix<S>::Constant(1, def_.act_dim, s(0, 0));
   return s;
@@ -136,15 +207,15 @@ ParamGroups<S> ActorCritic<S>::groups() {
   } else {
     actor_mlp_.collect(g.networks);
   }
-  critic_.collect(g.networks);
-  g.networks.push_back(&log_std_);
+  if (has_value()) critic_.collect(g.networks);
+  if (log_std_.value.size() > 0) g.networks.push_back(&log_std_);
   return g;
 }
 
 template <class S>
 nn::ParamList<S> ActorCritic<S>::critic_params() {
   nn::ParamList<S> out;
-  critic_.collect(out);
+  if (has_value()) critic_.collect(out);
   return out;
 }
 

@@ -1,6 +1,8 @@
 #pragma once
 // The Gaussian policy over three kinds of mean network that share one interface — an MLP, the Koopman LQR
-// policy, and the Koopman residual policy — with a state-independent log-std, and an MLP value function.
+// policy, and the Koopman residual policy — with a state-independent log-std, and an MLP value function (PPO).
+// Squashed (SAC): actions are tanh of the Gaussian sample mapped onto the env's bounds, the mlp kind's log-std is a
+// second head of its network, and there is no value function (SAC's Q critics live in the learner).
 
 #include <memory>
 #include <string>
@@ -29,6 +31,10 @@ struct ActorCriticDef {
   bool shared_log_std = false;  ///< one log-std for every action dimension (as the paper's code) instead of one each
   typename koopman::KoopmanLqr<float>::Def koopman;  ///< state_dim and action_dim are filled in from obs/act dims
   double residual_output_gain = 0.01;
+  bool squashed = false;        ///< SAC's tanh-squashed Gaussian (see the top of this file)
+  double log_std_min = -5;      ///< squashed mlp kind: the log-std head's range (tanh-rescaled into it)
+  double log_std_max = 2;
+  Eigen::VectorXd action_low, action_high;  ///< squashed: the env's bounds tanh(u) maps onto (filled from the env)
 };
 
 /// The trainable pieces of a policy, grouped for the optimiser.
@@ -45,6 +51,7 @@ class ActorCritic {
   /// The actor's output on the tape: the action mean and, for Koopman kinds, the full Koopman forward pass.
   struct ActorOut {
     Var<S> mean;
+    Var<S> log_std;  ///< N x act for the squashed mlp kind, else the 1 x act row of log_std()
     koopman::KoopmanForward<S> koopman;
   };
 
@@ -57,15 +64,22 @@ class ActorCritic {
   ActorOut actor(Tape<S>& t, Var<S> obs);
   /// The log-std as a 1 x act row.
   Var<S> log_std(Tape<S>& t);
-  /// State values (N x 1).
+  /// State values (N x 1); throws koop::Error for a squashed policy (it has no value function).
   Var<S> value(Tape<S>& t, Var<S> obs);
+  /// Whether there is a value function (every policy but a squashed one).
+  bool has_value() const { return !def_.squashed; }
 
   /// Mean actions without a tape, through each kind's real-time path (cached gains for Koopman kinds).
   void mean_batch(const Eigen::Ref<const Matrix<S>>& obs, Eigen::Ref<Matrix<S>> mean);
   /// Values without a tape (N x 1).
   void value_batch(const Eigen::Ref<const Matrix<S>>& obs, Eigen::Ref<Matrix<S>> values);
-  /// The current standard deviations (1 x act).
-  Matrix<S> std_dev() const;
+  /// The Gaussian's mean and log-std for a batch without a tape (both N x act; before the squash, if any).
+  void distribution_batch(const Eigen::Ref<const Matrix<S>>& obs, Eigen::Ref<Matrix<S>> mean,
+                          Eigen::Ref<Matrix<S>> log_std);
+  /// Squashed policies: u -> low + (tanh(u) + 1) (high - low) / 2 in place, row by row (the env's action).
+  void squash_to_env(Eigen::Ref<Matrix<S>> u) const;
+  /// The current standard deviations (1 x act); for the squashed mlp kind (a state-dependent std) at obs = 0.
+  Matrix<S> std_dev();
 
   /// The Koopman module for Koopman kinds (null for mlp): its auxiliary losses join the PPO objective.
   koopman::KoopmanLqr<S>* koopman() { return koopman_ ? koopman_.get() : residual_ ? &residual_->koopman : nullptr; }
@@ -89,6 +103,7 @@ class ActorCritic {
   nn::Mlp<S> critic_;
   Param<S> log_std_;
   typename nn::Mlp<S>::Workspace actor_ws_, critic_ws_;
+  Eigen::Array<S, 1, Eigen::Dynamic> squash_low_, squash_half_range_;
 };
 
 }  // namespace koop::rl

@@ -224,6 +224,7 @@ std::vector<Field> fields(TrainConfig& c) {
   ActorCriticDef& p = c.policy;
   auto& k = c.policy.koopman;
   PpoConfig& o = c.ppo;
+  SacConfig& q = c.sac;
   std::function<nn::Activation(const std::string&)> act_parse = [](const std::string& s) {
     return nn::activation_from_name(s);
   };
@@ -263,9 +264,9 @@ std::vector<Field> fields(TrainConfig& c) {
       float_field("koopman.guard_clip_norm", k.guard.clip_norm, {0, kInf, true}),
       int_field("koopman.guard_max_tries", k.guard.max_tries, 0, 64),
       enum_field<std::string>(
-          "train.algo", c.algo, "ppo",
+          "train.algo", c.algo, "one of ppo, sac",
           [](const std::string& s) {
-            if (s != "ppo") throw Error(fmt::format("unknown algo '{}' (known: ppo)", s));
+            if (s != "ppo" && s != "sac") throw Error(fmt::format("unknown algo '{}' (known: ppo, sac)", s));
             return s;
           },
           [](std::string s) { return s; }),
@@ -303,6 +304,37 @@ std::vector<Field> fields(TrainConfig& c) {
       float_field("ppo.fit_coef", o.fit_coef, {0, kMaxCoef}),
       float_field("ppo.recons_coef", o.recons_coef, {0, kMaxCoef}),
       float_field("ppo.matrix_norm_coef", o.matrix_norm_coef, {0, kMaxCoef}),
+      int_field("sac.num_envs", q.num_envs, 1, kMaxEnvs),
+      int_field("sac.total_steps", q.total_steps, 1, kMaxTotalSteps),
+      int_field("sac.steps_per_iteration", q.steps_per_iteration, 1, kMaxBatch),
+      widths_field("sac.actor_hidden", q.actor_hidden),
+      widths_field("sac.critic_hidden", q.critic_hidden),
+      enum_field<nn::Activation>("sac.activation", q.activation, activations, act_parse, act_name),
+      int_field("sac.buffer_size", q.buffer_size, 1, kMaxBatch * 16),
+      int_field("sac.batch_size", q.batch_size, 1, kMaxBatch),
+      int_field("sac.learning_starts", q.learning_starts, 0, kMaxTotalSteps),
+      bool_field("sac.random_start", q.random_start),
+      int_field("sac.train_freq", q.train_freq, 1, kMaxBatch),
+      int_field("sac.gradient_steps", q.gradient_steps, 1, kMaxBatch),
+      float_field("sac.gamma", q.gamma, {0, 1}),
+      float_field("sac.tau", q.tau, {0, 1, true}),
+      float_field("sac.policy_lr", q.policy_lr, {0, 1, true}),
+      float_field("sac.q_lr", q.q_lr, {0, 1, true}),
+      float_field("sac.alpha_lr", q.alpha_lr, {0, 1, true}),
+      float_field("sac.koopman_lr", q.koopman_lr, {0, 1, false, false, "(0 freezes A, B, Q, R and the goal)"}),
+      float_field("sac.residual_weight_decay", q.residual_weight_decay, {0, 1}),
+      float_field("sac.adam_eps", q.adam_eps, {1e-30, 1}),
+      bool_field("sac.autotune", q.autotune),
+      float_field("sac.alpha_init", q.alpha_init, {1e-8, 1e4}),
+      bool_field("sac.auto_target_entropy", q.auto_target_entropy),
+      float_field("sac.target_entropy", q.target_entropy,
+                  {-1e4, 1e4, false, false, "(used when auto_target_entropy is false)"}),
+      float_field("sac.fit_coef", q.fit_coef, {0, kMaxCoef}),
+      float_field("sac.recons_coef", q.recons_coef, {0, kMaxCoef}),
+      float_field("sac.matrix_norm_coef", q.matrix_norm_coef, {0, kMaxCoef}),
+      float_field("sac.log_std_min", p.log_std_min, {-20, 20}),
+      float_field("sac.log_std_max", p.log_std_max, {-20, 20}),
+      bool_field("sac.save_replay_buffer", q.save_replay_buffer),
   };
 }
 
@@ -318,7 +350,7 @@ Field* find_field(std::vector<Field>& fs, const std::string& key) {
   for (const std::string& k : config_keys())
     if (k.rfind(section + ".", 0) == 0) known += (known.empty() ? "" : ", ") + k;
   if (known.empty())
-    known = "sections: env, policy, koopman, train, ppo";
+    known = "sections: env, policy, koopman, train, ppo, sac";
   throw Error(fmt::format("{}unknown key '{}' (known: {})", where, key, known));
 }
 
@@ -510,8 +542,33 @@ std::vector<std::string> differing_keys(const TrainConfig& a, const TrainConfig&
   return out;
 }
 
+std::int64_t total_steps(const TrainConfig& c) { return c.algo == "sac" ? c.sac.total_steps : c.ppo.total_steps; }
+std::string total_steps_key(const TrainConfig& c) { return c.algo == "sac" ? "sac.total_steps" : "ppo.total_steps"; }
+std::string num_envs_key(const TrainConfig& c) { return c.algo == "sac" ? "sac.num_envs" : "ppo.num_envs"; }
+
+namespace {
+
+void validate_sac(const TrainConfig& c) {
+  const SacConfig& q = c.sac;
+  if (q.steps_per_iteration % q.num_envs != 0)
+    throw Error(fmt::format("sac.steps_per_iteration = {} must be a multiple of sac.num_envs = {}",
+                            q.steps_per_iteration, q.num_envs));
+  const std::int64_t iterations = q.total_steps / q.steps_per_iteration;
+  if (iterations > std::numeric_limits<int>::max())
+    throw Error(fmt::format("sac.total_steps = {} is {} iterations of {} env steps; at most {} iterations",
+                            q.total_steps, iterations, q.steps_per_iteration, std::numeric_limits<int>::max()));
+  if (q.batch_size > q.buffer_size)
+    throw Error(fmt::format("sac.batch_size = {} is larger than sac.buffer_size = {}", q.batch_size, q.buffer_size));
+  if (!(c.policy.log_std_min < c.policy.log_std_max))
+    throw Error(fmt::format("sac.log_std_min = {} must be below sac.log_std_max = {}", c.policy.log_std_min,
+                            c.policy.log_std_max));
+}
+
+}  // namespace
+
 void validate(const TrainConfig& c) {
   // Every key was range-checked when it was set; what is left are the limits that involve several keys.
+  if (c.algo == "sac") validate_sac(c);
   const PpoConfig& o = c.ppo;
   const std::int64_t batch = std::int64_t{o.num_envs} * o.num_steps;  // both bounded: no overflow
   if (batch > kMaxBatch)

@@ -12,6 +12,7 @@
 #include "envs/registry.hpp"
 #include "rl/actor_critic.hpp"
 #include "rl/ppo.hpp"
+#include "rl/sac.hpp"
 
 namespace koop::rl {
 
@@ -27,7 +28,8 @@ struct TrainConfig {
   envs::EnvOptions env_options;  ///< [env.options] in TOML, "env.options.NAME=value" on the command line
   ActorCriticDef policy;
   PpoConfig ppo;
-  std::string algo = "ppo";
+  SacConfig sac;
+  std::string algo = "ppo";   ///< ppo or sac
   std::uint64_t seed = 1;
   int threads = 1;              ///< env-stepping threads
   int checkpoint_every = 10;    ///< iterations between checkpoints
@@ -48,9 +50,15 @@ std::vector<std::string> config_keys();
 /// Every key with the values it accepts ("an integer in [1, 4096]"), in the order of config_keys().
 std::vector<std::pair<std::string, std::string>> config_key_ranges();
 /// Checks the limits that involve several keys (each key's own range is checked when it is set): the steps of an
-/// iteration, their split into minibatches, the iteration count, the Riccati recursion's size. Throws koop::Error
-/// naming the keys.
+/// iteration, their split into minibatches, the iteration count, the Riccati recursion's size, SAC's batch and
+/// iteration against its envs. Throws koop::Error naming the keys.
 void validate(const TrainConfig& c);
+/// The run's total env steps: ppo.total_steps or sac.total_steps, after train.algo.
+std::int64_t total_steps(const TrainConfig& c);
+/// The key that holds the run's total env steps ("ppo.total_steps" or "sac.total_steps").
+std::string total_steps_key(const TrainConfig& c);
+/// The key that holds the number of envs ("ppo.num_envs" or "sac.num_envs").
+std::string num_envs_key(const TrainConfig& c);
 /// The keys whose values differ between two configs ("env.options" for any env option), in config_keys() order.
 std::vector<std::string> differing_keys(const TrainConfig& a, const TrainConfig& b);
 /// The shipped default config of an env (configs/NAME.toml, compiled in), or "" if there is none.

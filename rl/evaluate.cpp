@@ -5,15 +5,17 @@
 namespace koop::rl {
 
 PolicyActor::PolicyActor(ActorCritic<float>& policy, const ObsNormalizer& norm, Index obs_dim, Index act_dim)
-    : policy_(policy), norm_(norm), raw_(1, obs_dim), normed_(1, obs_dim), mean_(1, act_dim),
-      std_dev_(policy.std_dev()) {}
+    : policy_(policy), norm_(norm), raw_(1, obs_dim), normed_(1, obs_dim), mean_(1, act_dim), log_std_(1, act_dim) {}
 
 void PolicyActor::act(const Eigen::VectorXd& obs, bool deterministic, Rng& rng, Eigen::VectorXd& action) {
   raw_.row(0) = obs.transpose();
   norm_.normalize(raw_, normed_);
-  policy_.mean_batch(normed_, mean_);
-  for (Index j = 0; j < mean_.cols(); ++j)
-    action(j) = mean_(0, j) + (deterministic ? 0.0 : static_cast<double>(std_dev_(0, j)) * rng.normal());
+  policy_.distribution_batch(normed_, mean_, log_std_);
+  if (!deterministic)
+    for (Index j = 0; j < mean_.cols(); ++j)
+      mean_(0, j) += std::exp(log_std_(0, j)) * static_cast<float>(rng.normal());
+  if (policy_.def().squashed) policy_.squash_to_env(mean_);
+  for (Index j = 0; j < mean_.cols(); ++j) action(j) = mean_(0, j);
 }
 
 EvalResult evaluate(envs::Env& env, ActorCritic<float>& policy, const ObsNormalizer& norm, int episodes,

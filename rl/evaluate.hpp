@@ -12,7 +12,8 @@ namespace koop::rl {
 
 /// A trained policy acting on raw observations one at a time, as koop eval and koop render run it: the
 /// observation normalised with the frozen statistics, the mean action, plus Gaussian noise of the policy's std
-/// unless deterministic. Its buffers are made once, so act() allocates nothing.
+/// unless deterministic; a squashed (SAC) policy's action is then tanh'd onto the env's bounds (deterministic:
+/// tanh of the mean). Its buffers are made once, so act() allocates nothing.
 class PolicyActor {
  public:
   PolicyActor(ActorCritic<float>& policy, const ObsNormalizer& norm, Index obs_dim, Index act_dim);
@@ -23,8 +24,7 @@ class PolicyActor {
   ActorCritic<float>& policy_;
   const ObsNormalizer& norm_;
   Eigen::MatrixXd raw_;
-  Eigen::MatrixXf normed_, mean_;
-  Matrix<float> std_dev_;
+  Eigen::MatrixXf normed_, mean_, log_std_;
 };
 
 struct EvalResult {

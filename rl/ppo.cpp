@@ -102,6 +102,7 @@ IterationStats Ppo::iterate() {
   t0 = Clock::now();
   update(s);
   s.update_seconds = seconds_since(t0);
+  s.updates_per_second = s.updates / std::max(s.update_seconds, 1e-9);
   ++iteration_;
   s.env_steps = iteration_ * steps_per_iteration();
   return s;
@@ -314,6 +315,7 @@ void Ppo::update(IterationStats& s) {
       if (!clip_groups_[g].empty()) *group_out[g] = group_norm_sums[g] / updates;
     s.grad_clipped_fraction = static_cast<double>(clipped) / updates;
   }
+  s.updates = updates;
   s.guard_events = tape_.guard_stats().events() - guard_before;
   s.non_finite_events = tape_.guard_stats().non_finite - non_finite_before;
   if (kp) {

@@ -9,6 +9,7 @@
 #include "envs/vec_env.hpp"
 #include "nn/optim.hpp"
 #include "rl/actor_critic.hpp"
+#include "rl/learner.hpp"
 #include "rl/normalize.hpp"
 
 namespace koop::rl {
@@ -48,47 +49,26 @@ struct PpoConfig {
   double matrix_norm_coef = 0.0;
 };
 
-/// What one iteration did, for the metrics file.
-struct IterationStats {
-  int iteration = 0;
-  std::int64_t env_steps = 0;  ///< total so far
-  double lr_scale = 1;
-  std::vector<double> episode_returns;  ///< episodes finished during this iteration's rollout (raw rewards)
-  std::vector<double> episode_lengths;
-  double policy_loss = 0, value_loss = 0, entropy = 0, approx_kl = 0, clip_fraction = 0, explained_variance = 0;
-  double fit_loss = 0, recons_loss = 0, matrix_norm_loss = 0;
-  double grad_norm = 0;  ///< global norm before clipping, mean over the minibatches
-  double grad_norm_actor = 0, grad_norm_critic = 0, grad_norm_koopman = NAN, grad_norm_residual = NAN;  ///< per group
-  double grad_clipped_fraction = 0;  ///< minibatches whose gradient the clip scaled down
-  double spectral_radius_a = NAN, s0_norm = NAN;  ///< Koopman kinds: of A and S0 after the update
-  std::uint64_t guard_events = 0;
-  std::uint64_t non_finite_events = 0;  ///< guard events of those: non-finite values or adjoints met
-  int skipped_updates = 0;  ///< minibatches not applied: a non-finite loss or gradient, or a guard met a non-finite
-                            ///< value in the forward or backward pass (its gradient would be partial)
-  int masked_transitions = 0;  ///< rollout transitions left out of the Koopman fit loss (physics errors)
-  int physics_errors = 0;   ///< episodes ended by a physics blow-up
-  double rollout_seconds = 0, update_seconds = 0;
-};
-
-class Ppo {
+class Ppo final : public Learner {
  public:
   /// Resets the envs with `seed` and sets up the optimiser over the policy's parameter groups.
   Ppo(envs::VecEnv& env, ActorCritic<float>& policy, const PpoConfig& config, std::uint64_t seed);
 
   /// One iteration: num_steps of every env, advantages, then the update epochs.
-  IterationStats iterate();
+  IterationStats iterate() override;
   /// Iterations done so far.
-  int iteration() const { return iteration_; }
+  int iteration() const override { return iteration_; }
   /// Iterations the whole run takes: total_steps / (num_envs * num_steps), at least 1.
-  int num_iterations() const;
+  int num_iterations() const override;
   /// Env steps per iteration.
-  std::int64_t steps_per_iteration() const { return std::int64_t{config_.num_envs} * config_.num_steps; }
-  const ObsNormalizer& obs_normalizer() const { return obs_norm_; }
+  std::int64_t steps_per_iteration() const override { return std::int64_t{config_.num_envs} * config_.num_steps; }
+  const ObsNormalizer& obs_normalizer() const override { return obs_norm_; }
+  std::string archive_prefix() const override { return "ppo/"; }
 
   /// Writes the learner state (optimiser, normalisers, random stream, counters, current observations).
-  void save(nn::Archive& a) const;
+  void save(nn::Archive& a) const override;
   /// Reads what save() wrote.
-  void load(const nn::Archive& a);
+  void load(const nn::Archive& a) override;
 
  private:
   void rollout(IterationStats& s);

@@ -17,7 +17,20 @@ ActorCriticDef policy_def(const TrainConfig& c, const envs::EnvSpec& spec) {
   ActorCriticDef d = c.policy;
   d.obs_dim = spec.obs_dim;
   d.act_dim = spec.act_dim;
+  if (c.algo == "sac") {  // SAC's actor: tanh-squashed onto the env's bounds, with its own network sizes
+    d.squashed = true;
+    d.actor_hidden = c.sac.actor_hidden;
+    d.activation = c.sac.activation;
+    d.action_low = spec.act_low;
+    d.action_high = spec.act_high;
+  }
   return d;
+}
+
+/// The observation normaliser a run's policy acts with: PPO's running statistics, or none for SAC.
+std::unique_ptr<ObsNormalizer> make_obs_normalizer(const TrainConfig& c, const envs::EnvSpec& spec) {
+  const bool sac = c.algo == "sac";
+  return std::make_unique<ObsNormalizer>(spec.obs_dim, c.ppo.obs_clip, !sac && c.ppo.normalize_obs);
 }
 
 std::unique_ptr<ActorCritic<float>> make_policy(const TrainConfig& c, const envs::EnvSpec& spec) {
@@ -53,7 +66,8 @@ void check_meta(const nn::Archive& a, const std::string& path, const TrainConfig
     throw Error(fmt::format("{}: checkpoint holds a {} policy, this run uses {}", path, policy,
                             policy_kind_name(c.policy.kind)));
   TrainConfig stored = stored_config(a, path);
-  stored.ppo.total_steps = c.ppo.total_steps;  // the two settings a resume may change
+  stored.ppo.total_steps = c.ppo.total_steps;  // the settings a resume may change
+  stored.sac.total_steps = c.sac.total_steps;
   stored.threads = c.threads;
   const std::vector<std::string> diff = differing_keys(stored, c);
   if (!diff.empty())
@@ -109,15 +123,24 @@ void load_env_state(const nn::Archive& a, envs::VecEnv& env) {
   env.restore(st);
 }
 
-/// Refuses rollout buffers that cannot fit in this machine's memory, before anything is allocated.
+/// Refuses rollout or replay buffers that cannot fit in this machine's memory, before anything is allocated.
 void check_buffer_memory(const TrainConfig& c, const envs::EnvSpec& spec) {
+  const long pages = ::sysconf(_SC_PHYS_PAGES), page = ::sysconf(_SC_PAGESIZE);
+  if (pages <= 0 || page <= 0) return;
+  const double memory = static_cast<double>(pages) * static_cast<double>(page);
+  if (c.algo == "sac") {
+    // Per transition: x, x' and u in float, reward and terminal; a checkpoint's copy of it needs as much again.
+    const double bytes = static_cast<double>(c.sac.buffer_size) * ((2.0 * spec.obs_dim + spec.act_dim + 2) * 4);
+    if (bytes > memory / 4)
+      throw Error(fmt::format("sac.buffer_size = {}: the replay buffer needs {:.1f} GiB, more than a quarter of this "
+                              "machine's {:.1f} GiB",
+                              c.sac.buffer_size, bytes / (1 << 30), memory / (1 << 30)));
+    return;
+  }
   const double batch = static_cast<double>(c.ppo.num_envs) * c.ppo.num_steps;
   // Per step: observations and next observations, actions (raw and clipped) and a few scalars in float; rewards,
   // values and episode flags in double.
   const double bytes = batch * ((2.0 * spec.obs_dim + 2.0 * spec.act_dim + 6) * 4 + 5 * 8);
-  const long pages = ::sysconf(_SC_PHYS_PAGES), page = ::sysconf(_SC_PAGESIZE);
-  if (pages <= 0 || page <= 0) return;
-  const double memory = static_cast<double>(pages) * static_cast<double>(page);
   if (bytes > memory / 2)
     throw Error(fmt::format("ppo.num_envs x ppo.num_steps = {} x {}: the rollout buffers need {:.1f} GiB, more than "
                             "half of this machine's {:.1f} GiB",
@@ -131,26 +154,34 @@ std::unique_ptr<Run> make_run(const TrainConfig& config) {
   auto run = std::make_unique<Run>();
   run->config = config;
   try {
-    envs::VecEnvDef vd{config.env, config.env_options, config.ppo.num_envs, config.threads};
+    const bool sac = config.algo == "sac";
+    envs::VecEnvDef vd{config.env, config.env_options, sac ? config.sac.num_envs : config.ppo.num_envs,
+                       config.threads};
     run->env = std::make_unique<envs::VecEnv>(vd);
     check_buffer_memory(config, run->env->spec());
     run->policy = make_policy(config, run->env->spec());
-    run->ppo = std::make_unique<Ppo>(*run->env, *run->policy, config.ppo, config.seed);
+    if (sac)
+      run->learner = std::make_unique<Sac>(*run->env, *run->policy, config.sac, config.seed);
+    else
+      run->learner = std::make_unique<Ppo>(*run->env, *run->policy, config.ppo, config.seed);
   } catch (const std::bad_alloc&) {
     throw Error("the run's settings need more memory than this machine can allocate (see ppo.num_envs, "
-                "ppo.num_steps and the layer widths)");
+                "ppo.num_steps, sac.buffer_size and the layer widths)");
   }
   return run;
 }
 
-nn::Archive checkpoint_archive(Run& run, const TrainerState& state) {
+nn::Archive checkpoint_archive(Run& run, const TrainerState& state, bool compact) {
   nn::Archive a;
   a.put_text("meta/format", "koop-checkpoint");
   a.put_text("meta/env", run.config.env);
   a.put_text("meta/policy", policy_kind_name(run.config.policy.kind));
   a.put_text("meta/config", to_toml(run.config));
   nn::save_params(a, run.policy->params());
-  run.ppo->save(a);
+  if (compact)
+    run.learner->save_compact(a);
+  else
+    run.learner->save(a);
   save_env_state(a, *run.env);
   a.put<double>("trainer/elapsed", Matrix<double>::Constant(1, 1, state.elapsed_seconds));
   a.put<double>("trainer/best_return", Matrix<double>::Constant(1, 1, state.best_return));
@@ -168,18 +199,18 @@ std::string divergence_cause(ActorCritic<float>& policy) {
   for (const Param<float>* p : policy.params())
     if (!p->value.allFinite()) return fmt::format("parameter {} is not finite", p->name);
   const ActorCriticDef& d = policy.def();
-  Matrix<float> obs(3, d.obs_dim), mean(3, d.act_dim), values(3, 1);
+  Matrix<float> obs(3, d.obs_dim), mean(3, d.act_dim), log_std(3, d.act_dim), values = Matrix<float>::Zero(3, 1);
   obs.row(0).setZero();  // the mean observation, and a standard deviation either side of it
   obs.row(1).setOnes();
   obs.row(2).setConstant(-1);
   try {
-    policy.mean_batch(obs, mean);
-    policy.value_batch(obs, values);
+    policy.distribution_batch(obs, mean, log_std);
+    if (policy.has_value()) policy.value_batch(obs, values);
   } catch (const Error& e) {
     return fmt::format("the policy cannot act ({})", e.what());
   }
   if (!mean.allFinite()) return "the policy's action is not finite";
-  const Matrix<float> std_dev = policy.std_dev();
+  const Matrix<float> std_dev = log_std.array().exp();
   if (!std_dev.allFinite() || (std_dev.array() <= 0).any()) return "the policy's action std is not a positive finite number";
   if (!values.allFinite()) return "the value function is not finite";
   return "";
@@ -192,17 +223,19 @@ TrainerState load_checkpoint(const std::string& path, Run& run) {
   try {
     // Values that pass the checksum can still be absurd (a crafted or buggy file): check them before loading.
     check_finite(a);
-    const std::int64_t iteration = a.get_int("ppo/iteration");
-    if (iteration < 0 || iteration > run.ppo->num_iterations())
+    Learner& learner = *run.learner;
+    const std::string prefix = learner.archive_prefix();
+    const std::int64_t iteration = a.get_int(prefix + "iteration");
+    if (iteration < 0 || iteration > learner.num_iterations())
       throw Error(fmt::format("the checkpoint is at iteration {}, outside this run's 0 to {} ({} steps in iterations "
-                              "of {}: ppo.total_steps must cover the steps already done)",
-                              iteration, run.ppo->num_iterations(), run.config.ppo.total_steps,
-                              run.ppo->steps_per_iteration()));
+                              "of {}: {} must cover the steps already done)",
+                              iteration, learner.num_iterations(), total_steps(run.config),
+                              learner.steps_per_iteration(), total_steps_key(run.config)));
     // xoshiro's all-zero state yields only zeros (the normal sampler would never return); the cached normal must
     // be a finite number.
     std::uint64_t words = 0;
-    for (int i = 0; i < 4; ++i) words |= static_cast<std::uint64_t>(a.get_int(fmt::format("ppo/rng/{}", i)));
-    const auto spare_bits = static_cast<std::uint64_t>(a.get_int("ppo/rng/4"));
+    for (int i = 0; i < 4; ++i) words |= static_cast<std::uint64_t>(a.get_int(fmt::format("{}rng/{}", prefix, i)));
+    const auto spare_bits = static_cast<std::uint64_t>(a.get_int(prefix + "rng/4"));
     double spare = 0;
     std::memcpy(&spare, &spare_bits, sizeof spare);
     if (words == 0 || !std::isfinite(spare)) throw Error("the checkpoint's random state is not one koop writes");
@@ -214,7 +247,7 @@ TrainerState load_checkpoint(const std::string& path, Run& run) {
       throw Error(fmt::format("entry 'trainer/recent_returns' is {}x{}, not a short column", recent.rows(), recent.cols()));
     for (Index i = 0; i < recent.rows(); ++i) s.recent_returns.push_back(recent(i, 0));
     nn::load_params(a, run.policy->params());
-    run.ppo->load(a);
+    learner.load(a);
     load_env_state(a, *run.env);
   } catch (const Error& e) {
     throw Error(fmt::format("{}: {}", path, e.what()));
@@ -232,7 +265,7 @@ LoadedPolicy load_policy(const std::string& path) {
   try {
     p.spec = envs::make_env(p.config.env, p.config.env_options)->spec();
     p.policy = make_policy(p.config, p.spec);
-    p.obs_norm = std::make_unique<ObsNormalizer>(p.spec.obs_dim, p.config.ppo.obs_clip, p.config.ppo.normalize_obs);
+    p.obs_norm = make_obs_normalizer(p.config, p.spec);
     check_finite(a);
     nn::load_params(a, p.policy->params());
     p.obs_norm->load(a, "obs_norm/");

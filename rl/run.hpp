@@ -6,7 +6,9 @@
 #include <string>
 
 #include "rl/config.hpp"
+#include "rl/learner.hpp"
 #include "rl/ppo.hpp"
+#include "rl/sac.hpp"
 
 namespace koop::rl {
 
@@ -15,10 +17,10 @@ struct Run {
   TrainConfig config;
   std::unique_ptr<envs::VecEnv> env;
   std::unique_ptr<ActorCritic<float>> policy;
-  std::unique_ptr<Ppo> ppo;
+  std::unique_ptr<Learner> learner;  ///< Ppo or Sac, after train.algo
 };
 
-/// Builds the envs, the policy and PPO for a config. Throws koop::Error (or envs::EnvError) on bad settings.
+/// Builds the envs, the policy and the learner (PPO or SAC) for a config. Throws koop::Error (or envs::EnvError) on bad settings.
 std::unique_ptr<Run> make_run(const TrainConfig& config);
 
 /// Bookkeeping of the trainer stored alongside the learner.
@@ -28,11 +30,12 @@ struct TrainerState {
   std::vector<double> recent_returns;  ///< the window the progress display and "best" use
 };
 
-/// A checkpoint of the run as it is now: the config, the policy, the learner, the envs and `state`.
-nn::Archive checkpoint_archive(Run& run, const TrainerState& state);
+/// A checkpoint of the run as it is now: the config, the policy, the learner, the envs and `state`; `compact`
+/// leaves out what only an exact resume needs and is large (SAC's replay buffer contents).
+nn::Archive checkpoint_archive(Run& run, const TrainerState& state, bool compact = false);
 /// Writes a checkpoint atomically.
 void save_checkpoint(const std::string& path, Run& run, const TrainerState& state);
-/// Restores a checkpoint into a run built from the same config (only ppo.total_steps and train.threads may
+/// Restores a checkpoint into a run built from the same config (only the total steps and train.threads may
 /// differ); throws koop::Error if it belongs to another env, policy or config, or holds a value no run writes
 /// (a non-finite number, an iteration outside the run) — nothing is changed then.
 TrainerState load_checkpoint(const std::string& path, Run& run);

@@ -26,7 +26,8 @@ const std::vector<std::string> kColumns = {
     "approx_kl",   "clip_fraction", "explained_variance", "fit_loss",    "recons_loss",   "matrix_norm_loss",
     "guard_events", "grad_norm",    "skipped_updates", "physics_errors", "lr_scale",        "rollout_seconds",
     "update_seconds", "grad_norm_actor", "grad_norm_critic", "grad_norm_koopman", "grad_norm_residual",
-    "grad_clipped_fraction", "spectral_radius_a", "s0_norm", "non_finite_events", "masked_transitions"};
+    "grad_clipped_fraction", "spectral_radius_a", "s0_norm", "non_finite_events", "masked_transitions",
+    "updates", "updates_per_second", "q_mean", "alpha", "alpha_loss"};
 
 /// A CSV cell: whole numbers (steps, counts) exactly, others to 6 significant digits, nothing for "no value".
 std::string cell(double v) {
@@ -57,7 +58,8 @@ std::string metrics_row(const IterationStats& s, double wall, double sps) {
                            s.rollout_seconds, s.update_seconds, s.grad_norm_actor, s.grad_norm_critic,
                            s.grad_norm_koopman, s.grad_norm_residual, s.grad_clipped_fraction, s.spectral_radius_a,
                            s.s0_norm, static_cast<double>(s.non_finite_events),
-                           static_cast<double>(s.masked_transitions)};
+                           static_cast<double>(s.masked_transitions), static_cast<double>(s.updates),
+                           s.updates_per_second, s.q_mean, s.alpha, s.alpha_loss};
   std::string row;
   for (std::size_t i = 0; i < std::size(values); ++i) {
     if (i) row += ',';
@@ -135,16 +137,16 @@ TrainSummary train(const TrainConfig& config, const TrainerOptions& options, con
       open_run_dir(options.out_dir, options.resume ? "--resume" : "--out", options.resume, options.force);
   const fs::path dir(options.out_dir), latest = dir / "checkpoints" / "latest.koop",
                  best = dir / "checkpoints" / "best.koop", metrics = dir / "metrics.csv";
-  Ppo& ppo = *run->ppo;
+  Learner& learner = *run->learner;
   TrainerState state;
   if (options.resume) {
     state = load_checkpoint(latest.string(), *run);
-    const std::int64_t done = std::int64_t{ppo.iteration()} * ppo.steps_per_iteration();
+    const std::int64_t done = std::int64_t{learner.iteration()} * learner.steps_per_iteration();
     // A run stopped after its last iteration but before its final evaluation resumes into that evaluation.
-    if (ppo.iteration() == ppo.num_iterations() && finished(dir))
+    if (learner.iteration() == learner.num_iterations() && finished(dir))
       throw Error(fmt::format("--resume {}: the run already did all its {} steps; give a larger --steps to extend it",
                               options.out_dir, done));
-    truncate_metrics(metrics, ppo.iteration());
+    truncate_metrics(metrics, learner.iteration());
     // The settings a resume may change (the total steps, the threads) are the run's settings from now on.
     write_file_atomically((dir / "config.toml").string(), to_toml(config));
   } else {
@@ -172,20 +174,20 @@ TrainSummary train(const TrainConfig& config, const TrainerOptions& options, con
   summary.out_dir = options.out_dir;
   const auto session_start = std::chrono::steady_clock::now();
   const double elapsed_before = state.elapsed_seconds;
-  const std::int64_t steps_before = run->ppo->iteration() * run->ppo->steps_per_iteration();
+  const std::int64_t steps_before = learner.iteration() * learner.steps_per_iteration();
   bool best_written = fs::exists(best);
-  while (ppo.iteration() < ppo.num_iterations()) {
+  while (learner.iteration() < learner.num_iterations()) {
     if (options.stop && options.stop->load()) {
       summary.interrupted = true;
       break;
     }
     // The state this iteration's rollout acts with: what "best" saves when the rollout's episodes set a record,
     // and what "latest" falls back to if the update diverges.
-    nn::Archive before = checkpoint_archive(*run, state);
+    nn::Archive before = checkpoint_archive(*run, state, /*compact=*/true);
     IterationStats s;
     std::string diverged;
     try {
-      s = ppo.iterate();
+      s = learner.iterate();
     } catch (const Error& e) {
       diverged = fmt::format("the iteration failed: {}", e.what());
     }
@@ -193,7 +195,7 @@ TrainSummary train(const TrainConfig& config, const TrainerOptions& options, con
     if (diverged.empty()) diverged = divergence_cause(*run->policy);
     if (!diverged.empty()) {
       summary.diverged = true;
-      summary.divergence = fmt::format("iteration {}: {}", ppo.iteration() + (s.iteration == 0 ? 1 : 0), diverged);
+      summary.divergence = fmt::format("iteration {}: {}", learner.iteration() + (s.iteration == 0 ? 1 : 0), diverged);
       if (s.iteration != 0) csv << metrics_row(s, state.elapsed_seconds, 0) << std::flush;
       before.save(latest.string());  // the last finite state
       break;
@@ -205,10 +207,10 @@ TrainSummary train(const TrainConfig& config, const TrainerOptions& options, con
       if (state.recent_returns.size() > kRecentWindow) state.recent_returns.erase(state.recent_returns.begin());
     }
     TrainProgress p;
-    p.iteration = ppo.iteration();
-    p.num_iterations = ppo.num_iterations();
+    p.iteration = learner.iteration();
+    p.num_iterations = learner.num_iterations();
     p.env_steps = s.env_steps;
-    p.total_steps = std::int64_t{ppo.num_iterations()} * ppo.steps_per_iteration();
+    p.total_steps = std::int64_t{learner.num_iterations()} * learner.steps_per_iteration();
     p.elapsed_seconds = state.elapsed_seconds;
     p.steps_per_second = static_cast<double>(s.env_steps - steps_before) / std::max(session, 1e-9);
     if (!state.recent_returns.empty()) {
@@ -222,7 +224,7 @@ TrainSummary train(const TrainConfig& config, const TrainerOptions& options, con
 
     // Checkpoints: "best" by the rolling mean return, holding the parameters that earned it; only finite states
     // reach here.
-    const bool last = ppo.iteration() == ppo.num_iterations();
+    const bool last = learner.iteration() == learner.num_iterations();
     const bool improved = state.recent_returns.size() >= std::min<std::size_t>(kRecentWindow, 5) &&
                           p.recent_return > state.best_return;
     if (improved) {
@@ -232,13 +234,13 @@ TrainSummary train(const TrainConfig& config, const TrainerOptions& options, con
       best_written = true;
     }
     const bool stopping = options.stop && options.stop->load();
-    if (last || stopping || ppo.iteration() % config.checkpoint_every == 0)
+    if (last || stopping || learner.iteration() % config.checkpoint_every == 0)
       save_checkpoint(latest.string(), *run, state);
     summary.final_return = p.recent_return;
     if (on_iteration) on_iteration(s, p);
   }
-  summary.iterations = ppo.iteration();
-  summary.env_steps = std::int64_t{ppo.iteration()} * ppo.steps_per_iteration();
+  summary.iterations = learner.iteration();
+  summary.env_steps = std::int64_t{learner.iteration()} * learner.steps_per_iteration();
   summary.wall_seconds = state.elapsed_seconds;
   const double session = std::chrono::duration<double>(std::chrono::steady_clock::now() - session_start).count();
   summary.steps_per_second = static_cast<double>(summary.env_steps - steps_before) / std::max(session, 1e-9);
@@ -246,7 +248,7 @@ TrainSummary train(const TrainConfig& config, const TrainerOptions& options, con
   const bool stop_requested = options.stop && options.stop->load();  // a signal during the last iteration: no eval
   if (!summary.interrupted && !summary.diverged && !stop_requested && config.eval_episodes > 0) {
     std::unique_ptr<envs::Env> eval_env = envs::make_env(config.env, config.env_options);
-    summary.eval = evaluate(*eval_env, *run->policy, ppo.obs_normalizer(), config.eval_episodes, true,
+    summary.eval = evaluate(*eval_env, *run->policy, learner.obs_normalizer(), config.eval_episodes, true,
                             config.seed + 1000003);
   }
   // Name only checkpoints that exist and that koop eval can use.

@@ -54,8 +54,8 @@ using IterationCallback = std::function<void(const IterationStats&, const TrainP
 /// Trains according to `config` into options.out_dir, which it holds locked for the whole run. Throws koop::Error
 /// for bad input (settings out of range, a directory that is not a run's or is in use, an existing run without
 /// --force or --resume, a checkpoint that does not fit) before touching any file. A resume continues the
-/// checkpoint's run with `config`, which may differ from it only in ppo.total_steps (the new length of the run,
-/// at least the steps already done) and train.threads; config.toml then records the new values.
+/// checkpoint's run with `config`, which may differ from it only in ppo.total_steps or sac.total_steps (the new
+/// length of the run, at least the steps already done) and train.threads; config.toml then records the new values.
 TrainSummary train(const TrainConfig& config, const TrainerOptions& options, const IterationCallback& on_iteration);
 
 /// The resolved config of the run in `dir` (for --resume).

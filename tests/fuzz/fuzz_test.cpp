@@ -114,7 +114,7 @@ void check_checkpoint_bytes(const std::string& bytes, const fs::path& file, Dept
     ++depth.resumed;
     // Accepted: the run must go on. An iteration may still fail on what the file held, but only with an error.
     try {
-      run->ppo->iterate();
+      run->learner->iterate();
     } catch (const Error&) {
     }
   }

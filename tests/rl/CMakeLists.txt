@@ -1,4 +1,4 @@
 koop_test(rl_tests LABEL rl
   SOURCES gae_test.cpp ppo_loss_test.cpp normalize_test.cpp config_test.cpp ppo_test.cpp trainer_test.cpp
-          shipped_configs_test.cpp
+          shipped_configs_test.cpp sac_test.cpp
   LIBS koop::rl)

@@ -348,7 +348,7 @@ TEST_CASE("divergence of every policy kind is caught with its cause; every check
       TrainerOptions o;
       o.out_dir = dir.str();
       o.inspect = [&](Run& run) {
-        if (run.ppo->iteration() == 6) f.apply(run);
+        if (run.learner->iteration() == 6) f.apply(run);
       };
       TrainSummary s = train(c, o, nullptr);
       CHECK(s.diverged);

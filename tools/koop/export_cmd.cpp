@@ -45,6 +45,9 @@ std::vector<double> column(const Eigen::VectorXd& v) { return {v.data(), v.data(
 
 /// What `koop eval --deterministic` computes from a loaded checkpoint, as plain numbers.
 ExportedPolicy describe(rl::LoadedPolicy& p, const std::string& checkpoint) {
+  if (p.policy->def().squashed)
+    throw Error(fmt::format("export: {} holds a SAC (tanh-squashed) policy; koop export writes PPO policies only so far",
+                            checkpoint));
   ExportedPolicy e;
   e.env = p.config.env;
   e.kind = rl::policy_kind_name(p.config.policy.kind);

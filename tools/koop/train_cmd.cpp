@@ -52,8 +52,16 @@ void handle_stop_signals(bool on) {
   for (int sig : kStopSignals) ::sigaction(sig, &sa, nullptr);
 }
 
-/// Says how ppo.total_steps rounds to whole iterations, when it does.
+/// Says how the total steps round to whole iterations, when they do.
 void note_rounding(const rl::TrainConfig& c) {
+  if (c.algo == "sac") {
+    const std::int64_t per = c.sac.steps_per_iteration, iterations = std::max<std::int64_t>(1, c.sac.total_steps / per);
+    if (iterations * per != c.sac.total_steps)
+      std::cout << fmt::format("koop train: {} steps are not a whole number of iterations of {} "
+                               "(sac.steps_per_iteration): training {} steps in {} iteration{}\n",
+                               c.sac.total_steps, per, iterations * per, iterations, iterations == 1 ? "" : "s");
+    return;
+  }
   const std::int64_t batch = std::int64_t{c.ppo.num_envs} * c.ppo.num_steps;
   const std::int64_t iterations = std::max<std::int64_t>(1, c.ppo.total_steps / batch);
   if (iterations * batch == c.ppo.total_steps) return;
@@ -101,7 +109,7 @@ rl::TrainConfig build_config(const TrainArgs& a) {
     if (!a.env.empty() || !a.policy.empty() || !a.config.empty() || !a.sets.empty() || a.seed >= 0 || a.envs > 0)
       throw Error("train: --resume continues a run with its own settings; only --steps and --threads may change");
     rl::TrainConfig c = rl::load_run_config(a.resume);
-    if (a.steps > 0) set_from_flag(c, "--steps", "ppo.total_steps", a.steps);
+    if (a.steps > 0) set_from_flag(c, "--steps", rl::total_steps_key(c), a.steps);
     if (a.threads > 0) set_from_flag(c, "--threads", "train.threads", a.threads);
     rl::validate(c);
     return c;
@@ -119,10 +127,16 @@ rl::TrainConfig build_config(const TrainArgs& a) {
   if (!a.config.empty()) apply_config_arg(c, a.config);
   if (!a.env.empty()) c.env = a.env;
   if (!a.policy.empty()) c.policy.kind = rl::policy_kind_from_name(a.policy);
-  if (!a.algo.empty() && a.algo != "ppo") throw Error(fmt::format("train: unknown algo '{}' (known: ppo)", a.algo));
-  if (a.steps > 0) set_from_flag(c, "--steps", "ppo.total_steps", a.steps);
+  if (!a.algo.empty()) {
+    if (a.algo != "ppo" && a.algo != "sac") throw Error(fmt::format("train: unknown algo '{}' (known: ppo, sac)", a.algo));
+    c.algo = a.algo;
+  }
+  // --steps and --envs set the keys of the algo the run ends up with, a --set train.algo=... included.
+  rl::TrainConfig probe = c;
+  for (const std::string& s : a.sets) rl::apply_override(probe, s);
+  if (a.steps > 0) set_from_flag(c, "--steps", rl::total_steps_key(probe), a.steps);
   if (a.seed >= 0) set_from_flag(c, "--seed", "train.seed", a.seed);
-  if (a.envs > 0) set_from_flag(c, "--envs", "ppo.num_envs", a.envs);
+  if (a.envs > 0) set_from_flag(c, "--envs", rl::num_envs_key(probe), a.envs);
   if (a.threads > 0) set_from_flag(c, "--threads", "train.threads", a.threads);
   for (const std::string& s : a.sets) rl::apply_override(c, s);
   envs::make_env(c.env, c.env_options);  // unknown options fail here, before any file is written
@@ -185,9 +199,9 @@ int run_train(const TrainArgs& a) {
   o.stop = &g_stop;
   handle_stop_signals(true);
   if (!a.quiet)
-    std::cout << fmt::format("koop train: {} with a {} policy, {} steps, {} envs, seed {} -> {}\n", config.env,
-                             rl::policy_kind_name(config.policy.kind), config.ppo.total_steps, config.ppo.num_envs,
-                             config.seed, o.out_dir)
+    std::cout << fmt::format("koop train: {} with a {} policy ({}), {} steps, {} envs, seed {} -> {}\n", config.env,
+                             rl::policy_kind_name(config.policy.kind), config.algo, rl::total_steps(config),
+                             config.algo == "sac" ? config.sac.num_envs : config.ppo.num_envs, config.seed, o.out_dir)
               << std::flush;
   note_rounding(config);
   Progress progress(a.quiet);
@@ -226,7 +240,7 @@ void add_train(CLI::App& app, Runner& run) {
   CLI::App* sub = app.add_subcommand("train", "train a policy (default: BipedalWalker, koopman, PPO)");
   sub->add_option("--env", a->env, "environment (default BipedalWalker)");
   sub->add_option("--policy", a->policy, "mlp, koopman or koopman-residual (default koopman)");
-  sub->add_option("--algo", a->algo, "ppo");
+  sub->add_option("--algo", a->algo, "ppo or sac (train.algo; default ppo)");
   sub->add_option("--steps", a->steps, "total env steps")->check(CLI::PositiveNumber);
   sub->add_option("--seed", a->seed, "random seed")->check(CLI::NonNegativeNumber);
   sub->add_option("--envs", a->envs, "parallel env copies")->check(CLI::PositiveNumber);

@@ -1,0 +1,339 @@
+// SAC, top to bottom. One iteration = steps_per_iteration env steps; after learning_starts, every train_freq steps
+// gradient_steps updates on replay batches: critics, actor (with the Koopman losses), entropy coefficient, targets.
+// The details that matter (specs/rl.md section 4) are marked "detail:".
+
+#include "rl/sac.hpp"
+
+#include <algorithm>
+#include <chrono>
+#include <cmath>
+
+#include <fmt/format.h>
+
+#include "nn/params.hpp"
+#include "rl/sac_loss.hpp"
+
+namespace koop::rl {
+
+namespace {
+
+using Clock = std::chrono::steady_clock;
+
+double seconds_since(Clock::time_point t0) { return std::chrono::duration<double>(Clock::now() - t0).count(); }
+
+nn::Mlp<float> make_q(const std::string& name, const envs::EnvSpec& spec, const SacConfig& c, Rng& rng) {
+  return nn::Mlp<float>(name, nn::Mlp<float>::Def::layers(spec.obs_dim + spec.act_dim, c.critic_hidden, 1, c.activation),
+                        rng);
+}
+
+nn::ParamList<float> params_of(nn::Mlp<float>& a, nn::Mlp<float>& b) {
+  nn::ParamList<float> out;
+  a.collect(out);
+  b.collect(out);
+  return out;
+}
+
+/// Actor groups: networks at policy_lr, Koopman matrices at koopman_lr, the residual MLP with weight decay.
+std::vector<nn::ParamGroup<float>> actor_groups(ActorCritic<float>& policy, const SacConfig& c) {
+  ParamGroups<float> g = policy.groups();
+  std::vector<nn::ParamGroup<float>> groups{{"networks", g.networks, c.policy_lr, 0.0}};
+  if (!g.koopman.empty()) groups.push_back({"koopman", g.koopman, c.koopman_lr, 0.0});
+  if (!g.residual.empty()) groups.push_back({"residual", g.residual, c.policy_lr, c.residual_weight_decay});
+  return groups;
+}
+
+void fill_normal(Rng& rng, Eigen::MatrixXf& m) {
+  for (Index j = 0; j < m.cols(); ++j)
+    for (Index i = 0; i < m.rows(); ++i) m(i, j) = static_cast<float>(rng.normal());
+}
+
+/// Sets requires_grad on every parameter of a list (the critics are constants inside the actor's loss).
+void set_requires_grad(const nn::ParamList<float>& ps, bool on) {
+  for (Param<float>* p : ps) p->requires_grad = on;
+}
+
+}  // namespace
+
+Sac::Sac(envs::VecEnv& env, ActorCritic<float>& policy, const SacConfig& config, std::uint64_t seed)
+    : env_(env),
+      policy_(policy),
+      config_(config),
+      rng_(seed ^ 0x5ac5ac5ac0ffee01ull),
+      q1_(make_q("q1", env.spec(), config, rng_)),
+      q2_(make_q("q2", env.spec(), config, rng_)),
+      q1_target_(q1_),
+      q2_target_(q2_),
+      critic_params_(params_of(q1_, q2_)),
+      target_params_(params_of(q1_target_, q2_target_)),
+      log_alpha_("log_alpha", Matrix<float>::Constant(1, 1, static_cast<float>(std::log(config.alpha_init)))),
+      actor_opt_(actor_groups(policy, config), {0.9, 0.999, config.adam_eps, false}),
+      critic_opt_(critic_params_, config.q_lr, {0.9, 0.999, config.adam_eps, false}),
+      alpha_opt_(nn::ParamList<float>{&log_alpha_}, config.alpha_lr, {0.9, 0.999, config.adam_eps, false}),
+      replay_(config.buffer_size, env.spec().obs_dim, env.spec().act_dim),
+      obs_norm_(env.spec().obs_dim, 10.0, false) {
+  if (!policy.def().squashed) throw Error("sac: the policy must be squashed (ActorCriticDef::squashed)");
+  if (config.num_envs != env.num_envs())
+    throw Error(fmt::format("sac: config has {} envs but the vector env has {}", config.num_envs, env.num_envs()));
+  if (config.steps_per_iteration % config.num_envs != 0)
+    throw Error(fmt::format("sac: steps_per_iteration ({}) must be a multiple of num_envs ({})",
+                            config.steps_per_iteration, config.num_envs));
+  for (std::size_t i = 0; i < target_params_.size(); ++i) target_params_[i]->name += "_target";
+  // detail: the target entropy is -dim(A) unless set.
+  target_entropy_ = config.auto_target_entropy ? -static_cast<double>(env.spec().act_dim) : config.target_entropy;
+  const Index n = env.spec().obs_dim, m = env.spec().act_dim, e = env.num_envs();
+  obs_raw_ = env.reset(seed);
+  obs_.resize(e, n);
+  obs_norm_.normalize(obs_raw_, obs_);
+  mean_.resize(e, m);
+  log_std_.resize(e, m);
+  u_.resize(e, m);
+  squashed_.resize(e, m);
+  actions_env_.resize(e, m);
+  noise_.resize(config.batch_size, m);
+  noise_next_.resize(config.batch_size, m);
+}
+
+int Sac::num_iterations() const {
+  return static_cast<int>(std::max<std::int64_t>(1, config_.total_steps / config_.steps_per_iteration));
+}
+
+double Sac::alpha() const { return std::exp(static_cast<double>(log_alpha_.value(0, 0))); }
+
+Var<float> Sac::q_value(Tape<float>& t, nn::Mlp<float>& q, Var<float> obs, Var<float> action) {
+  return q(t, concat({obs, action}, Dim::Cols));
+}
+
+IterationStats Sac::iterate() {
+  IterationStats s;
+  s.iteration = iteration_ + 1;
+  s.policy_loss = s.value_loss = s.entropy = NAN;  // until the first update
+  collect(s);
+  ++iteration_;
+  s.env_steps = env_steps_;
+  s.alpha = alpha();
+  s.updates_per_second = s.updates > 0 ? s.updates / std::max(s.update_seconds, 1e-9) : NAN;
+  for (const Param<float>* p : critic_params_)
+    if (!p->value.allFinite()) throw Error(fmt::format("the critic diverged: parameter {} is not finite", p->name));
+  if (koopman::KoopmanLqr<float>* kp = policy_.koopman()) {
+    const koopman::KoopmanLqr<float>::Diagnostics d = kp->diagnostics();
+    s.spectral_radius_a = d.spectral_radius_a;
+    s.s0_norm = d.s0_norm;
+  }
+  return s;
+}
+
+// ----- collect -----
+
+void Sac::collect(IterationStats& s) {
+  const Index e = env_.num_envs(), m = env_.spec().act_dim;
+  const std::uint64_t guard_before = tape_.guard_stats().events(), non_finite_before = tape_.guard_stats().non_finite;
+  double sums[8] = {0, 0, 0, 0, 0, 0, 0, 0};  // critic, actor, entropy, q, alpha loss, fit, recons, norm
+  const auto t_start = Clock::now();
+  for (int step = 0; step < config_.steps_per_iteration / e; ++step) {
+    // detail: before learning_starts, uniform random actions in the squashed space (u = atanh(a) is stored);
+    // then a = tanh(u), u ~ N(mean(s), std(s)).
+    if (config_.random_start && env_steps_ < config_.learning_starts) {
+      for (Index i = 0; i < e; ++i)
+        for (Index j = 0; j < m; ++j) {
+          const double a = std::clamp(rng_.uniform(-1.0, 1.0), -1.0 + 1e-6, 1.0 - 1e-6);
+          u_(i, j) = static_cast<float>(std::atanh(a));
+        }
+    } else {
+      policy_.distribution_batch(obs_, mean_, log_std_);
+      for (Index i = 0; i < e; ++i)
+        for (Index j = 0; j < m; ++j)
+          u_(i, j) = mean_(i, j) + std::exp(log_std_(i, j)) * static_cast<float>(rng_.normal());
+    }
+    squashed_ = u_;
+    policy_.squash_to_env(squashed_);  // detail: the env's action is tanh(u) mapped affinely onto its bounds
+    actions_env_ = squashed_.cast<double>();
+    const envs::VecStep& out = env_.step(actions_env_);
+    for (Index i = 0; i < e; ++i) {
+      // detail: a time-limit end bootstraps from the episode's real last observation (terminal only when the task
+      // ended it); a physics error's zeroed observation is no successor, so that transition is not stored.
+      if (out.physics_error(i)) {
+        ++s.masked_transitions;
+        continue;
+      }
+      const bool ended = out.terminated(i) || out.truncated(i);
+      Eigen::RowVectorXf next = (ended ? out.final_observations.row(i) : out.observations.row(i)).cast<float>();
+      replay_.add(obs_.row(i), u_.row(i), static_cast<float>(out.rewards(i)), next, out.terminated(i));
+    }
+    for (const envs::EpisodeRecord& ep : out.finished) {
+      s.episode_returns.push_back(ep.episode_return);
+      s.episode_lengths.push_back(ep.length);
+      s.physics_errors += ep.physics_error;
+    }
+    obs_raw_ = out.observations;
+    obs_norm_.normalize(obs_raw_, obs_);
+    env_steps_ += e;
+
+    // detail: gradient_steps updates every train_freq steps once learning_starts steps are collected.
+    if (env_steps_ < config_.learning_starts || replay_.size() < config_.batch_size) continue;
+    if ((step + 1) % config_.train_freq != 0) continue;
+    const auto t0 = Clock::now();
+    for (int g = 0; g < config_.gradient_steps; ++g) {
+      replay_.sample(rng_, config_.batch_size, batch_);
+      IterationStats one;
+      if (!update(batch_, one)) {
+        ++s.skipped_updates;
+        continue;
+      }
+      ++s.updates;
+      const double vals[8] = {one.value_loss, one.policy_loss, one.entropy, one.q_mean,
+                              one.alpha_loss, one.fit_loss, one.recons_loss, one.matrix_norm_loss};
+      for (int k = 0; k < 8; ++k) sums[k] += vals[k];
+    }
+    s.update_seconds += seconds_since(t0);
+  }
+  s.rollout_seconds = seconds_since(t_start) - s.update_seconds;
+  if (s.updates > 0) {
+    double* outs[8] = {&s.value_loss, &s.policy_loss, &s.entropy, &s.q_mean,
+                       &s.alpha_loss, &s.fit_loss, &s.recons_loss, &s.matrix_norm_loss};
+    for (int k = 0; k < 8; ++k) *outs[k] = sums[k] / s.updates;
+  }
+  s.guard_events = tape_.guard_stats().events() - guard_before;
+  s.non_finite_events = tape_.guard_stats().non_finite - non_finite_before;
+}
+
+// ----- update -----
+
+bool Sac::update(const ReplayBatch& b, IterationStats& s) {
+  Tape<float>& t = tape_;
+  const float gamma = static_cast<float>(config_.gamma), alpha = static_cast<float>(this->alpha());
+  const auto coef = [](double c) { return static_cast<float>(c); };
+  koopman::KoopmanLqr<float>* kp = policy_.koopman();
+
+  // Critics. detail: y = r + gamma (1 - terminal) (min(Q1', Q2')(s', a') - alpha log pi(a' | s')), a' ~ pi(. | s')
+  // from the current actor and Q' the target critics; no gradient flows into y.
+  t.reset();
+  std::uint64_t non_finite_at_start = t.guard_stats().non_finite;
+  fill_normal(rng_, noise_next_);
+  Var<float> y;
+  {
+    NoGrad<float> no_grad(t);
+    Var<float> next_obs = t.constant(b.next_obs);
+    typename ActorCritic<float>::ActorOut next = policy_.actor(t, next_obs);
+    Var<float> u_next = next.mean + exp(next.log_std) * t.constant(noise_next_);
+    Var<float> log_pi_next = squashed_log_prob(u_next, next.mean, next.log_std);
+    Var<float> a_next = tanh(u_next);
+    Var<float> soft_q_next = minimum(q_value(t, q1_target_, next_obs, a_next), q_value(t, q2_target_, next_obs, a_next)) -
+                             alpha * log_pi_next;
+    y = t.constant(b.rewards) + gamma * (1.0f - t.constant(b.terminals)) * soft_q_next;
+  }
+  Var<float> obs = t.constant(b.obs), a = tanh(t.constant(b.actions));  // the buffer holds u; the critics see tanh(u)
+  Var<float> q1 = q_value(t, q1_, obs, a), q2 = q_value(t, q2_, obs, a);
+  Var<float> lc = critic_loss(q1, q2, y);
+  critic_opt_.zero_grad();
+  t.backward(lc);
+  // detail: a step whose loss or gradient is not finite, or during which a guard met a non-finite value, is skipped.
+  if (!std::isfinite(lc.item()) || !nn::clip_grad_norm(critic_params_, 0.0).finite ||
+      t.guard_stats().non_finite != non_finite_at_start) {
+    critic_opt_.zero_grad();
+    return false;
+  }
+  critic_opt_.step();
+  s.value_loss = lc.item();
+  s.q_mean = q1.value().mean();
+
+  // Actor. detail: a~ = tanh(mean + std eps) reparameterised; the critics are constants here (no gradient into
+  // their weights, only through a~); the Koopman losses on the batch's exact (x, u, x') join this objective.
+  t.reset();
+  non_finite_at_start = t.guard_stats().non_finite;
+  fill_normal(rng_, noise_);
+  set_requires_grad(critic_params_, false);
+  obs = t.constant(b.obs);
+  typename ActorCritic<float>::ActorOut act = policy_.actor(t, obs);
+  Var<float> u_new = act.mean + exp(act.log_std) * t.constant(noise_);
+  Var<float> log_pi = squashed_log_prob(u_new, act.mean, act.log_std);
+  Var<float> a_new = tanh(u_new);
+  Var<float> la = actor_loss(log_pi, q_value(t, q1_, obs, a_new), q_value(t, q2_, obs, a_new), alpha);
+  Var<float> loss = la, fit, recons, norm;
+  if (kp) {
+    koopman::Transitions<float> tr{obs, t.constant(b.actions), t.constant(b.next_obs)};
+    if (config_.fit_coef != 0) loss += coef(config_.fit_coef) * (fit = kp->fit_loss(t, tr, &act.koopman));
+    if (kp->def().decoder && config_.recons_coef != 0)
+      loss += coef(config_.recons_coef) * (recons = kp->recons_loss(t, obs, &act.koopman));
+    if (config_.matrix_norm_coef != 0) loss += coef(config_.matrix_norm_coef) * (norm = kp->matrix_norm_loss(t));
+  }
+  actor_opt_.zero_grad();
+  t.backward(loss);
+  set_requires_grad(critic_params_, true);
+  if (!std::isfinite(loss.item()) || !nn::clip_grad_norm(actor_opt_.params(), 0.0).finite ||
+      t.guard_stats().non_finite != non_finite_at_start) {
+    actor_opt_.zero_grad();
+    return false;
+  }
+  actor_opt_.step();
+  const double mean_log_pi = log_pi.value().mean();
+  s.policy_loss = la.item();
+  s.entropy = -mean_log_pi;
+  if (fit.valid()) s.fit_loss = fit.item();
+  if (recons.valid()) s.recons_loss = recons.item();
+  if (norm.valid()) s.matrix_norm_loss = norm.item();
+
+  // Entropy coefficient. detail: J(log alpha) = -log alpha (log pi + target entropy), averaged over the batch; its
+  // gradient is written directly (one scalar), then Adam steps log alpha.
+  s.alpha_loss = -static_cast<double>(log_alpha_.value(0, 0)) * (mean_log_pi + target_entropy_);
+  if (config_.autotune) {
+    log_alpha_.grad = Matrix<float>::Constant(1, 1, static_cast<float>(-(mean_log_pi + target_entropy_)));
+    alpha_opt_.step();
+  }
+
+  // Targets. detail: Polyak averaging theta' <- tau theta + (1 - tau) theta' after every gradient step.
+  const float tau = static_cast<float>(config_.tau);
+  for (std::size_t i = 0; i < critic_params_.size(); ++i) {
+    Matrix<float>& target = target_params_[i]->value;
+    target *= 1.0f - tau;
+    target += tau * critic_params_[i]->value;
+  }
+  return true;
+}
+
+// ----- state -----
+
+void Sac::save(nn::Archive& a) const { save(a, config_.save_replay_buffer); }
+
+void Sac::save(nn::Archive& a, bool with_replay) const {
+  actor_opt_.save_state(a, "sac/optim_actor/");
+  critic_opt_.save_state(a, "sac/optim_critic/");
+  alpha_opt_.save_state(a, "sac/optim_alpha/");
+  nn::save_params(a, critic_params_, "sac/critic/");
+  nn::save_params(a, target_params_, "sac/target/");
+  a.put<float>("sac/log_alpha", log_alpha_.value);
+  obs_norm_.save(a, "obs_norm/");
+  replay_.save(a, "sac/replay/", with_replay);
+  const std::array<std::uint64_t, 6> st = rng_.state();
+  for (std::size_t i = 0; i < st.size(); ++i) a.put_int(fmt::format("sac/rng/{}", i), static_cast<std::int64_t>(st[i]));
+  a.put_int("sac/iteration", iteration_);
+  a.put_int("sac/env_steps", env_steps_);
+  a.put<double>("sac/obs_raw", obs_raw_);
+}
+
+void Sac::load(const nn::Archive& a) {
+  const Eigen::MatrixXd& obs = a.get<double>("sac/obs_raw");
+  if (obs.rows() != obs_raw_.rows() || obs.cols() != obs_raw_.cols())
+    throw Error(fmt::format("checkpoint holds {} envs x {} observations, this run has {} x {}", obs.rows(), obs.cols(),
+                            obs_raw_.rows(), obs_raw_.cols()));
+  const std::int64_t steps = a.get_int("sac/env_steps"), iteration = a.get_int("sac/iteration");
+  if (steps != iteration * config_.steps_per_iteration)
+    throw Error(fmt::format("the checkpoint's {} env steps do not match its iteration {}", steps, iteration));
+  const Matrix<float>& log_alpha = a.get<float>("sac/log_alpha");
+  if (log_alpha.rows() != 1 || log_alpha.cols() != 1) throw Error("entry 'sac/log_alpha' should hold one number");
+  replay_.load(a, "sac/replay/");
+  actor_opt_.load_state(a, "sac/optim_actor/");
+  critic_opt_.load_state(a, "sac/optim_critic/");
+  alpha_opt_.load_state(a, "sac/optim_alpha/");
+  nn::load_params(a, critic_params_, "sac/critic/");
+  nn::load_params(a, target_params_, "sac/target/");
+  log_alpha_.value = log_alpha;
+  std::array<std::uint64_t, 6> st{};
+  for (std::size_t i = 0; i < st.size(); ++i) st[i] = static_cast<std::uint64_t>(a.get_int(fmt::format("sac/rng/{}", i)));
+  rng_.set_state(st);
+  iteration_ = static_cast<int>(iteration);
+  env_steps_ = steps;
+  obs_raw_ = obs;
+  obs_norm_.normalize(obs_raw_, obs_);
+}
+
+}  // namespace koop::rl

@@ -1,0 +1,156 @@
+// `koop bench sac`: SAC gradient steps per second (critics, actor, entropy coefficient and targets, on a replay
+// batch) at the paper's locomotion sizes, next to the same multiply-adds done as bare Eigen matrix products.
+//
+// Each case runs its two halves interleaved, chunk by chunk, so that both see the same machine load: the update as
+// rl::Sac does it (tape, activations, losses, Adam, Polyak averaging) and the dense products alone — every forward
+// product of the update's networks and the backward products the update needs (weight gradients where weights
+// learn, input gradients where an adjoint flows on). sac/gemm is the floor the tape would reach with no overhead;
+// the GFLOP/s column counts 2 flops per multiply-add of that list.
+
+#include <benchmark/benchmark.h>
+
+#include <chrono>
+#include <iostream>
+#include <map>
+#include <regex>
+
+#include <fmt/format.h>
+
+#include "rl/run.hpp"
+#include "rl/sac.hpp"
+#include "tools/bench/harness.hpp"
+
+namespace koop::bench {
+
+namespace {
+
+using Clock = std::chrono::steady_clock;
+constexpr int kChunk = 4;  // updates per half-iteration
+
+double seconds_since(Clock::time_point t) { return std::chrono::duration<double>(Clock::now() - t).count(); }
+
+/// One dense product a (r x k) times b (k x c), as the update has it.
+struct Product {
+  Index r, k, c;
+};
+
+/// The products of one pass of an MLP over N rows: forward, and optionally the backward ones.
+void mlp_products(std::vector<Product>& out, const std::vector<Index>& widths, Index n, bool forward, bool weight_grads,
+                  bool input_grads, bool first_input_grad) {
+  for (std::size_t l = 0; l + 1 < widths.size(); ++l) {
+    const Index in = widths[l], o = widths[l + 1];
+    if (forward) out.push_back({n, in, o});                          // X W
+    if (weight_grads) out.push_back({in, n, o});                     // X^T dY
+    if (input_grads && (l > 0 || first_input_grad)) out.push_back({n, o, in});  // dY W^T
+  }
+}
+
+/// Every product of one SAC update with an mlp actor (obs n, actions m, hidden widths, batch N).
+std::vector<Product> update_products(Index obs, Index act, const std::vector<Index>& hidden, Index batch) {
+  std::vector<Index> q{obs + act}, pi{obs};
+  q.insert(q.end(), hidden.begin(), hidden.end());
+  pi.insert(pi.end(), hidden.begin(), hidden.end());
+  q.push_back(1);
+  pi.push_back(2 * act);
+  std::vector<Product> p;
+  mlp_products(p, pi, batch, true, false, false, false);  // target: a' ~ pi(s')
+  for (int i = 0; i < 2; ++i) mlp_products(p, q, batch, true, false, false, false);  // Q1', Q2'
+  for (int i = 0; i < 2; ++i) mlp_products(p, q, batch, true, true, true, false);    // critics
+  mlp_products(p, pi, batch, true, true, true, false);                               // actor
+  for (int i = 0; i < 2; ++i) mlp_products(p, q, batch, true, false, true, true);    // Q(s, a~) into a~
+  return p;
+}
+
+double multiply_adds(const std::vector<Product>& ps) {
+  double total = 0;
+  for (const Product& p : ps) total += static_cast<double>(p.r) * static_cast<double>(p.k) * static_cast<double>(p.c);
+  return total;
+}
+
+struct Totals {
+  double update_s = 0, gemm_s = 0, updates = 0;
+  double multiply_adds = 0;
+  bool exact_count = true;  // false for Koopman actors (their recursion is left out of the count)
+};
+
+void sac_case(benchmark::State& state, const std::string& env, rl::PolicyKind kind, Totals& totals) {
+  rl::TrainConfig c;
+  c.env = env;
+  c.algo = "sac";
+  c.policy.kind = kind;
+  c.sac.buffer_size = 2000;
+  c.sac.learning_starts = 1'000'000'000;  // iterate() only collects (random actions)
+  c.sac.steps_per_iteration = 1000;
+  c.policy.koopman.phi_hidden = c.sac.actor_hidden;
+  std::unique_ptr<rl::Run> run = rl::make_run(c);
+  auto& sac = dynamic_cast<rl::Sac&>(*run->learner);
+  sac.iterate();
+  const envs::EnvSpec& spec = run->env->spec();
+  const std::vector<Product> products = update_products(spec.obs_dim, spec.act_dim, c.sac.critic_hidden, c.sac.batch_size);
+  std::vector<Eigen::MatrixXf> a, b, out;
+  for (const Product& p : products) {
+    a.push_back(Eigen::MatrixXf::Random(p.r, p.k));
+    b.push_back(Eigen::MatrixXf::Random(p.k, p.c));
+    out.push_back(Eigen::MatrixXf::Zero(p.r, p.c));
+  }
+  totals = {};
+  totals.multiply_adds = multiply_adds(products);
+  totals.exact_count = kind == rl::PolicyKind::Mlp;
+  Rng rng(9);
+  rl::ReplayBatch batch;
+  rl::IterationStats s;
+  for (auto _ : state) {
+    const Clock::time_point t0 = Clock::now();
+    for (int k = 0; k < kChunk; ++k) {
+      sac.replay().sample(rng, c.sac.batch_size, batch);
+      sac.update(batch, s);
+    }
+    const double update_s = seconds_since(t0);
+    const Clock::time_point t1 = Clock::now();
+    for (int k = 0; k < kChunk; ++k)
+      for (std::size_t i = 0; i < products.size(); ++i) out[i].noalias() = a[i] * b[i];
+    const double gemm_s = seconds_since(t1);
+    benchmark::DoNotOptimize(out.front().data());
+    totals.update_s += update_s;
+    totals.gemm_s += gemm_s;
+    totals.updates += kChunk;
+    state.SetIterationTime(update_s + gemm_s);
+  }
+}
+
+}  // namespace
+
+int run_sac(const SuiteOptions& o) {
+  const std::regex filter = case_filter(o, "sac");
+  std::map<std::string, Totals> totals;  // nodes never move: the registered cases keep references
+  for (const std::string env : {"HalfCheetah", "Ant", "Pendulum"})
+    for (rl::PolicyKind kind : {rl::PolicyKind::Mlp, rl::PolicyKind::Koopman}) {
+      const std::string name = fmt::format("sac/{}/{}", env, rl::policy_kind_name(kind));
+      if (!std::regex_search(name, filter)) continue;
+      Totals& t = totals[name];
+      benchmark::RegisterBenchmark(name.c_str(), [env, kind, &t](benchmark::State& st) { sac_case(st, env, kind, t); })
+          ->UseManualTime();
+    }
+  if (totals.empty()) {
+    std::cerr << "koop bench sac: no case matches '" << o.filter << "'\n";
+    return 2;
+  }
+  run_registered("sac/", o.min_time);
+  std::vector<std::vector<JsonField>> records;
+  std::cout << fmt::format("{:<28} {:>10} {:>10} {:>9} {:>9} {:>9} {:>7}\n", "case (batch 256, [256, 256])",
+                           "updates/s", "gemm-only/s", "GMAC/upd", "GFLOP/s", "gemm GF/s", "ratio");
+  for (const auto& [name, t] : totals) {
+    const double ups = t.updates / t.update_s, gps = t.updates / t.gemm_s;
+    const double gflops = 2 * t.multiply_adds * ups / 1e9, gemm_gflops = 2 * t.multiply_adds * gps / 1e9;
+    std::cout << fmt::format("{:<28} {:>10.1f} {:>10.1f} {:>9.3f} {:>9.1f} {:>9.1f} {:>6.2f}x{}\n", name, ups, gps,
+                             t.multiply_adds / 1e9, gflops, gemm_gflops, gps / ups, t.exact_count ? "" : " *");
+    records.push_back({str("case", name), num("updates_per_s", ups), num("gemm_only_per_s", gps),
+                       num("multiply_adds", t.multiply_adds), num("gflops", gflops), num("gemm_gflops", gemm_gflops)});
+  }
+  std::cout << "one thread, wall time; ratio = update time / the same products' time;"
+               " * the Koopman recursion and phi's extra passes are not in the count\n";
+  if (!o.json_path.empty()) write_json(o.json_path, records);
+  return 0;
+}
+
+}  // namespace koop::bench
