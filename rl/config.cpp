@@ -335,6 +335,7 @@ std::vector<Field> fields(TrainConfig& c) {
       float_field("sac.log_std_min", p.log_std_min, {-20, 20}),
       float_field("sac.log_std_max", p.log_std_max, {-20, 20}),
       bool_field("sac.save_replay_buffer", q.save_replay_buffer),
+      int_field("sac.update_threads", q.update_threads, 1, 2),
   };
 }
 

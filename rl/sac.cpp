@@ -11,6 +11,7 @@
 #include <fmt/format.h>
 
 #include "nn/params.hpp"
+#include "tape/op_builder.hpp"
 #include "rl/sac_loss.hpp"
 
 namespace koop::rl {
@@ -70,7 +71,8 @@ Sac::Sac(envs::VecEnv& env, ActorCritic<float>& policy, const SacConfig& config,
       critic_opt_(critic_params_, config.q_lr, {0.9, 0.999, config.adam_eps, false}),
       alpha_opt_(nn::ParamList<float>{&log_alpha_}, config.alpha_lr, {0.9, 0.999, config.adam_eps, false}),
       replay_(config.buffer_size, env.spec().obs_dim, env.spec().act_dim),
-      obs_norm_(env.spec().obs_dim, 10.0, false) {
+      obs_norm_(env.spec().obs_dim, 10.0, false),
+      pool_(config.update_threads) {
   if (!policy.def().squashed) throw Error("sac: the policy must be squashed (ActorCriticDef::squashed)");
   if (config.num_envs != env.num_envs())
     throw Error(fmt::format("sac: config has {} envs but the vector env has {}", config.num_envs, env.num_envs()));
@@ -78,6 +80,9 @@ Sac::Sac(envs::VecEnv& env, ActorCritic<float>& policy, const SacConfig& config,
     throw Error(fmt::format("sac: steps_per_iteration ({}) must be a multiple of num_envs ({})",
                             config.steps_per_iteration, config.num_envs));
   for (std::size_t i = 0; i < target_params_.size(); ++i) target_params_[i]->name += "_target";
+  q1_.collect(q_params_[0]);
+  q2_.collect(q_params_[1]);
+  log_alpha_.grad = Matrix<float>::Zero(1, 1);
   // detail: the target entropy is -dim(A) unless set.
   target_entropy_ = config.auto_target_entropy ? -static_cast<double>(env.spec().act_dim) : config.target_entropy;
   const Index n = env.spec().obs_dim, m = env.spec().act_dim, e = env.num_envs();
@@ -98,10 +103,6 @@ int Sac::num_iterations() const {
 }
 
 double Sac::alpha() const { return std::exp(static_cast<double>(log_alpha_.value(0, 0))); }
-
-Var<float> Sac::q_value(Tape<float>& t, nn::Mlp<float>& q, Var<float> obs, Var<float> action) {
-  return q(t, concat({obs, action}, Dim::Cols));
-}
 
 IterationStats Sac::iterate() {
   IterationStats s;
@@ -198,56 +199,103 @@ void Sac::collect(IterationStats& s) {
 
 // ----- update -----
 
+namespace {
+
+/// min(Q1, Q2)(s, a~) as one node of the actor's tape: the value `q` and its row-wise gradient in a~, `dq_da` (the
+/// selected critic's row; at a tie the first), both computed on the critics' own tapes. Each row of a~ gets the
+/// row's adjoint times its gradient row.
+Var<float> min_q_node(Var<float> a, const Eigen::MatrixXf& q, const Eigen::MatrixXf* dq_da) {
+  OpBuilder<float> t(a);
+  Var<float> y = t.make("min_q", a.rows(), 1, {a});
+  t.out(y) = q;
+  return t.rule(y, [a, y, dq_da](OpBuilder<float>& t) {
+    t.add_adj(a, (dq_da->array().colwise() * t.adj(y).col(0).array()).matrix());
+  });
+}
+
+}  // namespace
+
 bool Sac::update(const ReplayBatch& b, IterationStats& s) {
   Tape<float>& t = tape_;
   const float gamma = static_cast<float>(config_.gamma), alpha = static_cast<float>(this->alpha());
   const auto coef = [](double c) { return static_cast<float>(c); };
   koopman::KoopmanLqr<float>* kp = policy_.koopman();
+  nn::Mlp<float>* critics[2] = {&q1_, &q2_};
+  nn::Mlp<float>* targets[2] = {&q1_target_, &q2_target_};
+  const Index n = b.obs.cols();
 
-  // Critics. detail: y = r + gamma (1 - terminal) (min(Q1', Q2')(s', a') - alpha log pi(a' | s')), a' ~ pi(. | s')
+  // Soft target. detail: y = r + gamma (1 - terminal) (min(Q1', Q2')(s', a') - alpha log pi(a' | s')), a' ~ pi(. | s')
   // from the current actor and Q' the target critics; no gradient flows into y.
   t.reset();
   std::uint64_t non_finite_at_start = t.guard_stats().non_finite;
   fill_normal(rng_, noise_next_);
-  Var<float> y;
   {
     NoGrad<float> no_grad(t);
-    Var<float> next_obs = t.constant(b.next_obs);
-    typename ActorCritic<float>::ActorOut next = policy_.actor(t, next_obs);
+    typename ActorCritic<float>::ActorOut next = policy_.actor(t, t.constant(b.next_obs));
     Var<float> u_next = next.mean + exp(next.log_std) * t.constant(noise_next_);
     Var<float> log_pi_next = squashed_log_prob(u_next, next.mean, next.log_std);
-    Var<float> a_next = tanh(u_next);
-    Var<float> soft_q_next = minimum(q_value(t, q1_target_, next_obs, a_next), q_value(t, q2_target_, next_obs, a_next)) -
-                             alpha * log_pi_next;
-    y = t.constant(b.rewards) + gamma * (1.0f - t.constant(b.terminals)) * soft_q_next;
+    sa_next_.resize(b.obs.rows(), n + b.actions.cols());
+    sa_next_ << b.next_obs, u_next.value().array().tanh().matrix();
+    auto target_q = [&](int i) { q_next_[i] = targets[i]->infer(sa_next_, target_ws_[i]); };
+    pool_.for_each(2, target_q);
+    y_ = (b.rewards.array() + gamma * (1.0f - b.terminals.array()) *
+                                  (q_next_[0].array().min(q_next_[1].array()) - alpha * log_pi_next.value().array()))
+             .matrix();
   }
-  Var<float> obs = t.constant(b.obs), a = tanh(t.constant(b.actions));  // the buffer holds u; the critics see tanh(u)
-  Var<float> q1 = q_value(t, q1_, obs, a), q2 = q_value(t, q2_, obs, a);
-  Var<float> lc = critic_loss(q1, q2, y);
+  if (t.guard_stats().non_finite != non_finite_at_start) return false;
+
+  // Critics, one per worker on its own tape. detail: each regresses on y, mean (Q_i(s, a) - y)^2, with a = tanh(u)
+  // of the stored u; a step whose loss or gradient is not finite is skipped as a whole.
+  sa_.resize(b.obs.rows(), n + b.actions.cols());
+  sa_ << b.obs, b.actions.array().tanh().matrix();
   critic_opt_.zero_grad();
-  t.backward(lc);
-  // detail: a step whose loss or gradient is not finite, or during which a guard met a non-finite value, is skipped.
-  if (!std::isfinite(lc.item()) || !nn::clip_grad_norm(critic_params_, 0.0).finite ||
-      t.guard_stats().non_finite != non_finite_at_start) {
+  auto critic_step = [&](int i) {
+    Tape<float>& qt = q_tapes_[i];
+    qt.reset();
+    Var<float> q = (*critics[i])(qt, qt.constant(sa_));
+    Var<float> loss = critic_loss(q, qt.constant(y_));
+    qt.backward(loss);
+    q_loss_[i] = loss.item();
+    q_mean_[i] = q.value().mean();
+    q_finite_[i] = std::isfinite(q_loss_[i]) && nn::clip_grad_norm(q_params_[i], 0.0).finite;
+  };
+  pool_.for_each(2, critic_step);
+  if (!q_finite_[0] || !q_finite_[1]) {
     critic_opt_.zero_grad();
     return false;
   }
   critic_opt_.step();
-  s.value_loss = lc.item();
-  s.q_mean = q1.value().mean();
+  s.value_loss = q_loss_[0] + q_loss_[1];
+  s.q_mean = q_mean_[0];
 
-  // Actor. detail: a~ = tanh(mean + std eps) reparameterised; the critics are constants here (no gradient into
-  // their weights, only through a~); the Koopman losses on the batch's exact (x, u, x') join this objective.
+  // Actor. detail: a~ = tanh(mean + std eps) reparameterised; each critic, a constant here, gives min(Q1, Q2)(s, a~)
+  // its value and its gradient in a~ on its own worker; the Koopman losses on the batch's exact (x, u, x') join.
   t.reset();
   non_finite_at_start = t.guard_stats().non_finite;
   fill_normal(rng_, noise_);
-  set_requires_grad(critic_params_, false);
-  obs = t.constant(b.obs);
+  Var<float> obs = t.constant(b.obs);
   typename ActorCritic<float>::ActorOut act = policy_.actor(t, obs);
   Var<float> u_new = act.mean + exp(act.log_std) * t.constant(noise_);
   Var<float> log_pi = squashed_log_prob(u_new, act.mean, act.log_std);
   Var<float> a_new = tanh(u_new);
-  Var<float> la = actor_loss(log_pi, q_value(t, q1_, obs, a_new), q_value(t, q2_, obs, a_new), alpha);
+  auto critic_gradient = [&](int i) {
+    Tape<float>& qt = q_tapes_[i];
+    qt.reset();
+    set_requires_grad(q_params_[i], false);
+    Var<float> a_leaf = qt.leaf(a_new.value(), true);
+    Var<float> q = (*critics[i])(qt, concat({qt.constant(b.obs), a_leaf}, Dim::Cols));
+    qt.backward(sum(q));  // the critic acts row by row: row r of the gradient is dQ(s_r, a_r) / da_r
+    set_requires_grad(q_params_[i], true);
+    q_new_[i] = q.value();
+    dq_da_[i] = a_leaf.grad();
+  };
+  pool_.for_each(2, critic_gradient);
+  dq_da_min_.resize(dq_da_[0].rows(), dq_da_[0].cols());
+  for (Index r = 0; r < dq_da_min_.rows(); ++r)
+    dq_da_min_.row(r) = q_new_[0](r, 0) <= q_new_[1](r, 0) ? dq_da_[0].row(r) : dq_da_[1].row(r);
+  q_min_ = q_new_[0].cwiseMin(q_new_[1]);
+  Var<float> min_q = min_q_node(a_new, q_min_, &dq_da_min_);
+  Var<float> la = actor_loss(log_pi, min_q, alpha);
   Var<float> loss = la, fit, recons, norm;
   if (kp) {
     koopman::Transitions<float> tr{obs, t.constant(b.actions), t.constant(b.next_obs)};
@@ -258,7 +306,6 @@ bool Sac::update(const ReplayBatch& b, IterationStats& s) {
   }
   actor_opt_.zero_grad();
   t.backward(loss);
-  set_requires_grad(critic_params_, true);
   if (!std::isfinite(loss.item()) || !nn::clip_grad_norm(actor_opt_.params(), 0.0).finite ||
       t.guard_stats().non_finite != non_finite_at_start) {
     actor_opt_.zero_grad();
@@ -276,7 +323,7 @@ bool Sac::update(const ReplayBatch& b, IterationStats& s) {
   // gradient is written directly (one scalar), then Adam steps log alpha.
   s.alpha_loss = -static_cast<double>(log_alpha_.value(0, 0)) * (mean_log_pi + target_entropy_);
   if (config_.autotune) {
-    log_alpha_.grad = Matrix<float>::Constant(1, 1, static_cast<float>(-(mean_log_pi + target_entropy_)));
+    log_alpha_.grad(0, 0) = static_cast<float>(-(mean_log_pi + target_entropy_));
     alpha_opt_.step();
   }
 

@@ -7,6 +7,7 @@
 #include <vector>
 
 #include "envs/vec_env.hpp"
+#include "envs/worker_pool.hpp"
 #include "nn/linear.hpp"
 #include "nn/optim.hpp"
 #include "rl/actor_critic.hpp"
@@ -45,6 +46,7 @@ struct SacConfig {
   double recons_coef = 1.0;
   double matrix_norm_coef = 0.0;
   bool save_replay_buffer = true;  ///< false: checkpoints leave the buffer out (small files; a resume is inexact)
+  int update_threads = 2;      ///< threads for the two critics' work in an update (1 or 2; results do not change)
 };
 
 class Sac final : public Learner {
@@ -85,7 +87,6 @@ class Sac final : public Learner {
  private:
   void collect(IterationStats& s);
   void save(nn::Archive& a, bool with_replay) const;
-  Var<float> q_value(Tape<float>& t, nn::Mlp<float>& q, Var<float> obs, Var<float> action);
 
   envs::VecEnv& env_;
   ActorCritic<float>& policy_;
@@ -97,7 +98,15 @@ class Sac final : public Learner {
   nn::Adam<float> actor_opt_, critic_opt_, alpha_opt_;
   ReplayBuffer replay_;
   ObsNormalizer obs_norm_;
-  Tape<float> tape_;
+  Tape<float> tape_;  // the actor's
+  // The critics' work of an update runs on one tape and one workspace per critic, one critic per worker.
+  envs::WorkerPool pool_;
+  Tape<float> q_tapes_[2];
+  typename nn::Mlp<float>::Workspace target_ws_[2];
+  nn::ParamList<float> q_params_[2];
+  Eigen::MatrixXf sa_, sa_next_, y_, q_next_[2], q_new_[2], dq_da_[2], dq_da_min_, q_min_;
+  double q_loss_[2] = {0, 0}, q_mean_[2] = {0, 0};
+  bool q_finite_[2] = {true, true};
   double target_entropy_ = 0;
   int iteration_ = 0;
   std::int64_t env_steps_ = 0;

@@ -17,16 +17,16 @@ Var<S> squashed_log_prob(Var<S> u, Var<S> mean, Var<S> log_std) {
   return gaussian_log_prob(u, mean, log_std) - log_det;
 }
 
-/// The twin critics' loss: mean (Q1(s, a) - y)^2 + mean (Q2(s, a) - y)^2 against the target y (a constant).
+/// One critic's loss: mean (Q_i(s, a) - y)^2 against the soft target y (a constant).
 template <class S>
-Var<S> critic_loss(Var<S> q1, Var<S> q2, Var<S> y) {
-  return mse(q1, y) + mse(q2, y);
+Var<S> critic_loss(Var<S> q, Var<S> y) {
+  return mse(q, y);
 }
 
 /// The actor's loss: mean(alpha log pi(a~ | s) - min(Q1, Q2)(s, a~)), a~ the reparameterised sample.
 template <class S>
-Var<S> actor_loss(Var<S> log_pi, Var<S> q1, Var<S> q2, S alpha) {
-  return mean(alpha * log_pi - minimum(q1, q2));
+Var<S> actor_loss(Var<S> log_pi, Var<S> min_q, S alpha) {
+  return mean(alpha * log_pi - min_q);
 }
 
 }  // namespace koop::rl
