@@ -296,7 +296,10 @@ void riccati_backward(const Recursion& rec, Var<S> y, Tape<double>& inner_tape, 
       cholesky_solve<double>(rec.L(s), g);
       if (rec.need_m[s]) {
         dm.noalias() = g * x.transpose();
-        dm = -0.5 * (dm + dm.transpose()).eval();
+        for (Index i = 0; i < dm.rows(); ++i) {  // dm := -sym(dm) in place (a temporary would allocate)
+          dm(i, i) = -dm(i, i);
+          for (Index j = i + 1; j < dm.cols(); ++j) dm(i, j) = dm(j, i) = -0.5 * (dm(i, j) + dm(j, i));
+        }
         guard_adjoint<double>(inner, dm);
         if (rec.need_r) r_bar += dm;
         bts_bar.noalias() += dm * B.transpose();

@@ -80,6 +80,7 @@ Sac::Sac(envs::VecEnv& env, ActorCritic<float>& policy, const SacConfig& config,
     throw Error(fmt::format("sac: steps_per_iteration ({}) must be a multiple of num_envs ({})",
                             config.steps_per_iteration, config.num_envs));
   for (std::size_t i = 0; i < target_params_.size(); ++i) target_params_[i]->name += "_target";
+  actor_params_ = actor_opt_.params();
   q1_.collect(q_params_[0]);
   q2_.collect(q_params_[1]);
   log_alpha_.grad = Matrix<float>::Zero(1, 1);
@@ -306,7 +307,7 @@ bool Sac::update(const ReplayBatch& b, IterationStats& s) {
   }
   actor_opt_.zero_grad();
   t.backward(loss);
-  if (!std::isfinite(loss.item()) || !nn::clip_grad_norm(actor_opt_.params(), 0.0).finite ||
+  if (!std::isfinite(loss.item()) || !nn::clip_grad_norm(actor_params_, 0.0).finite ||
       t.guard_stats().non_finite != non_finite_at_start) {
     actor_opt_.zero_grad();
     return false;

@@ -93,7 +93,7 @@ class Sac final : public Learner {
   SacConfig config_;
   Rng rng_;
   nn::Mlp<float> q1_, q2_, q1_target_, q2_target_;
-  nn::ParamList<float> critic_params_, target_params_;
+  nn::ParamList<float> critic_params_, target_params_, actor_params_;
   Param<float> log_alpha_;
   nn::Adam<float> actor_opt_, critic_opt_, alpha_opt_;
   ReplayBuffer replay_;

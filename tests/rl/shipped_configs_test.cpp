@@ -39,3 +39,32 @@ TEST_CASE("every shipped config trains one iteration with every policy kind, and
     }
   fs::remove_all(root);
 }
+
+TEST_CASE("every shipped config trains SAC updates with every policy kind, and its checkpoint acts") {
+  const fs::path root = fs::temp_directory_path() / fs::path("koop-shipped-sac-" + std::to_string(::getpid()));
+  for (const std::string& name : builtin_config_names())
+    for (PolicyKind kind : {PolicyKind::Mlp, PolicyKind::Koopman, PolicyKind::KoopmanResidual}) {
+      CAPTURE(name);
+      CAPTURE(policy_kind_name(kind));
+      TrainConfig c;
+      apply_toml(c, builtin_config(name), name);
+      c.algo = "sac";
+      c.policy.kind = kind;
+      c.sac.learning_starts = 32;  // the shipped networks and env, with a few updates on a small batch
+      c.sac.batch_size = 16;
+      c.sac.steps_per_iteration = 64 * c.sac.num_envs;
+      c.sac.total_steps = c.sac.steps_per_iteration;
+      c.eval_episodes = 1;
+      TrainerOptions o;
+      o.out_dir = (root / "run").string();
+      o.force = true;
+      TrainSummary s;
+      REQUIRE_NOTHROW(s = train(c, o, nullptr));
+      CHECK(s.iterations == 1);
+      CHECK(s.skipped_updates == 0);
+      CHECK(std::isfinite(s.eval.mean_return));
+      LoadedPolicy p = load_policy((root / "run" / "checkpoints" / "latest.koop").string());
+      CHECK(p.policy->def().squashed);
+    }
+  fs::remove_all(root);
+}

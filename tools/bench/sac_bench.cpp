@@ -73,7 +73,7 @@ struct Totals {
   bool exact_count = true;  // false for Koopman actors (their recursion is left out of the count)
 };
 
-void sac_case(benchmark::State& state, const std::string& env, rl::PolicyKind kind, Totals& totals) {
+void sac_case(benchmark::State& state, const std::string& env, rl::PolicyKind kind, int threads, Totals& totals) {
   rl::TrainConfig c;
   c.env = env;
   c.algo = "sac";
@@ -81,6 +81,7 @@ void sac_case(benchmark::State& state, const std::string& env, rl::PolicyKind ki
   c.sac.buffer_size = 2000;
   c.sac.learning_starts = 1'000'000'000;  // iterate() only collects (random actions)
   c.sac.steps_per_iteration = 1000;
+  c.sac.update_threads = threads;
   c.policy.koopman.phi_hidden = c.sac.actor_hidden;
   std::unique_ptr<rl::Run> run = rl::make_run(c);
   auto& sac = dynamic_cast<rl::Sac&>(*run->learner);
@@ -124,30 +125,33 @@ int run_sac(const SuiteOptions& o) {
   const std::regex filter = case_filter(o, "sac");
   std::map<std::string, Totals> totals;  // nodes never move: the registered cases keep references
   for (const std::string env : {"HalfCheetah", "Ant", "Pendulum"})
-    for (rl::PolicyKind kind : {rl::PolicyKind::Mlp, rl::PolicyKind::Koopman}) {
-      const std::string name = fmt::format("sac/{}/{}", env, rl::policy_kind_name(kind));
-      if (!std::regex_search(name, filter)) continue;
-      Totals& t = totals[name];
-      benchmark::RegisterBenchmark(name.c_str(), [env, kind, &t](benchmark::State& st) { sac_case(st, env, kind, t); })
-          ->UseManualTime();
-    }
+    for (rl::PolicyKind kind : {rl::PolicyKind::Mlp, rl::PolicyKind::Koopman})
+      for (int threads : {1, 2}) {
+        const std::string name = fmt::format("sac/{}/{}/{}t", env, rl::policy_kind_name(kind), threads);
+        if (!std::regex_search(name, filter)) continue;
+        Totals& t = totals[name];
+        benchmark::RegisterBenchmark(name.c_str(),
+                                     [env, kind, threads, &t](benchmark::State& st) { sac_case(st, env, kind, threads, t); })
+            ->UseManualTime();
+      }
   if (totals.empty()) {
     std::cerr << "koop bench sac: no case matches '" << o.filter << "'\n";
     return 2;
   }
   run_registered("sac/", o.min_time);
   std::vector<std::vector<JsonField>> records;
-  std::cout << fmt::format("{:<28} {:>10} {:>10} {:>9} {:>9} {:>9} {:>7}\n", "case (batch 256, [256, 256])",
+  std::cout << fmt::format("{:<30} {:>10} {:>10} {:>9} {:>9} {:>9} {:>7}\n", "case (batch 256, [256, 256])",
                            "updates/s", "gemm-only/s", "GMAC/upd", "GFLOP/s", "gemm GF/s", "ratio");
   for (const auto& [name, t] : totals) {
     const double ups = t.updates / t.update_s, gps = t.updates / t.gemm_s;
     const double gflops = 2 * t.multiply_adds * ups / 1e9, gemm_gflops = 2 * t.multiply_adds * gps / 1e9;
-    std::cout << fmt::format("{:<28} {:>10.1f} {:>10.1f} {:>9.3f} {:>9.1f} {:>9.1f} {:>6.2f}x{}\n", name, ups, gps,
+    std::cout << fmt::format("{:<30} {:>10.1f} {:>10.1f} {:>9.3f} {:>9.1f} {:>9.1f} {:>6.2f}x{}\n", name, ups, gps,
                              t.multiply_adds / 1e9, gflops, gemm_gflops, gps / ups, t.exact_count ? "" : " *");
     records.push_back({str("case", name), num("updates_per_s", ups), num("gemm_only_per_s", gps),
                        num("multiply_adds", t.multiply_adds), num("gflops", gflops), num("gemm_gflops", gemm_gflops)});
   }
-  std::cout << "one thread, wall time; ratio = update time / the same products' time;"
+  std::cout << "wall time; Nt: sac.update_threads = N; gemm-only: the update's products on one thread;"
+               " ratio = update time / their time;"
                " * the Koopman recursion and phi's extra passes are not in the count\n";
   if (!o.json_path.empty()) write_json(o.json_path, records);
   return 0;
