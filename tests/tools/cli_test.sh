@@ -84,4 +84,25 @@ head -c 100 "$run/checkpoints/latest.koop" >"$tmp/truncated.koop"
 expect_error 2 "eval of a truncated checkpoint" -- eval --checkpoint "$tmp/truncated.koop"
 expect_error 2 "eval without --checkpoint" -- eval --episodes 3
 
+# SAC from the command line: --algo sac, --steps goes to sac.total_steps, a stop and an exact resume, eval and
+# render of the checkpoint; the SAC keys are listed.
+"$koop" train --list-keys | grep -q "^sac.batch_size" || fail "--list-keys does not list the SAC keys"
+sac="$tmp/sac"
+sac_flags=(--env Pendulum --policy koopman --algo sac --set sac.actor_hidden=[16] --set sac.critic_hidden=[16]
+           --set sac.batch_size=16 --set sac.learning_starts=100 --set sac.steps_per_iteration=100
+           --set train.eval_episodes=1)
+"$koop" train "${sac_flags[@]}" --steps 300 --out "$sac" >"$tmp/sac.out" 2>&1 || fail "a SAC run failed: $(cat "$tmp/sac.out")"
+grep -q "koopman policy (sac), 300 steps" "$tmp/sac.out" || fail "SAC train header: $(head -1 "$tmp/sac.out")"
+[ "$(wc -l <"$sac/metrics.csv")" -eq 4 ] || fail "SAC metrics.csv should hold a header and 3 iterations"
+grep -q "total_steps = 300" "$sac/config.toml" || fail "--steps did not set sac.total_steps"
+head -1 "$sac/metrics.csv" | grep -q "alpha" || fail "SAC metrics.csv has no alpha column"
+"$koop" train --resume "$sac" --steps 500 >"$tmp/sac2.out" 2>&1 || fail "SAC resume failed: $(cat "$tmp/sac2.out")"
+[ "$(wc -l <"$sac/metrics.csv")" -eq 6 ] || fail "a resumed SAC run should add 2 iterations"
+"$koop" eval --checkpoint "$sac/checkpoints/latest.koop" --episodes 1 --deterministic >"$tmp/sac-eval.out" \
+  || fail "eval of a SAC checkpoint failed: $(cat "$tmp/sac-eval.out")"
+"$koop" render --checkpoint "$sac/checkpoints/latest.koop" --max-steps 5 -o "$tmp/sac.gif" >"$tmp/sac-render.out" 2>&1 \
+  || fail "render of a SAC checkpoint failed: $(cat "$tmp/sac-render.out")"
+expect_error 2 "export of a SAC checkpoint" -- export --checkpoint "$sac/checkpoints/latest.koop" -o "$tmp/sac.hpp"
+grep -q "SAC" "$tmp/err" || fail "export of a SAC checkpoint: the message does not say why"
+
 finish "CLI"
