@@ -158,8 +158,8 @@ void Sac::collect(IterationStats& s) {
         continue;
       }
       const bool ended = out.terminated(i) || out.truncated(i);
-      Eigen::RowVectorXf next = (ended ? out.final_observations.row(i) : out.observations.row(i)).cast<float>();
-      replay_.add(obs_.row(i), u_.row(i), static_cast<float>(out.rewards(i)), next, out.terminated(i));
+      next_row_ = (ended ? out.final_observations.row(i) : out.observations.row(i)).cast<float>();
+      replay_.add(obs_.row(i), u_.row(i), static_cast<float>(out.rewards(i)), next_row_, out.terminated(i));
     }
     for (const envs::EpisodeRecord& ep : out.finished) {
       s.episode_returns.push_back(ep.episode_return);

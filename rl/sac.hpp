@@ -115,6 +115,7 @@ class Sac final : public Learner {
   Eigen::MatrixXf obs_, mean_, log_std_, u_, squashed_;
   ReplayBatch batch_;
   Eigen::MatrixXf noise_, noise_next_;
+  Eigen::RowVectorXf next_row_;
 };
 
 }  // namespace koop::rl
