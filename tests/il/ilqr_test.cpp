@@ -104,6 +104,52 @@ TEST_CASE("ilqr: with the line search the total cost never rises over the iterat
   }
 }
 
+TEST_CASE("ilqr: on network dynamics the solution meets the first-order conditions of the box-constrained problem") {
+  // dJ/du_t by central differences of whole rollouts: zero where u_t is inside the box, pointing out of it where
+  // u_t sits on a bound.
+  nn::Mlp<double> net = tanh_net(3, 2, 16, 6);
+  NnDynamics<double> f(net, 3, 2, true);
+  const Vd lo{{-0.5, -0.3}}, hi{{0.5, 0.3}};
+  IlqrDef d = def_with(6, 300);
+  d.tolerance = 1e-10;
+  Ilqr<double> solver(f, diagonal_cost(Vd{{1, 1, 0.5, 0.05, 0.1}}, Vd{{-1, 0.3, 0, 0, 0}}), lo, hi, d);
+  const Vd x0{{2.0, -1.0, 1.0}};
+  const IlqrSolution<double> sol = solver.solve(x0);
+  CHECK((sol.converged_at > 0 || sol.stalled_at > 0));
+  auto cost_of = [&](const Md& u) {
+    Md x(7, 3);
+    x.row(0) = x0.transpose();
+    Vd next(3);
+    for (Index t = 0; t < 6; ++t) {
+      f.step(x.row(t).transpose(), u.row(t).transpose(), next);
+      x.row(t + 1) = next.transpose();
+    }
+    return solver.total_cost(x, u);
+  };
+  int inside = 0, on_bound = 0;
+  for (Index t = 0; t < 6; ++t)
+    for (Index j = 0; j < 2; ++j) {
+      Md up = sol.u, down = sol.u;
+      up(t, j) += 1e-6;
+      down(t, j) -= 1e-6;
+      const double g = (cost_of(up) - cost_of(down)) / 2e-6;
+      CAPTURE(t);
+      CAPTURE(j);
+      if (sol.u(t, j) <= lo[j]) {
+        ++on_bound;
+        CHECK(g >= -1e-6);
+      } else if (sol.u(t, j) >= hi[j]) {
+        ++on_bound;
+        CHECK(g <= 1e-6);
+      } else {
+        ++inside;
+        CHECK(std::abs(g) <= 1e-5);
+      }
+    }
+  CHECK(inside > 0);
+  CHECK(on_bound > 0);
+}
+
 TEST_CASE("ilqr: a fixed iteration count, or a stop at the first converged iteration") {
   Md a, b;
   Rng rng(3);

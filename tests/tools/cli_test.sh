@@ -14,6 +14,16 @@ grep -q "no_such_op" "$tmp/err" || fail "unknown op: the message does not name t
 expect_error 2 "bad seed" -- gradcheck --seed minus-one
 expect_error 2 "unknown bench suite" -- bench no_such_suite
 grep -q "tape" "$tmp/err" || fail "unknown suite: the message does not list the known suites"
+expect_error 2 "bench mpc filter matching no row" -- bench mpc --filter no_such_row
+"$koop" bench mpc --filter 'k4_T5$' --min-time 0.01 --json "$tmp/mpc.json" >"$tmp/mpc.out" ||
+  fail "bench mpc of one row exits non-zero: $(cat "$tmp/mpc.out")"
+python3 - "$tmp/mpc.json" <<'PY' || fail "bench mpc JSON is not one Koopman row and two MPC solves"
+import json, math, sys
+rows = json.load(open(sys.argv[1]))
+assert [r["case"] for r in rows] == ["koopman_k4_T5", "mpc_T5_it32", "mpc_T5_it128"], rows
+assert all(math.isfinite(rows[0][k]) and rows[0][k] > 0 for k in ("koopman_ms", "mpc32_ms", "mpc128_grad_ms")), rows
+assert rows[2]["cost_after"] <= rows[2]["cost_before"], rows
+PY
 expect_error 2 "unwritable json" -- gradcheck --op matmul --json /nonexistent-dir/out.json
 
 "$koop" --help >/dev/null || fail "--help exits non-zero"

@@ -7,6 +7,7 @@
 
 #include "core/error.hpp"
 #include "tools/bench/harness.hpp"
+#include "tools/koop/bench_mpc.hpp"
 #include "tools/koop/commands.hpp"
 
 namespace koop::cli {
@@ -23,11 +24,14 @@ int run_bench(const BenchArgs& a) {
   const std::vector<bench::Suite> all = bench::suites();
   std::string known;
   for (const bench::Suite& s : all) known += (known.empty() ? "" : ", ") + s.name;
+  known += ", mpc";  // the suite of tools/koop/bench_mpc.cpp (it needs il/, which tools/bench does not link)
   if (a.list) {
     for (const bench::Suite& s : all) std::cout << fmt::format("{:<10} {}\n", s.name, s.description);
+    std::cout << fmt::format("{:<10} {}\n", "mpc", kBenchMpcDescription);
     return 0;
   }
   if (a.suite.empty()) throw Error(fmt::format("bench: name a suite ({})", known));
+  if (a.suite == "mpc") return run_bench_mpc(a.options);
   for (const bench::Suite& s : all)
     if (s.name == a.suite) return s.run(a.options);
   throw Error(fmt::format("bench: unknown suite '{}' (known: {})", a.suite, known));
