@@ -17,9 +17,9 @@
 // run the backward pass, but skip the rollouts, which could change nothing.
 //
 // Gradients (record()): at the returned iterate the last LQR is recorded on a tape with its active set fixed —
-// the Jacobians of f and the cost as functions of the network's weights, the cost's (C, c) and x_0, the backward
-// recursion over the free controls only (the clamped ones are constants at their bounds), and the forward
-// rollout of the linear model. This is the derivative mpc.pytorch takes (of the LQR at the fixed point); it is
+// f's values and Jacobians as functions of the network's weights, the cost's (C, c) and x_0 as tape inputs, the
+// backward recursion over the free controls only (the clamped ones are constants at their bounds), and the
+// forward rollout of the linear model. This is the derivative mpc.pytorch takes (of the LQR at the fixed point); it is
 // the exact derivative of the solution for linear dynamics and, for nonlinear ones, leaves out the second
 // derivatives of f, as mpc.pytorch does.
 
