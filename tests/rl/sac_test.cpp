@@ -14,10 +14,12 @@
 #include "rl/sac.hpp"
 #include "rl/sac_loss.hpp"
 #include "rl/trainer.hpp"
+#include "run_files.hpp"
 
 using namespace koop;
 using namespace koop::rl;
 namespace fs = std::filesystem;
+using test::TempDir;
 
 namespace {
 
@@ -46,32 +48,6 @@ TrainConfig small_sac(PolicyKind kind) {
   c.checkpoint_every = 2;
   c.eval_episodes = 1;
   return c;
-}
-
-struct TempDir {
-  explicit TempDir(const std::string& tag)
-      : path(fs::temp_directory_path() / fs::path("koop-sac-" + tag + "-" + std::to_string(::getpid()))) {
-    fs::remove_all(path);
-  }
-  ~TempDir() { fs::remove_all(path); }
-  std::string str() const { return path.string(); }
-  fs::path path;
-};
-
-std::vector<std::string> rows_without_times(const fs::path& csv) {
-  std::ifstream in(csv);
-  std::string line, h;
-  std::getline(in, line);
-  std::vector<std::string> header, rows;
-  for (std::stringstream hs(line); std::getline(hs, h, ',');) header.push_back(h);
-  while (std::getline(in, line)) {
-    std::string row, cell;
-    std::stringstream ls(line);
-    for (std::size_t i = 0; std::getline(ls, cell, ','); ++i)
-      if (header[i].find("second") == std::string::npos) row += cell + ",";
-    rows.push_back(row);
-  }
-  return rows;
 }
 
 }  // namespace
@@ -211,7 +187,7 @@ TEST_CASE("a SAC run stopped and resumed gives the same metrics as an uninterrup
   for (PolicyKind kind : {PolicyKind::Mlp, PolicyKind::KoopmanResidual}) {
     CAPTURE(policy_kind_name(kind));
     const TrainConfig c = small_sac(kind);
-    TempDir straight("straight"), split("split");
+    TempDir straight("sac-straight"), split("sac-split");
     TrainerOptions a;
     a.out_dir = straight.str();
     const TrainSummary whole = train(c, a, nullptr);
@@ -224,7 +200,8 @@ TEST_CASE("a SAC run stopped and resumed gives the same metrics as an uninterrup
     r.out_dir = split.str();
     r.resume = true;
     const TrainSummary rest = train(load_run_config(split.str()), r, nullptr);
-    const auto expected = rows_without_times(straight.path / "metrics.csv"), got = rows_without_times(split.path / "metrics.csv");
+    const auto expected = test::metrics_without_times(straight.path / "metrics.csv");
+    const auto got = test::metrics_without_times(split.path / "metrics.csv");
     REQUIRE(expected.size() == got.size());
     for (std::size_t i = 0; i < got.size(); ++i) {
       INFO("row " << i + 1 << "\n uninterrupted " << expected[i] << "\n resumed       " << got[i]);
@@ -237,7 +214,7 @@ TEST_CASE("a SAC run stopped and resumed gives the same metrics as an uninterrup
 TEST_CASE("a SAC checkpoint without its replay buffer resumes, and koop eval's loader reads SAC checkpoints") {
   TrainConfig c = small_sac(PolicyKind::Mlp);
   c.sac.save_replay_buffer = false;
-  TempDir dir("compact");
+  TempDir dir("sac-compact");
   std::atomic<bool> stop{false};
   TrainerOptions b;
   b.out_dir = dir.str();

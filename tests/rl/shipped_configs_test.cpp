@@ -5,6 +5,7 @@
 #include <doctest/doctest.h>
 
 #include <filesystem>
+#include <functional>
 
 #include "rl/run.hpp"
 #include "rl/trainer.hpp"
@@ -13,8 +14,12 @@ using namespace koop;
 using namespace koop::rl;
 namespace fs = std::filesystem;
 
-TEST_CASE("every shipped config trains one iteration with every policy kind, and its checkpoint acts") {
-  const fs::path root = fs::temp_directory_path() / fs::path("koop-shipped-" + std::to_string(::getpid()));
+namespace {
+
+/// Trains `adjust` applied to every shipped config with every policy kind for one iteration, and checks that the
+/// run applied every update and that its checkpoint loads and acts.
+void train_every_config(const std::string& tag, const std::function<void(TrainConfig&)>& adjust) {
+  const fs::path root = fs::temp_directory_path() / fs::path("koop-shipped-" + tag + "-" + std::to_string(::getpid()));
   CHECK(builtin_config_names().size() >= 6);
   for (const std::string& name : builtin_config_names())
     for (PolicyKind kind : {PolicyKind::Mlp, PolicyKind::Koopman, PolicyKind::KoopmanResidual}) {
@@ -23,9 +28,8 @@ TEST_CASE("every shipped config trains one iteration with every policy kind, and
       TrainConfig c;
       apply_toml(c, builtin_config(name), name);
       c.policy.kind = kind;
-      c.ppo.total_steps = std::int64_t{c.ppo.num_envs} * c.ppo.num_steps;  // one iteration of the shipped size
-      c.ppo.update_epochs = 1;  // the sizes are what is checked; more epochs only cost time
       c.eval_episodes = 1;
+      adjust(c);
       TrainerOptions o;
       o.out_dir = (root / "run").string();
       o.force = true;
@@ -36,35 +40,26 @@ TEST_CASE("every shipped config trains one iteration with every policy kind, and
       CHECK(std::isfinite(s.eval.mean_return));
       LoadedPolicy p = load_policy((root / "run" / "checkpoints" / "latest.koop").string());
       CHECK(p.config.env == c.env);
+      CHECK(p.policy->def().squashed == (c.algo == "sac"));
     }
   fs::remove_all(root);
 }
 
+}  // namespace
+
+TEST_CASE("every shipped config trains one iteration with every policy kind, and its checkpoint acts") {
+  train_every_config("ppo", [](TrainConfig& c) {
+    c.ppo.total_steps = std::int64_t{c.ppo.num_envs} * c.ppo.num_steps;  // one iteration of the shipped size
+    c.ppo.update_epochs = 1;  // the sizes are what is checked; more epochs only cost time
+  });
+}
+
 TEST_CASE("every shipped config trains SAC updates with every policy kind, and its checkpoint acts") {
-  const fs::path root = fs::temp_directory_path() / fs::path("koop-shipped-sac-" + std::to_string(::getpid()));
-  for (const std::string& name : builtin_config_names())
-    for (PolicyKind kind : {PolicyKind::Mlp, PolicyKind::Koopman, PolicyKind::KoopmanResidual}) {
-      CAPTURE(name);
-      CAPTURE(policy_kind_name(kind));
-      TrainConfig c;
-      apply_toml(c, builtin_config(name), name);
-      c.algo = "sac";
-      c.policy.kind = kind;
-      c.sac.learning_starts = 32;  // the shipped networks and env, with a few updates on a small batch
-      c.sac.batch_size = 16;
-      c.sac.steps_per_iteration = 64 * c.sac.num_envs;
-      c.sac.total_steps = c.sac.steps_per_iteration;
-      c.eval_episodes = 1;
-      TrainerOptions o;
-      o.out_dir = (root / "run").string();
-      o.force = true;
-      TrainSummary s;
-      REQUIRE_NOTHROW(s = train(c, o, nullptr));
-      CHECK(s.iterations == 1);
-      CHECK(s.skipped_updates == 0);
-      CHECK(std::isfinite(s.eval.mean_return));
-      LoadedPolicy p = load_policy((root / "run" / "checkpoints" / "latest.koop").string());
-      CHECK(p.policy->def().squashed);
-    }
-  fs::remove_all(root);
+  train_every_config("sac", [](TrainConfig& c) {
+    c.algo = "sac";
+    c.sac.learning_starts = 32;  // the shipped networks and env, with a few updates on a small batch
+    c.sac.batch_size = 16;
+    c.sac.steps_per_iteration = 64 * c.sac.num_envs;
+    c.sac.total_steps = c.sac.steps_per_iteration;
+  });
 }

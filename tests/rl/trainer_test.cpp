@@ -13,22 +13,15 @@
 #include "nn/archive.hpp"
 #include "rl/run_dir.hpp"
 #include "rl/trainer.hpp"
+#include "run_files.hpp"
 
 using namespace koop;
 using namespace koop::rl;
 namespace fs = std::filesystem;
+using test::TempDir;
+using test::metrics_without_times;
 
 namespace {
-
-struct TempDir {
-  explicit TempDir(const std::string& tag)
-      : path(fs::temp_directory_path() / fs::path("koop-trainer-" + tag + "-" + std::to_string(::getpid()))) {
-    fs::remove_all(path);
-  }
-  ~TempDir() { fs::remove_all(path); }
-  std::string str() const { return path.string(); }
-  fs::path path;
-};
 
 TrainConfig small(PolicyKind kind) {
   TrainConfig c;
@@ -43,29 +36,10 @@ TrainConfig small(PolicyKind kind) {
   return c;
 }
 
-/// metrics.csv without the wall-clock columns, which differ between any two runs.
-std::vector<std::string> metrics_without_times(const fs::path& csv) {
-  std::ifstream in(csv);
-  std::string line;
-  std::vector<std::string> rows;
-  std::vector<std::string> header;
-  std::getline(in, line);
-  std::stringstream hs(line);
-  for (std::string h; std::getline(hs, h, ',');) header.push_back(h);
-  while (std::getline(in, line)) {
-    std::stringstream ls(line);
-    std::string row, cell;
-    for (std::size_t i = 0; std::getline(ls, cell, ','); ++i)
-      if (header[i].find("second") == std::string::npos) row += cell + ",";
-    rows.push_back(row);
-  }
-  return rows;
-}
-
 }  // namespace
 
 TEST_CASE("a run writes its config, metrics, checkpoints and summary") {
-  TempDir dir("files");
+  TempDir dir("trainer-files");
   TrainerOptions o;
   o.out_dir = dir.str();
   int calls = 0;
@@ -85,7 +59,7 @@ TEST_CASE("a run writes its config, metrics, checkpoints and summary") {
 }
 
 TEST_CASE("an existing run is not overwritten without --force, and a resume needs a checkpoint") {
-  TempDir dir("refuse");
+  TempDir dir("trainer-refuse");
   TrainerOptions o;
   o.out_dir = dir.str();
   train(small(PolicyKind::Mlp), o, nullptr);
@@ -109,7 +83,7 @@ TEST_CASE("stop then resume gives the same metrics as an uninterrupted run") {
   for (PolicyKind kind : {PolicyKind::Mlp, PolicyKind::KoopmanResidual}) {
     CAPTURE(policy_kind_name(kind));
     const TrainConfig c = small(kind);
-    TempDir straight("straight"), split("split");
+    TempDir straight("trainer-straight"), split("trainer-split");
     TrainerOptions a;
     a.out_dir = straight.str();
     train(c, a, nullptr);
@@ -144,7 +118,7 @@ TEST_CASE("stop then resume gives the same metrics as an uninterrupted run") {
 }
 
 TEST_CASE("a checkpoint of another env or policy is refused") {
-  TempDir dir("other");
+  TempDir dir("trainer-other");
   TrainerOptions o;
   o.out_dir = dir.str();
   train(small(PolicyKind::Mlp), o, nullptr);
@@ -186,7 +160,7 @@ void touch_file(const fs::path& p, const std::string& text = "x") {
 }  // namespace
 
 TEST_CASE("a run owns its directory: a live run is never joined or replaced") {
-  TempDir dir("lock");
+  TempDir dir("trainer-lock");
   fs::create_directories(dir.path);
   RunDirLock held(dir.str());  // as a live run in another process holds it (flock locks exclude per open file)
   for (bool resume : {false, true})
@@ -209,7 +183,7 @@ TEST_CASE("every koop result counts as a run; files that hold no result do not; 
   c.eval_episodes = 0;
   for (const char* result : {"metrics.csv", "summary.json", "checkpoints/latest.koop", "checkpoints/best.koop"}) {
     CAPTURE(result);
-    TempDir dir("artefact");
+    TempDir dir("trainer-artefact");
     touch_file(dir.path / result, "iteration\n1\n");
     TrainerOptions o;
     o.out_dir = dir.str();
@@ -223,7 +197,7 @@ TEST_CASE("every koop result counts as a run; files that hold no result do not; 
   for (const char* leftover : {"config.toml", "metrics.csv", ".koop-lock", "config.toml.tmp.123", "checkpoints",
                                "checkpoints/latest.koop.tmp.99"}) {
     CAPTURE(leftover);
-    TempDir dir("leftover");
+    TempDir dir("trainer-leftover");
     if (std::string(leftover) == "checkpoints")
       fs::create_directories(dir.path / leftover);
     else
@@ -249,7 +223,7 @@ TEST_CASE("every koop result counts as a run; files that hold no result do not; 
   CHECK_THROWS_WITH_AS(train(c, o, nullptr), doctest::Contains("not a directory"), Error);
   for (const char* wrong : {"metrics.csv", "config.toml", "checkpoints/latest.koop"}) {
     CAPTURE(wrong);
-    TempDir dir("nonregular");
+    TempDir dir("trainer-nonregular");
     fs::create_directories(dir.path / wrong);  // a directory where koop keeps a file
     TrainerOptions f;
     f.out_dir = dir.str();
@@ -261,7 +235,7 @@ TEST_CASE("every koop result counts as a run; files that hold no result do not; 
 TEST_CASE("a run killed before its first periodic checkpoint resumes to the same result") {
   TrainConfig c = small(PolicyKind::Mlp);
   c.checkpoint_every = 1000;
-  TempDir straight("kill-straight"), killed("kill");
+  TempDir straight("trainer-kill-straight"), killed("kill");
   TrainerOptions a;
   a.out_dir = straight.str();
   train(c, a, nullptr);
@@ -284,7 +258,7 @@ TEST_CASE("a run killed before its first periodic checkpoint resumes to the same
 TEST_CASE("a resume with a new total extends the run and records the new total") {
   TrainConfig c = small(PolicyKind::Mlp);
   c.eval_episodes = 0;
-  TempDir dir("extend");
+  TempDir dir("trainer-extend");
   TrainerOptions o;
   o.out_dir = dir.str();
   train(c, o, nullptr);
@@ -344,7 +318,7 @@ TEST_CASE("divergence of every policy kind is caught with its cause; every check
       CAPTURE(policy_kind_name(kind));
       CAPTURE(std::string(f.what));
       TrainConfig c = small(kind);
-      TempDir dir("diverge");
+      TempDir dir("trainer-diverge");
       TrainerOptions o;
       o.out_dir = dir.str();
       o.inspect = [&](Run& run) {
@@ -370,7 +344,7 @@ TEST_CASE("divergence of every policy kind is caught with its cause; every check
 
 TEST_CASE("the best checkpoint holds the parameters whose rollout earned the best return") {
   TrainConfig c = small(PolicyKind::Mlp);
-  TempDir dir("best");
+  TempDir dir("trainer-best");
   TrainerOptions o;
   o.out_dir = dir.str();
   TrainSummary s = train(c, o, nullptr);
