@@ -1,11 +1,14 @@
 #include "koopman/gradcheck_koopman.hpp"
 
 #include <functional>
+#include <memory>
 
 #include <fmt/format.h>
 
+#include "koopman/block_diagonal.hpp"
 #include "koopman/koopman_lqr.hpp"
 #include "koopman/residual.hpp"
+#include "koopman/riccati_blocks.hpp"
 
 namespace koop::koopman {
 
@@ -55,6 +58,29 @@ GradcheckCase koopman_case(const std::string& name, K::Def def, Output output,
 
 Var<double> policy_output(K& p, Tape<double>& t, const Transitions<double>& b) { return p.forward(t, b.x).u; }
 
+/// The block Riccati node alone: compact blocks (2 pairs and one 1x1 block), B, Q, R, Qg as inputs, every output
+/// term in the result.
+GradcheckCase block_riccati_case(const std::string& name, int horizon, bool guarded) {
+  std::vector<InputSpec> in = {normal_input(2, 5), normal_input(5, 2), symmetric_input({2.0, 1.5, 1.0, 0.8, 0.5}),
+                               symmetric_input({1.2, 0.7}), normal_input(5, 1)};
+  // The backward pass runs after the case's function returns, so the solver lives with the case.
+  auto solver = std::make_shared<BlockRiccatiSolver<double>>();
+  if (guarded) solver->guard().max_condition = 1e3;
+  return op_case(
+      name, std::move(in),
+      [horizon, guarded, solver](Tape<double>& t, const std::vector<Var<double>>& x) {
+        Var<double> blocks = x[0] * t.constant(Matrix<double>{{1, 1, 1, 1, 1}, {1, 1, 1, 1, 0}});
+        // Guarded: B with a zero column and a tiny R make M = B^T S B + R nearly singular.
+        Var<double> b = guarded ? x[1] * t.constant(Matrix<double>{{1, 0}, {1, 0}, {1, 0}, {1, 0}, {1, 0}}) : x[1];
+        Var<double> r_mat = guarded ? 1e-9 * x[3] : x[3];
+        const auto before = t.guard_stats().regularized;
+        RiccatiTerms<double> r = (*solver)(0.5 * blocks, 2, b, x[2], r_mat, x[4], horizon);
+        if (guarded && t.guard_stats().regularized == before) throw Error("the block Riccati guard did not engage");
+        return concat({concat({r.K0, r.k0}, Dim::Cols), concat({r.S0, r.s0}, Dim::Cols)}, Dim::Rows);
+      },
+      "koopman");
+}
+
 }  // namespace
 
 void register_koopman_cases(GradcheckRegistry& r) {
@@ -101,6 +127,30 @@ void register_koopman_cases(GradcheckRegistry& r) {
   r.add(koopman_case("koopman.policy[least squares]", ls, [](K& p, Tape<double>& t, const Transitions<double>& b) {
     return p.forward(t, b.x, &b).u;
   }));
+  // Block-diagonal dynamics: the node, the ops that build A, and the policy and losses through them.
+  for (int horizon : {1, 5, 20})
+    r.add(block_riccati_case(fmt::format("koopman.block_riccati[T={}]", horizon), horizon, false));
+  r.add(block_riccati_case("koopman.block_riccati[guarded solve]", 5, true));
+  r.add(op_case("koopman.rotation_blocks", {normal_input(1, 4), uniform_input(1, 2, -3, 3)},
+                [](Tape<double>&, const std::vector<Var<double>>& x) { return rotation_blocks(x[0], x[1]); },
+                "koopman"));
+  r.add(op_case("koopman.block_diagonal", {normal_input(2, 5)},
+                [](Tape<double>&, const std::vector<Var<double>>& x) { return block_diagonal(x[0], 2); }, "koopman"));
+  K::Def blocks = d, bounded = d;
+  blocks.dynamics = bounded.dynamics = Dynamics::BlockDiagonal;
+  bounded.max_eigen_magnitude = 0.95;
+  bounded.latent_dim = 5;  // two 2x2 blocks and a real eigenvalue
+  r.add(koopman_case("koopman.policy[block diagonal]", blocks, policy_output, nonzero_goal));
+  r.add(koopman_case("koopman.policy[block diagonal, bounded]", bounded, policy_output, nonzero_goal));
+  r.add(koopman_case("koopman.total_loss[block diagonal]", bounded, [](K& p, Tape<double>& t,
+                                                                     const Transitions<double>& b) {
+    KoopmanForward<double> f = p.forward(t, b.x);
+    return (mean(square(f.u)) + p.fit_loss(t, b, &f)) + (mean(p.cost_to_go(f)) + p.matrix_norm_loss(t));
+  }));
+  r.add(koopman_case("koopman.multi_step_fit_loss[block diagonal]", blocks,
+                     [](K& p, Tape<double>& t, const Transitions<double>& b) {
+                       return p.multi_step_fit_loss(t, {b.x, b.x_next, b.x}, {b.u, -0.5 * b.u});
+                     }));
   r.add({"koopman.residual_policy", "koopman", [](const GradcheckOptions& o) {
            Rng rng(o.seed);
            KoopmanResidual<double>::Def rd;
@@ -122,6 +172,19 @@ void register_koopman_cases(GradcheckRegistry& r) {
         const auto before = t.guard_stats().regularized;
         Var<double> u = p.forward(t, b.x).u;
         if (t.guard_stats().regularized == before) throw Error("the Riccati guard did not engage");
+        return u;
+      },
+      [](K& p) {
+        p.b.value.col(1).setZero();
+        p.log_r.value.setConstant(-20);
+        p.guard().max_condition = 1e3;
+      }));
+  r.add(koopman_case(
+      "koopman.policy[block diagonal, guarded solve]", blocks,
+      [](K& p, Tape<double>& t, const Transitions<double>& b) {
+        const auto before = t.guard_stats().regularized;
+        Var<double> u = p.forward(t, b.x).u;
+        if (t.guard_stats().regularized == before) throw Error("the block Riccati guard did not engage");
         return u;
       },
       [](K& p) {

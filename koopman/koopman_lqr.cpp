@@ -4,11 +4,14 @@
 #include <cmath>
 #include <cstring>
 #include <limits>
+#include <numbers>
 
 #include <Eigen/Cholesky>
 #include <Eigen/Eigenvalues>
 
 #include <fmt/format.h>
+
+#include "koopman/block_diagonal.hpp"
 
 namespace koop::koopman {
 
@@ -18,6 +21,14 @@ GoalMode goal_mode_from_name(const std::string& name) {
   if (name == "origin") return GoalMode::Origin;
   throw Error(fmt::format("unknown goal mode '{}' (known: latent, state, origin)", name));
 }
+
+Dynamics dynamics_from_name(const std::string& name) {
+  if (name == "dense") return Dynamics::Dense;
+  if (name == "block-diagonal") return Dynamics::BlockDiagonal;
+  throw Error(fmt::format("unknown dynamics '{}' (known: dense, block-diagonal)", name));
+}
+
+std::string dynamics_name(Dynamics d) { return d == Dynamics::Dense ? "dense" : "block-diagonal"; }
 
 namespace {
 
@@ -29,6 +40,21 @@ void validate(const std::string& name, const Def& d) {
   if (d.horizon < 1) throw Error(fmt::format("{}: horizon {} must be at least 1", name, d.horizon));
   if (d.least_squares && !(d.least_squares_reg > 0))
     throw Error(fmt::format("{}: least-squares regulariser must be positive", name));
+  if (d.dynamics != Dynamics::BlockDiagonal) return;
+  // The fit's A is dense, and radii and angles enter A nonlinearly (bounded through tanh), so block-diagonal
+  // dynamics have no linear least-squares fit.
+  if (d.least_squares)
+    throw Error(fmt::format("{}: block-diagonal dynamics cannot be fitted by least squares (the fit gives a dense "
+                            "A); use dense dynamics with least_squares, or learn the blocks",
+                            name));
+  const Index real = d.real_eigenvalues < 0 ? d.latent_dim % 2 : d.real_eigenvalues;
+  if (real > d.latent_dim || (d.latent_dim - real) % 2 != 0)
+    throw Error(fmt::format("{}: {} real eigenvalues leave {} of the {} latent dimensions, which 2x2 blocks cannot "
+                            "fill (it must be even)",
+                            name, real, d.latent_dim - real, d.latent_dim));
+  if (!(d.max_eigen_magnitude >= 0) || !std::isfinite(d.max_eigen_magnitude))
+    throw Error(fmt::format("{}: max_eigen_magnitude {} must be finite and >= 0 (0: unbounded)", name,
+                            d.max_eigen_magnitude));
 }
 
 /// The full-Q parameterisation adds this to L L^T, so that Q stays definite when L is singular.
@@ -45,7 +71,25 @@ KoopmanLqr<S>::KoopmanLqr(const std::string& name, const Def& def, Rng& rng)
   if (def.decoder) decoder = nn::Mlp<S>(name + ".decoder", nn::Mlp<S>::Def::layers(k, def.decoder_hidden, n, def.activation), rng);
   const double a_std = def.a_init_std < 0 ? 1.0 / std::sqrt(static_cast<double>(k)) : def.a_init_std;
   const double b_std = def.b_init_std < 0 ? 1.0 / std::sqrt(static_cast<double>(k)) : def.b_init_std;
-  a = Param<S>(name + ".A", rng.normal_matrix<S>(k, k, a_std));
+  if (def.dynamics == Dynamics::Dense) {
+    a = Param<S>(name + ".A", rng.normal_matrix<S>(k, k, a_std));
+  } else {
+    // Eigenvalues uniform in the disc of radius a_std sqrt(k), the circular law's radius of the dense draw.
+    const Index real = def.real_eigenvalues < 0 ? k % 2 : def.real_eigenvalues;
+    pairs_ = (k - real) / 2;
+    const double bound = def.max_eigen_magnitude;
+    const double disc = bound > 0 ? std::min(a_std * std::sqrt(static_cast<double>(k)), bound)
+                                  : a_std * std::sqrt(static_cast<double>(k));
+    Matrix<S> raw(1, pairs_ + real), angle(1, pairs_);
+    for (Index j = 0; j < pairs_ + real; ++j) {
+      double rho = disc * std::sqrt(rng.uniform());
+      if (j >= pairs_ && rng.uniform() < 0.5) rho = -rho;  // a real eigenvalue of either sign
+      raw(0, j) = static_cast<S>(bound > 0 ? std::atanh(rho / bound) : rho);
+    }
+    for (Index j = 0; j < pairs_; ++j) angle(0, j) = static_cast<S>(std::numbers::pi * rng.uniform());
+    a_radius = Param<S>(name + ".A_radius", raw);
+    a_angle = Param<S>(name + ".A_angle", angle);
+  }
   b = Param<S>(name + ".B", rng.normal_matrix<S>(k, m, b_std));
   if (def.full_q)
     q_factor = Param<S>(name + ".q_factor", Matrix<S>::Identity(k, k) * static_cast<S>(std::exp(def.log_q_init / 2)));
@@ -72,7 +116,11 @@ void KoopmanLqr<S>::for_each_param(F&& f) {
   };
   mlp(phi, true);
   mlp(decoder, true);
-  if (!def_.least_squares) {
+  if (structured()) {
+    f(a_radius, false);
+    if (pairs_ > 0) f(a_angle, false);
+    f(b, false);
+  } else if (!def_.least_squares) {
     f(a, false);
     f(b, false);
   }
@@ -146,14 +194,37 @@ Var<S> KoopmanLqr<S>::q_goal(Tape<S>& t, Var<S> q) {
 }
 
 template <class S>
-KoopmanForward<S> KoopmanLqr<S>::lqr(Tape<S>& t, Var<S> phi_x, Var<S> av, Var<S> bv, RiccatiSolver<S>& solver) {
+Var<S> KoopmanLqr<S>::a_blocks_var(Var<S> raw_radius, Var<S> angle) const {
+  const double bound = def_.max_eigen_magnitude;
+  Var<S> radius = bound > 0 ? static_cast<S>(bound) * tanh(raw_radius) : raw_radius;
+  return rotation_blocks(radius, angle);
+}
+
+template <class S>
+Var<S> KoopmanLqr<S>::a_var(Tape<S>& t) {
+  if (!structured()) return t.param(a);
+  return block_diagonal(a_blocks_var(t.param(a_radius), t.param(a_angle)), pairs_);
+}
+
+/// `av` is A (dense dynamics) or its compact blocks (BlockDiagonal); `cache` picks the solvers of refresh().
+template <class S>
+KoopmanForward<S> KoopmanLqr<S>::lqr(Tape<S>& t, Var<S> phi_x, Var<S> av, Var<S> bv, bool cache) {
   Var<S> q = q_var(t);
   KoopmanForward<S> f;
   f.phi = phi_x;
-  f.a = av;
   f.b = bv;
-  solver.guard() = guard_;  // one guard for the training tape and the cached act() path
-  f.lqr = solver(av, bv, q, r_var(t), q_goal(t, q), def_.horizon);
+  if (structured()) {
+    f.a_blocks = av;
+    f.a = block_diagonal(av, pairs_);
+    BlockRiccatiSolver<S>& solver = cache ? cache_block_solver_ : train_block_solver_;
+    solver.guard() = guard_;
+    f.lqr = solver(av, pairs_, bv, q, r_var(t), q_goal(t, q), def_.horizon);
+  } else {
+    f.a = av;
+    RiccatiSolver<S>& solver = cache ? cache_solver_ : train_solver_;
+    solver.guard() = guard_;  // one guard for the training tape and the cached act() path
+    f.lqr = solver(av, bv, q, r_var(t), q_goal(t, q), def_.horizon);
+  }
   f.u = transpose(f.lqr.k0) - matmul(phi_x, transpose(f.lqr.K0));
   return f;
 }
@@ -162,13 +233,15 @@ template <class S>
 KoopmanForward<S> KoopmanLqr<S>::forward(Tape<S>& t, Var<S> x, const Transitions<S>* fit_batch) {
   Var<S> phi_x = encode(t, x);
   KoopmanForward<S> f;
-  if (!def_.least_squares) {
-    f = lqr(t, phi_x, t.param(a), t.param(b), train_solver_);
+  if (structured()) {
+    f = lqr(t, phi_x, a_blocks_var(t.param(a_radius), t.param(a_angle)), t.param(b), false);
+  } else if (!def_.least_squares) {
+    f = lqr(t, phi_x, t.param(a), t.param(b), false);
   } else if (fit_batch) {
     auto [av, bv] = least_squares_ab(t, *fit_batch);
-    f = lqr(t, phi_x, av, bv, train_solver_);
+    f = lqr(t, phi_x, av, bv, false);
   } else {
-    f = lqr(t, phi_x, t.constant(ls_a_), t.constant(ls_b_), train_solver_);
+    f = lqr(t, phi_x, t.constant(ls_a_), t.constant(ls_b_), false);
   }
   f.x = x;
   return f;
@@ -212,7 +285,7 @@ Var<S> KoopmanLqr<S>::fit_loss(Tape<S>& t, const Transitions<S>& batch, const Ko
     av = t.constant(ls_a_);
     bv = t.constant(ls_b_);
   } else {
-    av = t.param(a);
+    av = a_var(t);
     bv = t.param(b);
   }
   Var<S> z = f && f->x.is(batch.x) ? f->phi : encode(t, batch.x);
@@ -232,7 +305,9 @@ Var<S> KoopmanLqr<S>::recons_loss(Tape<S>& t, Var<S> x, const KoopmanForward<S>*
 template <class S>
 Var<S> KoopmanLqr<S>::matrix_norm_loss(Tape<S>& t) {
   const S eps = static_cast<S>(1e-12);
-  return sqrt(sum(square(t.param(a))) + eps) + sqrt(sum(square(t.param(b))) + eps);
+  // The compact blocks hold every nonzero of A once (and zeros), so their norm is |A|_F.
+  Var<S> av = structured() ? a_blocks_var(t.param(a_radius), t.param(a_angle)) : t.param(a);
+  return sqrt(sum(square(av)) + eps) + sqrt(sum(square(t.param(b))) + eps);
 }
 
 template <class S>
@@ -240,7 +315,7 @@ Var<S> KoopmanLqr<S>::multi_step_fit_loss(Tape<S>& t, const std::vector<Var<S>>&
   if (xs.size() < 2 || us.size() + 1 != xs.size())
     throw Error(fmt::format("{}: multi-step fit needs H+1 states and H actions (got {} and {})", name_, xs.size(),
                             us.size()));
-  Var<S> av = def_.least_squares ? t.constant(ls_a_) : t.param(a);
+  Var<S> av = def_.least_squares ? t.constant(ls_a_) : a_var(t);
   Var<S> bv = def_.least_squares ? t.constant(ls_b_) : t.param(b);
   Var<S> at = transpose(av), bt = transpose(bv);
   Var<S> z = encode(t, xs[0]);
@@ -302,7 +377,16 @@ Matrix<S> checked_row(const std::string& what, const Eigen::Ref<const Matrix<S>>
 
 template <class S>
 Matrix<S> KoopmanLqr<S>::a_matrix() const {
+  if (structured()) return block_diagonal_matrix(a_blocks_matrix(), pairs_);
   return def_.least_squares ? ls_a_ : a.value;
+}
+
+template <class S>
+Matrix<S> KoopmanLqr<S>::a_blocks_matrix() const {
+  if (!structured()) throw Error(name_ + ".a_blocks_matrix: the dynamics are dense");
+  Tape<S> t;
+  NoGrad<S> no_grad(t);
+  return a_blocks_var(t.constant(a_radius.value), t.constant(a_angle.value)).value();
 }
 
 template <class S>
@@ -327,9 +411,36 @@ template <class S>
 void KoopmanLqr<S>::set_a(const Eigen::Ref<const Matrix<S>>& a_new) {
   const std::string what = name_ + ".set_a";
   if (def_.least_squares) throw Error(what + ": in least-squares mode A is fitted to each batch, not set");
+  if (structured())
+    throw Error(what + ": A is block-diagonal, made from eigenvalue radii and angles; set them with set_a_eigenvalues");
   check_matrix<S>(what, a_new, def_.latent_dim, def_.latent_dim);
   a.value = a_new;
   a.touch();
+}
+
+template <class S>
+void KoopmanLqr<S>::set_a_eigenvalues(const Eigen::Ref<const Matrix<S>>& radius,
+                                      const Eigen::Ref<const Matrix<S>>& angle) {
+  const std::string what = name_ + ".set_a_eigenvalues";
+  if (!structured()) throw Error(what + ": the dynamics are dense; set A with set_a");
+  const double bound = def_.max_eigen_magnitude;
+  const Matrix<S> rho = checked_row<S>(what, radius, a_radius.value.cols(), -std::numeric_limits<double>::infinity());
+  const Matrix<S> th = pairs_ > 0 ? checked_row<S>(what, angle, pairs_, -std::numeric_limits<double>::infinity())
+                                  : Matrix<S>(1, 0);
+  if (pairs_ == 0 && angle.size() != 0) throw Error(what + ": A has no 2x2 blocks, so no angles");
+  Matrix<S> raw = rho;
+  if (bound > 0)
+    for (Index j = 0; j < rho.cols(); ++j) {
+      const double r = static_cast<double>(rho(0, j));
+      if (!(std::abs(r) < bound))
+        throw Error(fmt::format("{}: radius {} is {}; with max_eigen_magnitude {} every |radius| must be below it",
+                                what, j, r, bound));
+      raw(0, j) = static_cast<S>(std::atanh(r / bound));
+    }
+  a_radius.value = raw;
+  a_radius.touch();
+  a_angle.value = th;
+  a_angle.touch();
 }
 
 template <class S>
@@ -397,7 +508,12 @@ void KoopmanLqr<S>::set_goal(const Eigen::Ref<const Matrix<S>>& g) {
 template <class S>
 template <class F>
 void KoopmanLqr<S>::for_each_cache_input(F&& f) const {
-  f(def_.least_squares ? ls_a_ : a.value);
+  if (structured()) {
+    f(a_radius.value);
+    f(a_angle.value);
+  } else {
+    f(def_.least_squares ? ls_a_ : a.value);
+  }
   f(def_.least_squares ? ls_b_ : b.value);
   f(def_.full_q ? q_factor.value : log_q.value);
   f(log_r.value);
@@ -434,10 +550,11 @@ template <class S>
 void KoopmanLqr<S>::refresh() {
   cache_tape_.reset();
   NoGrad<S> no_grad(cache_tape_);
-  Var<S> av = cache_tape_.constant(def_.least_squares ? ls_a_ : a.value);
+  Var<S> av = structured() ? a_blocks_var(cache_tape_.constant(a_radius.value), cache_tape_.constant(a_angle.value))
+                           : cache_tape_.constant(def_.least_squares ? ls_a_ : a.value);
   Var<S> bv = cache_tape_.constant(def_.least_squares ? ls_b_ : b.value);
   Var<S> phi_dummy = cache_tape_.filled(1, def_.latent_dim, S(0));
-  KoopmanForward<S> f = lqr(cache_tape_, phi_dummy, av, bv, cache_solver_);
+  KoopmanForward<S> f = lqr(cache_tape_, phi_dummy, av, bv, true);
   cache_k_ = f.lqr.K0.value();
   cache_kff_ = f.lqr.k0.value();
   cache_s0_ = f.lqr.S0.value();
@@ -457,10 +574,19 @@ void KoopmanLqr<S>::refresh() {
 template <class S>
 typename KoopmanLqr<S>::Diagnostics KoopmanLqr<S>::diagnostics() {
   if (!cache_fresh()) refresh();
-  const Matrix<double> av = (def_.least_squares ? ls_a_ : a.value).template cast<double>();
   Diagnostics d;
-  d.spectral_radius_a = av.allFinite() ? Eigen::EigenSolver<Matrix<double>>(av, false).eigenvalues().cwiseAbs().maxCoeff()
-                                       : std::numeric_limits<double>::quiet_NaN();
+  if (structured()) {  // each 2x2 block rho R(th) has eigenvalues of magnitude |rho|, a 1x1 block is rho
+    const Matrix<double> raw = a_radius.value.template cast<double>();
+    const double bound = def_.max_eigen_magnitude;
+    d.spectral_radius_a = raw.allFinite() ? (bound > 0 ? (bound * raw.array().tanh()).abs().maxCoeff()
+                                                       : raw.cwiseAbs().maxCoeff())
+                                          : std::numeric_limits<double>::quiet_NaN();
+  } else {
+    const Matrix<double> av = (def_.least_squares ? ls_a_ : a.value).template cast<double>();
+    d.spectral_radius_a = av.allFinite()
+                              ? Eigen::EigenSolver<Matrix<double>>(av, false).eigenvalues().cwiseAbs().maxCoeff()
+                              : std::numeric_limits<double>::quiet_NaN();
+  }
   d.s0_norm = static_cast<double>(cache_s0_.norm());
   d.k0_norm = static_cast<double>(cache_k_.norm());
   return d;

@@ -8,6 +8,7 @@
 #include <vector>
 
 #include "koopman/riccati.hpp"
+#include "koopman/riccati_blocks.hpp"
 #include "nn/linear.hpp"
 
 namespace koop::koopman {
@@ -22,6 +23,17 @@ enum class GoalMode {
 /// Parses "latent", "state" or "origin"; throws koop::Error listing them.
 GoalMode goal_mode_from_name(const std::string& name);
 
+/// The form of the latent dynamics A.
+enum class Dynamics {
+  Dense,          ///< a free k x k matrix (the paper's)
+  BlockDiagonal,  ///< 2 x 2 rotation-scaling and 1 x 1 blocks from eigenvalue radii and angles (block_diagonal.hpp)
+};
+
+/// Parses "dense" or "block-diagonal"; throws koop::Error listing them.
+Dynamics dynamics_from_name(const std::string& name);
+/// The name dynamics_from_name() parses.
+std::string dynamics_name(Dynamics d);
+
 /// A batch of transitions (x, u, x'), each N rows.
 template <class S>
 struct Transitions {
@@ -34,7 +46,8 @@ struct KoopmanForward {
   Var<S> x;              ///< the states it was computed for
   Var<S> phi;            ///< N x k
   Var<S> u;              ///< N x m: -phi K0^T + k0^T
-  Var<S> a, b;           ///< the dynamics used (the parameters, or the least-squares fit)
+  Var<S> a, b;           ///< the dynamics used (the parameters, or the least-squares fit); A is always k x k
+  Var<S> a_blocks;       ///< BlockDiagonal dynamics: A in the compact 2 x k form the recursion read (else empty)
   RiccatiTerms<S> lqr;   ///< K0, k0, S0, s0
 };
 
@@ -55,7 +68,17 @@ class KoopmanLqr {
     bool full_q = false;   ///< Q = L L^T + eps I from a learned lower-triangular L, instead of exp(q) on the diagonal
     bool least_squares = false;  ///< A, B from a regularised least-squares fit of each batch instead of parameters
     double least_squares_reg = 1e-3;
-    double a_init_std = -1;  ///< A ~ N(0, std^2); < 0 means 1/sqrt(k), which keeps its spectral radius near 1
+    /// Dense, or BlockDiagonal: A from the eigenvalues of its blocks, its recursion O(k^2) per step (not with
+    /// least_squares, whose fit is a dense A).
+    Dynamics dynamics = Dynamics::Dense;
+    /// BlockDiagonal: how many 1 x 1 blocks (real eigenvalues) follow the 2 x 2 ones; < 0 means k % 2. k minus it
+    /// must be even.
+    Index real_eigenvalues = -1;
+    /// BlockDiagonal: > 0 keeps every eigenvalue magnitude below it (rho = max tanh(raw)); 0 leaves rho = raw free.
+    double max_eigen_magnitude = 0;
+    /// A ~ N(0, std^2); < 0 means 1/sqrt(k), which keeps its spectral radius near 1. BlockDiagonal draws its
+    /// eigenvalues uniformly from the disc of the same radius, std sqrt(k) (capped by max_eigen_magnitude).
+    double a_init_std = -1;
     double b_init_std = -1;  ///< B ~ N(0, std^2); < 0 means 1/sqrt(k)
     double log_q_init = 0;   ///< initial log diag Q
     double log_r_init = 0;   ///< initial log diag R
@@ -116,8 +139,16 @@ class KoopmanLqr {
   Matrix<S> q_matrix() const;
   /// R (m x m): diag(exp(log_r)).
   Matrix<S> r_matrix() const;
-  /// Sets A (k x k). Throws koop::Error on a wrong shape, a NaN or Inf, or in least-squares mode (A is fitted).
+  /// Sets A (k x k). Throws koop::Error on a wrong shape, a NaN or Inf, or in least-squares mode (A is fitted) or
+  /// with BlockDiagonal dynamics (use set_a_eigenvalues).
   void set_a(const Eigen::Ref<const Matrix<S>>& a_new);
+  /// BlockDiagonal: sets the radii rho (1 x blocks, signed, each |rho| below max_eigen_magnitude when it is set)
+  /// and the angles (1 x pairs, radians) of A's blocks. Throws koop::Error otherwise.
+  void set_a_eigenvalues(const Eigen::Ref<const Matrix<S>>& radius, const Eigen::Ref<const Matrix<S>>& angle);
+  /// BlockDiagonal: the compact 2 x k form of A (block_diagonal.hpp). Throws koop::Error with dense dynamics.
+  Matrix<S> a_blocks_matrix() const;
+  /// Number of 2 x 2 blocks of A (0 with dense dynamics).
+  Index a_pairs() const { return pairs_; }
   /// Sets B (k x m). Throws koop::Error on a wrong shape, a NaN or Inf, or in least-squares mode (B is fitted).
   void set_b(const Eigen::Ref<const Matrix<S>>& b_new);
   /// Sets Q = diag(d) from its k positive diagonal entries (a k x 1 or 1 x k vector): log_q = log d, or in full-Q
@@ -161,7 +192,9 @@ class KoopmanLqr {
   // values mean and check them.
   nn::Mlp<S> phi;       ///< the observable n -> k
   nn::Mlp<S> decoder;   ///< k -> n, for the reconstruction loss (empty without Def::decoder)
-  Param<S> a, b;        ///< A (k x k) and B (k x m); unused in least-squares mode
+  Param<S> a, b;        ///< A (k x k) and B (k x m); unused in least-squares mode (A also with BlockDiagonal)
+  Param<S> a_radius;    ///< BlockDiagonal: 1 x blocks, raw radii (rho = raw, or max_eigen_magnitude tanh(raw))
+  Param<S> a_angle;     ///< BlockDiagonal: 1 x pairs, the angles of the 2 x 2 blocks (radians)
   Param<S> log_q;       ///< 1 x k: Q = diag(exp(log_q)) (empty in full-Q mode)
   Param<S> q_factor;    ///< k x k: Q = L L^T + 1e-6 I, L its lower triangle (full-Q mode only)
   Param<S> log_r;       ///< 1 x m: R = diag(exp(log_r))
@@ -171,7 +204,10 @@ class KoopmanLqr {
   Var<S> q_var(Tape<S>& t);
   Var<S> r_var(Tape<S>& t);
   Var<S> q_goal(Tape<S>& t, Var<S> q);
-  KoopmanForward<S> lqr(Tape<S>& t, Var<S> phi_x, Var<S> a, Var<S> b, RiccatiSolver<S>& solver);
+  KoopmanForward<S> lqr(Tape<S>& t, Var<S> phi_x, Var<S> a, Var<S> b, bool cache);
+  bool structured() const { return def_.dynamics == Dynamics::BlockDiagonal; }
+  Var<S> a_blocks_var(Var<S> raw_radius, Var<S> angle) const;
+  Var<S> a_var(Tape<S>& t);
   template <class F>
   void for_each_param(F&& f);
   template <class F>
@@ -181,6 +217,8 @@ class KoopmanLqr {
   std::string name_;
   GuardConfig guard_, cache_guard_;
   RiccatiSolver<S> train_solver_, cache_solver_;
+  BlockRiccatiSolver<S> train_block_solver_, cache_block_solver_;
+  Index pairs_ = 0;  // 2 x 2 blocks of a BlockDiagonal A
   Matrix<S> ls_a_, ls_b_;  // last least-squares fit
   Matrix<S> cache_k_, cache_kff_, cache_s0_;
   std::vector<Matrix<S>> cache_inputs_;  // copies of what the cached recursion read, in for_each_cache_input order

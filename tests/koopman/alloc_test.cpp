@@ -1,4 +1,4 @@
-// The real-time path: once warm, act() makes no heap allocation.
+// The real-time path: once warm, act() makes no heap allocation, with dense and block-diagonal dynamics.
 
 #include <doctest/doctest.h>
 
@@ -11,12 +11,14 @@ using namespace koop;
 using namespace koop::koopman;
 
 TEST_CASE_TEMPLATE("act allocates nothing once warm", S, float, double) {
-  for (Index hidden : {32, 256}) {
+  for (Index hidden : {32, 256})
+  for (Dynamics dynamics : {Dynamics::Dense, Dynamics::BlockDiagonal}) {
     Rng rng(1);
     typename KoopmanLqr<S>::Def d;
     d.state_dim = 8;
     d.action_dim = 2;
     d.phi_hidden = {hidden, hidden};
+    d.dynamics = dynamics;
     KoopmanLqr<S> policy("k", d, rng);
     std::vector<S> x(8, S(0.1)), u(2);
     policy.act(x, u);  // warm-up: builds the cache and the workspace

@@ -1,0 +1,304 @@
+#include "koopman/riccati_blocks.hpp"
+
+#include <algorithm>
+#include <cstdint>
+
+#include <fmt/format.h>
+
+#include "koopman/block_diagonal.hpp"
+#include "koopman/block_kernels.hpp"
+#include "tape/guarded.hpp"
+#include "tape/op_builder.hpp"
+
+// The forward pass is RiccatiSolver's with A's products replaced by block kernels:
+//   B^T S A = (B^T S) A,  A^T S A = A^T (S A),  A^T s.
+// The backward pass is RiccatiSolver's adjoint with A-bar kept on A's pattern only. Where the dense node forms
+// a_bar += S^T (A P + B Y) and at_bar += P (S A)^T (P the symmetrised S-bar, Y the adjoint of B^T S A), this node forms
+//   S-bar_{t+1} += A P A^T + B (bts_bar + Y A^T),   A-bar += pattern(s s-bar^T + (S + S^T) A P + (B^T S)^T Y),
+// the last as one dot product of length k per pattern entry. S_t is exactly symmetric for t < T, so S + S^T = 2 S
+// there; S_T = Q is taken as given.
+
+namespace koop::koopman {
+
+namespace {
+
+using blocks::BlockMatrix;
+using blocks::CMap;
+using blocks::Map;
+
+/// n doubles of the caller's arena, 64-byte aligned.
+template <class S>
+double* doubles(const OpBuilder<S>& t, Index n) {
+  static_assert(sizeof(double) % sizeof(S) == 0);
+  return static_cast<double*>(static_cast<void*>(t.scratch(n * Index(sizeof(double) / sizeof(S)))));
+}
+
+/// n rounded up to whole cache lines of doubles, so that per-step arrays start on a cache line.
+Index lines(Index n) { return (n + 7) / 8 * 8; }
+
+/// What one call recorded for the backward pass.
+struct BlockRecursion {
+  Index k = 0, m = 0, pairs = 0;
+  int horizon = 0;
+  bool need_a = false, need_b = false, need_q = false, need_r = false, need_qg = false;
+  double *a = nullptr, *b = nullptr;          // compact 2 x k blocks, B k x m
+  double *s_mat = nullptr, *s_vec = nullptr;  // S_t, s_t for t = 0..T
+  double *bts = nullptr, *btsa = nullptr, *v = nullptr, *l = nullptr, *x = nullptr;  // per step
+  std::uint8_t *need_s_mat = nullptr, *need_s_vec = nullptr, *need_m = nullptr, *need_y = nullptr;
+
+  BlockMatrix A() const { return {a, k, pairs}; }
+  CMap S(int t) const { return CMap(s_mat + t * lines(k * k), k, k); }
+  CMap s(int t) const { return CMap(s_vec + t * lines(k), k, 1); }
+  CMap BtS(int t) const { return CMap(bts + t * lines(m * k), m, k); }
+  CMap BtSA(int t) const { return CMap(btsa + t * lines(m * k), m, k); }
+  CMap V(int t) const { return CMap(v + t * lines(m), m, 1); }
+  CMap L(int t) const { return CMap(l + t * lines(m * m), m, m); }
+  CMap X(int t) const { return CMap(x + t * lines(m * (k + 1)), m, k + 1); }
+};
+
+Map writable(CMap c) { return Map(const_cast<double*>(c.data()), c.rows(), c.cols()); }
+
+void check_shapes(Index k, Index br, Index bc, Index qr, Index qc, Index rr, Index rc, Index gr, Index gc,
+                  int horizon) {
+  if (horizon < 1) throw Error(fmt::format("block_riccati: horizon {} must be at least 1", horizon));
+  const Index m = bc;
+  if (br != k || qr != k || qc != k || rr != m || rc != m || gr != k || gc != 1)
+    throw Error(fmt::format("block_riccati: A {}x{} (compact 2x{}), B {}x{}, Q {}x{}, R {}x{}, Qg {}x{} do not fit "
+                            "together",
+                            k, k, k, br, bc, qr, qc, rr, rc, gr, gc));
+}
+
+template <class S>
+void block_riccati_backward(const BlockRecursion& rec, Var<S> y, Tape<double>& inner_tape, const OpBuilder<S>& t);
+
+}  // namespace
+
+template <class S>
+RiccatiTerms<S> BlockRiccatiSolver<S>::operator()(Var<S> blocks, Index pairs, Var<S> b, Var<S> q, Var<S> r,
+                                                  Var<S> qg, int horizon) {
+  OpBuilder<S> t(blocks);
+  const Var<S> outer_in[5] = {blocks, b, q, r, qg};
+  for (const Var<S>& v : outer_in) t.check(v, "block_riccati");
+  check_block_layout("block_riccati", blocks.rows(), blocks.cols(), pairs);
+  const Index k = blocks.cols(), m = b.cols();
+  check_shapes(k, b.rows(), b.cols(), q.rows(), q.cols(), r.rows(), r.cols(), qg.rows(), qg.cols(), horizon);
+  const int T = horizon;
+  inner_.reset();
+  OpBuilder<double> inner(inner_);
+  const GuardStats before = inner.guard_stats();
+
+  BlockRecursion rec;
+  rec.k = k;
+  rec.m = m;
+  rec.pairs = pairs;
+  rec.horizon = T;
+  rec.need_a = t.needs(blocks);
+  rec.need_b = t.needs(b);
+  rec.need_q = t.needs(q);
+  rec.need_r = t.needs(r);
+  rec.need_qg = t.needs(qg);
+  rec.a = doubles(t, 2 * k);
+  rec.b = doubles(t, k * m);
+  rec.s_mat = doubles(t, (T + 1) * lines(k * k));
+  rec.s_vec = doubles(t, (T + 1) * lines(k));
+  rec.bts = doubles(t, T * lines(m * k));
+  rec.btsa = doubles(t, T * lines(m * k));
+  rec.v = doubles(t, T * lines(m));
+  rec.l = doubles(t, T * lines(m * m));
+  rec.x = doubles(t, T * lines(m * (k + 1)));
+  auto flags = [&] { return static_cast<std::uint8_t*>(static_cast<void*>(doubles(t, (T + 1 + 7) / 8))); };
+  rec.need_s_mat = flags();
+  rec.need_s_vec = flags();
+  rec.need_m = flags();
+  rec.need_y = flags();
+
+  Map(rec.a, 2, k) = t.val(blocks).template cast<double>();
+  Map bv(rec.b, k, m), btv(inner.scratch(m * k), m, k);
+  bv = t.val(b).template cast<double>();
+  btv = bv.transpose();
+  const BlockMatrix A = rec.A();
+  writable(rec.S(T)) = t.val(q).template cast<double>();
+  writable(rec.s(T)) = t.val(qg).template cast<double>();
+  const CMap Q = rec.S(T), QG = rec.s(T);
+  Map R(inner.scratch(m * m), m, m), M(inner.scratch(m * m), m, m);
+  R = t.val(r).template cast<double>();
+  Map SA(inner.scratch(k * k), k, k), P1(inner.scratch(k * k), k, k), P2(inner.scratch(k * k), k, k);
+  Map v1(inner.scratch(k), k, 1), v2(inner.scratch(k), k, 1);
+
+  rec.need_s_mat[T] = rec.need_q;
+  rec.need_s_vec[T] = rec.need_qg;
+  GuardStats& ist = inner.guard_stats();
+  for (int s = T - 1; s >= 0; --s) {
+    const CMap Snext = rec.S(s + 1), snext = rec.s(s + 1);
+    Map bts = writable(rec.BtS(s)), btsa = writable(rec.BtSA(s)), v = writable(rec.V(s));
+    Map l = writable(rec.L(s)), x = writable(rec.X(s));
+    bts.noalias() = btv * Snext;
+    blocks::right_mul(A, bts, btsa);
+    v.noalias() = btv * snext;
+    M.noalias() = bts * bv;
+    M += R;
+    guarded_cholesky<double>(inner, CMap(M.data(), m, m), l);
+    x.leftCols(k) = btsa;
+    x.col(k) = v;
+    cholesky_solve<double>(CMap(l.data(), m, m), x);
+    if (M.allFinite() && !x.allFinite()) ++ist.non_finite;
+    const CMap gain(x.data(), m, k);
+    // S_s = sym(Q + (A^T S A - (B^T S A)^T K)), s_s = (A^T s - K^T B^T s) + Qg.
+    blocks::right_mul(A, Snext, SA);
+    blocks::left_mul<true>(A, SA, P1);
+    P2.noalias() = btsa.transpose() * gain;
+    P1 = Q + (P1 - P2);
+    writable(rec.S(s)) = 0.5 * (P1 + P1.transpose());
+    blocks::left_mul<true>(A, snext, v1);
+    v2.noalias() = gain.transpose() * v;
+    writable(rec.s(s)) = (v1 - v2) + QG;
+    // Which nodes of riccati()'s graph on the dense A would need gradients (only the guard counters depend on it).
+    const bool ns = rec.need_s_mat[s + 1], nv = rec.need_s_vec[s + 1];
+    const bool n_sa = ns || rec.need_a, n_bts = rec.need_b || ns, n_btsa = rec.need_b || n_sa,
+               n_v = rec.need_b || nv;
+    rec.need_m[s] = n_bts || rec.need_b || rec.need_r;
+    rec.need_y[s] = n_btsa || n_v;
+    const bool n_x = rec.need_m[s] || rec.need_y[s];
+    rec.need_s_mat[s] = rec.need_q || rec.need_a || n_sa || n_btsa || n_x;
+    rec.need_s_vec[s] = rec.need_a || nv || n_x || n_v || rec.need_qg;
+  }
+
+  GuardStats& st = t.guard_stats();
+  const GuardStats& now = inner.guard_stats();
+  st.solves += now.solves - before.solves;
+  st.regularized += now.regularized - before.regularized;
+  st.non_finite += now.non_finite - before.non_finite;
+  st.max_lambda = std::max(st.max_lambda, now.max_lambda);
+  if (now.regularized > before.regularized) st.last_lambda = now.last_lambda;
+
+  Var<S> y = t.make("block_riccati", m + k, k + 1, {blocks, b, q, r, qg});
+  MatMap<S> out = t.out(y);
+  out.topRows(m) = rec.X(0).template cast<S>();
+  out.block(m, 0, k, k) = rec.S(0).template cast<S>();
+  out.block(m, k, k, 1) = rec.s(0).template cast<S>();
+  Tape<double>* inner_tape = &inner_;
+  t.rule(y, [rec, y, inner_tape](OpBuilder<S>& t) { block_riccati_backward(rec, y, *inner_tape, t); });
+  return {slice(y, 0, 0, m, k), slice(y, 0, k, m, 1), slice(y, m, 0, k, k), slice(y, m, k, k, 1)};
+}
+
+namespace {
+
+template <class S>
+void block_riccati_backward(const BlockRecursion& rec, Var<S> y, Tape<double>& inner_tape, const OpBuilder<S>& t) {
+  OpBuilder<double> inner(inner_tape);
+  const Index k = rec.k, m = rec.m;
+  const int T = rec.horizon;
+  const GuardStats before = inner.guard_stats();
+  auto mat = [&](Index r, Index c) {
+    Map x(doubles(t, r * c), r, c);
+    x.setZero();
+    return x;
+  };
+  Map a_bar = mat(2, k), b_bar = mat(k, m), bt_bar = mat(m, k), q_bar = mat(k, k), r_bar = mat(m, m);
+  Map qg_bar = mat(k, 1);
+  Map s_mat_bar = mat(k, k), s_vec_bar = mat(k, 1), next_s_mat_bar = mat(k, k), next_s_vec_bar = mat(k, 1);
+  Map p_bar = mat(k, k), w = mat(k, k), apa = mat(k, k), q_t = mat(k, k), ak = mat(k, 1);
+  Map bts_bar = mat(m, k), btsa_bar = mat(m, k), y_at = mat(m, k), v_bar = mat(m, 1);
+  Map x_bar = mat(m, k + 1), g = mat(m, k + 1), dm = mat(m, m);
+  const BlockMatrix A = rec.A();
+  const CMap B(rec.b, k, m);
+
+  {
+    const MatMap<S> seed = t.adj(y);
+    x_bar = seed.topRows(m).template cast<double>();
+    s_mat_bar = seed.block(m, 0, k, k).template cast<double>();
+    s_vec_bar = seed.block(m, k, k, 1).template cast<double>();
+  }
+  for (int s = 0; s < T; ++s) {
+    const CMap Snext = rec.S(s + 1), snext = rec.s(s + 1), bts = rec.BtS(s), btsa = rec.BtSA(s), v = rec.V(s),
+               x = rec.X(s);
+    const CMap gain(x.data(), m, k);
+    if (s > 0) x_bar.setZero();
+    next_s_mat_bar.setZero();
+    next_s_vec_bar.setZero();
+    bts_bar.setZero();
+    btsa_bar.setZero();
+    v_bar.setZero();
+    // s_s = (A^T s - K^T v) + Qg
+    if (rec.need_s_vec[s]) {
+      if (rec.need_qg) qg_bar += s_vec_bar;
+      if (rec.need_a) blocks::pattern_outer(A, snext, s_vec_bar, 1.0, a_bar);
+      blocks::left_mul<false>(A, s_vec_bar, ak);
+      next_s_vec_bar += ak;
+      x_bar.leftCols(k).noalias() -= v * s_vec_bar.transpose();
+      v_bar.noalias() -= gain * s_vec_bar;
+    }
+    // S_s = sym(Q + (A^T S A - (B^T S A)^T K))
+    if (rec.need_s_mat[s]) {
+      p_bar = 0.5 * (s_mat_bar + s_mat_bar.transpose());
+      if (rec.need_q) q_bar += p_bar;
+      blocks::left_mul<false>(A, p_bar, w);  // A P
+      blocks::right_mul_t(A, w, apa);         // A P A^T
+      next_s_mat_bar += apa;
+      if (rec.need_a) {
+        if (s + 1 < T) {
+          blocks::pattern_dot(A, Snext, w, 2.0, a_bar);
+        } else {  // S_T = Q, perhaps not symmetric: (Q + Q^T) A P
+          q_t = Snext.transpose();
+          blocks::pattern_dot(A, Snext, w, 1.0, a_bar);
+          blocks::pattern_dot(A, q_t, w, 1.0, a_bar);
+        }
+      }
+      btsa_bar.noalias() -= gain * p_bar.transpose();
+      x_bar.leftCols(k).noalias() -= btsa * p_bar;
+    }
+    // [K k] = sym(M)^-1 [B^T S A, B^T s], M = B^T S B + R
+    if (rec.need_m[s] || rec.need_y[s]) {
+      g = x_bar;
+      cholesky_solve<double>(rec.L(s), g);
+      if (rec.need_m[s]) {
+        dm.noalias() = g * x.transpose();
+        for (Index j = 0; j < m; ++j)  // dm := -sym(dm), in place
+          for (Index i = 0; i <= j; ++i) dm(i, j) = dm(j, i) = -0.5 * (dm(i, j) + dm(j, i));
+        guard_adjoint<double>(inner, dm);
+        if (rec.need_r) r_bar += dm;
+        bts_bar.noalias() += dm * B.transpose();
+        b_bar.noalias() += bts.transpose() * dm;
+      }
+      if (rec.need_y[s]) {
+        guard_adjoint<double>(inner, g);
+        btsa_bar += g.leftCols(k);
+        v_bar += g.col(k);
+      }
+    }
+    // B^T S A = (B^T S) A, v = B^T s, B^T S
+    blocks::right_mul_t(A, btsa_bar, y_at);
+    bts_bar += y_at;
+    if (rec.need_a) blocks::pattern_dot(A, bts, btsa_bar, 1.0, a_bar);
+    bt_bar.noalias() += v_bar * snext.transpose();
+    next_s_vec_bar.noalias() += B * v_bar;
+    bt_bar.noalias() += bts_bar * Snext.transpose();
+    next_s_mat_bar.noalias() += B * bts_bar;
+    s_mat_bar = next_s_mat_bar;
+    s_vec_bar = next_s_vec_bar;
+  }
+  if (rec.need_q) q_bar += s_mat_bar;
+  if (rec.need_qg) qg_bar += s_vec_bar;
+  b_bar += bt_bar.transpose();
+
+  GuardStats& st = t.guard_stats();
+  st.clipped += inner.guard_stats().clipped - before.clipped;
+  st.non_finite += inner.guard_stats().non_finite - before.non_finite;
+  const Map* grads[5] = {&a_bar, &b_bar, &q_bar, &r_bar, &qg_bar};
+  for (std::uint32_t i = 0; i < 5; ++i) {
+    Var<S> in = t.input(y, i);
+    if (!t.needs(in)) continue;
+    if (!grads[i]->allFinite()) {  // never pass a non-finite adjoint on to the parameters
+      ++st.non_finite;
+      continue;
+    }
+    t.adj(in) += grads[i]->template cast<S>();
+  }
+}
+
+}  // namespace
+
+template class BlockRiccatiSolver<float>;
+template class BlockRiccatiSolver<double>;
+
+}  // namespace koop::koopman
