@@ -4,6 +4,8 @@
 // a00 = A(i, i), a10 = A(i+1, i), a01 = A(i, i+1), a11 = A(i+1, i+1); a 1 x 1 block at i holds A(i, i) in row 0.
 // Every function writes its output (which must not alias its input) and costs O(size of X).
 
+#include <algorithm>
+
 #include "tape/tape.hpp"
 
 namespace koop::koopman::blocks {
@@ -18,6 +20,10 @@ struct BlockMatrix {
   const double* c;  ///< 2 x k, column-major
   Index k, pairs;
   double at(Index row_in_block, Index col) const { return c[2 * col + row_in_block]; }
+  /// The block starting at column `col` (2 x 2 if col < 2 pairs, else 1 x 1) as a block matrix of its own.
+  BlockMatrix block_at(Index col) const {
+    return col < 2 * pairs ? BlockMatrix{c + 2 * col, 2, 1} : BlockMatrix{c + 2 * col, 1, 0};
+  }
 };
 
 /// Y = X A (X any number of rows, k columns): column operations.
@@ -40,26 +46,58 @@ inline void right_mul_t(const BlockMatrix& a, In x, Map y) {
   for (Index i = 2 * a.pairs; i < a.k; ++i) y.col(i) = a.at(0, i) * x.col(i);
 }
 
-/// Y = A X (Transposed false) or A^T X (true), X k rows: row operations, one column at a time.
-template <bool Transposed>
-inline void left_mul(const BlockMatrix& a, In x, Map y) {
-  const Index k = a.k, p2 = 2 * a.pairs, stride_x = x.outerStride(), stride_y = y.outerStride();
-  for (Index col = 0; col < x.cols(); ++col) {
-    const double* xc = x.data() + col * stride_x;
-    double* yc = y.data() + col * stride_y;
-    for (Index i = 0; i < p2; i += 2) {
-      const double* blk = a.c + 2 * i;  // a00 a10 a01 a11
-      const double x0 = xc[i], x1 = xc[i + 1];
-      if constexpr (Transposed) {
-        yc[i] = blk[0] * x0 + blk[1] * x1;
-        yc[i + 1] = blk[2] * x0 + blk[3] * x1;
-      } else {
-        yc[i] = blk[0] * x0 + blk[2] * x1;
-        yc[i + 1] = blk[1] * x0 + blk[3] * x1;
-      }
-    }
-    for (Index i = p2; i < k; ++i) yc[i] = a.c[2 * i] * xc[i];
+/// Per-row coefficients of a row operation y = A x or y = A^T x: y[r] = alpha[r] x[r] + beta[r] x[r ^ 1] inside the
+/// 2 x 2 blocks (r < 2 pairs, r ^ 1 its partner row), y[r] = alpha[r] x[r] on the 1 x 1 blocks.
+struct RowForm {
+  double* alpha;  ///< k entries
+  double* beta;   ///< k entries (0 on 1 x 1 blocks)
+  Index k, pairs;
+};
+
+/// Fills f with the coefficients of A (transposed false) or A^T (true).
+inline void fill_row_form(const BlockMatrix& a, bool transposed, RowForm f) {
+  for (Index i = 0; i < 2 * a.pairs; i += 2) {
+    const double a00 = a.at(0, i), a10 = a.at(1, i), a01 = a.at(0, i + 1), a11 = a.at(1, i + 1);
+    f.alpha[i] = a00;
+    f.alpha[i + 1] = a11;
+    f.beta[i] = transposed ? a10 : a01;
+    f.beta[i + 1] = transposed ? a01 : a10;
   }
+  for (Index i = 2 * a.pairs; i < a.k; ++i) {
+    f.alpha[i] = a.at(0, i);
+    f.beta[i] = 0;
+  }
+}
+
+/// y = (A or A^T) x for one vector of k entries (y must not alias x).
+inline void apply_rows(const RowForm& f, const double* __restrict x, double* __restrict y) {
+  const double* __restrict al = f.alpha;
+  const double* __restrict be = f.beta;
+  const Index p2 = 2 * f.pairs;
+  for (Index i = 0; i < p2; i += 2) {
+    const double x0 = x[i], x1 = x[i + 1];
+    y[i] = al[i] * x0 + be[i] * x1;
+    y[i + 1] = al[i + 1] * x1 + be[i + 1] * x0;
+  }
+  for (Index r = p2; r < f.k; ++r) y[r] = al[r] * x[r];
+}
+
+/// out = (in + in^T) / 2 for a square matrix (out must not alias in), in 4 x 4 tiles transposed in registers;
+/// out is exactly symmetric.
+inline void symmetrize(In in, Map out) {
+  const Index k = in.rows(), k4 = k / 4 * 4;
+  for (Index jb = 0; jb < k4; jb += 4)
+    for (Index ib = jb; ib < k4; ib += 4) {
+      const Eigen::Matrix4d s = 0.5 * (in.block<4, 4>(ib, jb) + in.block<4, 4>(jb, ib).transpose());
+      out.block<4, 4>(ib, jb) = s;
+      out.block<4, 4>(jb, ib) = s.transpose();
+    }
+  for (Index j = 0; j < k; ++j)  // the last k - k4 rows and columns
+    for (Index i = std::max(k4, j); i < k; ++i) {
+      const double v = 0.5 * (in(i, j) + in(j, i));
+      out(i, j) = v;
+      out(j, i) = v;
+    }
 }
 
 /// G(r, c) += scale * x(r) y(c) on A's pattern, into the compact 2 x k adjoint g (x, y k x 1).

@@ -2,6 +2,7 @@
 
 #include <algorithm>
 #include <cstdint>
+#include <utility>
 
 #include <fmt/format.h>
 
@@ -42,11 +43,14 @@ struct BlockRecursion {
   int horizon = 0;
   bool need_a = false, need_b = false, need_q = false, need_r = false, need_qg = false;
   double *a = nullptr, *b = nullptr;          // compact 2 x k blocks, B k x m
+  double *row_a = nullptr, *row_at = nullptr;  // RowForm coefficients of A and A^T (alpha then beta, 2k each)
   double *s_mat = nullptr, *s_vec = nullptr;  // S_t, s_t for t = 0..T
   double *bts = nullptr, *btsa = nullptr, *v = nullptr, *l = nullptr, *x = nullptr;  // per step
   std::uint8_t *need_s_mat = nullptr, *need_s_vec = nullptr, *need_m = nullptr, *need_y = nullptr;
 
   BlockMatrix A() const { return {a, k, pairs}; }
+  blocks::RowForm rows_of_a() const { return {row_a, row_a + k, k, pairs}; }
+  blocks::RowForm rows_of_at() const { return {row_at, row_at + k, k, pairs}; }
   CMap S(int t) const { return CMap(s_mat + t * lines(k * k), k, k); }
   CMap s(int t) const { return CMap(s_vec + t * lines(k), k, 1); }
   CMap BtS(int t) const { return CMap(bts + t * lines(m * k), m, k); }
@@ -57,6 +61,22 @@ struct BlockRecursion {
 };
 
 Map writable(CMap c) { return Map(const_cast<double*>(c.data()), c.rows(), c.cols()); }
+
+/// x := (L L^T)^-1 x for the m x m lower-triangular L and an m x n x, through xt (n x m scratch): the same
+/// substitutions as cholesky_solve, run on the columns of x^T so that they vectorise over n.
+void solve_transposed(CMap l, Map x, Map xt) {
+  const Index m = l.rows();
+  xt = x.transpose();
+  for (Index i = 0; i < m; ++i) {  // L z = x
+    for (Index p = 0; p < i; ++p) xt.col(i) -= l(i, p) * xt.col(p);
+    xt.col(i) /= l(i, i);
+  }
+  for (Index i = m - 1; i >= 0; --i) {  // L^T y = z
+    for (Index p = i + 1; p < m; ++p) xt.col(i) -= l(p, i) * xt.col(p);
+    xt.col(i) /= l(i, i);
+  }
+  x = xt.transpose();
+}
 
 void check_shapes(Index k, Index br, Index bc, Index qr, Index qc, Index rr, Index rc, Index gr, Index gc,
                   int horizon) {
@@ -99,6 +119,8 @@ RiccatiTerms<S> BlockRiccatiSolver<S>::operator()(Var<S> blocks, Index pairs, Va
   rec.need_qg = t.needs(qg);
   rec.a = doubles(t, 2 * k);
   rec.b = doubles(t, k * m);
+  rec.row_a = doubles(t, 2 * k);
+  rec.row_at = doubles(t, 2 * k);
   rec.s_mat = doubles(t, (T + 1) * lines(k * k));
   rec.s_vec = doubles(t, (T + 1) * lines(k));
   rec.bts = doubles(t, T * lines(m * k));
@@ -117,13 +139,16 @@ RiccatiTerms<S> BlockRiccatiSolver<S>::operator()(Var<S> blocks, Index pairs, Va
   bv = t.val(b).template cast<double>();
   btv = bv.transpose();
   const BlockMatrix A = rec.A();
+  blocks::fill_row_form(A, false, rec.rows_of_a());
+  blocks::fill_row_form(A, true, rec.rows_of_at());
+  const blocks::RowForm AT = rec.rows_of_at();
   writable(rec.S(T)) = t.val(q).template cast<double>();
   writable(rec.s(T)) = t.val(qg).template cast<double>();
   const CMap Q = rec.S(T), QG = rec.s(T);
   Map R(inner.scratch(m * m), m, m), M(inner.scratch(m * m), m, m);
   R = t.val(r).template cast<double>();
-  Map SA(inner.scratch(k * k), k, k), P1(inner.scratch(k * k), k, k), P2(inner.scratch(k * k), k, k);
-  Map v1(inner.scratch(k), k, 1), v2(inner.scratch(k), k, 1);
+  Map P1(inner.scratch(k * k), k, k), sa(inner.scratch(2 * k), k, 2), btsa_t(inner.scratch(k * m), k, m);
+  Map v1(inner.scratch(k), k, 1), v2(inner.scratch(k), k, 1), xt(inner.scratch((k + 1) * m), k + 1, m);
 
   rec.need_s_mat[T] = rec.need_q;
   rec.need_s_vec[T] = rec.need_qg;
@@ -132,24 +157,33 @@ RiccatiTerms<S> BlockRiccatiSolver<S>::operator()(Var<S> blocks, Index pairs, Va
     const CMap Snext = rec.S(s + 1), snext = rec.s(s + 1);
     Map bts = writable(rec.BtS(s)), btsa = writable(rec.BtSA(s)), v = writable(rec.V(s));
     Map l = writable(rec.L(s)), x = writable(rec.X(s));
-    bts.noalias() = btv * Snext;
+    for (Index c = 0; c < k; ++c)  // B^T S, one pass over S
+      for (Index j = 0; j < m; ++j) bts(j, c) = bv.col(j).dot(Snext.col(c));
     blocks::right_mul(A, bts, btsa);
     v.noalias() = btv * snext;
-    M.noalias() = bts * bv;
+    M.noalias() = bts.lazyProduct(bv);
     M += R;
     guarded_cholesky<double>(inner, CMap(M.data(), m, m), l);
     x.leftCols(k) = btsa;
     x.col(k) = v;
-    cholesky_solve<double>(CMap(l.data(), m, m), x);
+    solve_transposed(CMap(l.data(), m, m), x, xt);
     if (M.allFinite() && !x.allFinite()) ++ist.non_finite;
     const CMap gain(x.data(), m, k);
     // S_s = sym(Q + (A^T S A - (B^T S A)^T K)), s_s = (A^T s - K^T B^T s) + Qg.
-    blocks::right_mul(A, Snext, SA);
-    blocks::left_mul<true>(A, SA, P1);
-    P2.noalias() = btsa.transpose() * gain;
-    P1 = Q + (P1 - P2);
-    writable(rec.S(s)) = 0.5 * (P1 + P1.transpose());
-    blocks::left_mul<true>(A, snext, v1);
+    // One pass over S's columns, a block column at a time: S A, then A^T (S A), Q and (B^T S A)^T K.
+    btsa_t = btsa.transpose();
+    for (Index c = 0; c < k;) {
+      const Index width = c < 2 * rec.pairs ? 2 : 1;
+      blocks::right_mul(A.block_at(c), Snext.middleCols(c, width), sa);  // the first `width` columns of sa
+      for (Index w = 0; w < width; ++w) {
+        blocks::apply_rows(AT, sa.col(w).data(), P1.col(c + w).data());
+        P1.col(c + w) += Q.col(c + w);
+        for (Index j = 0; j < m; ++j) P1.col(c + w) -= btsa_t.col(j) * gain(j, c + w);
+      }
+      c += width;
+    }
+    blocks::symmetrize(P1, writable(rec.S(s)));
+    blocks::apply_rows(AT, snext.data(), v1.data());
     v2.noalias() = gain.transpose() * v;
     writable(rec.s(s)) = (v1 - v2) + QG;
     // Which nodes of riccati()'s graph on the dense A would need gradients (only the guard counters depend on it).
@@ -195,26 +229,32 @@ void block_riccati_backward(const BlockRecursion& rec, Var<S> y, Tape<double>& i
     return x;
   };
   Map a_bar = mat(2, k), b_bar = mat(k, m), bt_bar = mat(m, k), q_bar = mat(k, k), r_bar = mat(m, m);
-  Map qg_bar = mat(k, 1);
-  Map s_mat_bar = mat(k, k), s_vec_bar = mat(k, 1), next_s_mat_bar = mat(k, k), next_s_vec_bar = mat(k, 1);
-  Map p_bar = mat(k, k), w = mat(k, k), apa = mat(k, k), q_t = mat(k, k), ak = mat(k, 1);
-  Map bts_bar = mat(m, k), btsa_bar = mat(m, k), y_at = mat(m, k), v_bar = mat(m, 1);
-  Map x_bar = mat(m, k + 1), g = mat(m, k + 1), dm = mat(m, m);
+  Map qg_bar = mat(k, 1), s_vec_bar = mat(k, 1), next_s_vec_bar = mat(k, 1);
+  Map p_bar = mat(k, k), w = mat(k, k), q_t = mat(k, k), ak = mat(k, 1);
+  Map bts_bar = mat(m, k), bts_bar_t = mat(k, m), btsa_bar = mat(m, k), y_at = mat(m, k), v_bar = mat(m, 1);
+  Map x_bar = mat(m, k + 1), g = mat(m, k + 1), gt = mat(k + 1, m), dm = mat(m, m), gain_t = mat(k, m),
+      btsa_t = mat(k, m);
+  // S-bar of the step being differentiated and of the next; swapped at the end of each step.
+  double* s_mat_bar = mat(k, k).data();
+  double* next_s_mat_bar = mat(k, k).data();
   const BlockMatrix A = rec.A();
+  const blocks::RowForm rows_a = rec.rows_of_a();
   const CMap B(rec.b, k, m);
 
   {
     const MatMap<S> seed = t.adj(y);
     x_bar = seed.topRows(m).template cast<double>();
-    s_mat_bar = seed.block(m, 0, k, k).template cast<double>();
+    Map(s_mat_bar, k, k) = seed.block(m, 0, k, k).template cast<double>();
     s_vec_bar = seed.block(m, k, k, 1).template cast<double>();
   }
   for (int s = 0; s < T; ++s) {
     const CMap Snext = rec.S(s + 1), snext = rec.s(s + 1), bts = rec.BtS(s), btsa = rec.BtSA(s), v = rec.V(s),
                x = rec.X(s);
     const CMap gain(x.data(), m, k);
+    const Map sbar(s_mat_bar, k, k);
+    Map nbar(next_s_mat_bar, k, k);
+    const bool symmetric_next = s + 1 < T;  // S_{t+1} is exactly symmetric below T; S_T = Q is taken as given
     if (s > 0) x_bar.setZero();
-    next_s_mat_bar.setZero();
     next_s_vec_bar.setZero();
     bts_bar.setZero();
     btsa_bar.setZero();
@@ -223,34 +263,41 @@ void block_riccati_backward(const BlockRecursion& rec, Var<S> y, Tape<double>& i
     if (rec.need_s_vec[s]) {
       if (rec.need_qg) qg_bar += s_vec_bar;
       if (rec.need_a) blocks::pattern_outer(A, snext, s_vec_bar, 1.0, a_bar);
-      blocks::left_mul<false>(A, s_vec_bar, ak);
+      blocks::apply_rows(rows_a, s_vec_bar.data(), ak.data());
       next_s_vec_bar += ak;
       x_bar.leftCols(k).noalias() -= v * s_vec_bar.transpose();
       v_bar.noalias() -= gain * s_vec_bar;
     }
-    // S_s = sym(Q + (A^T S A - (B^T S A)^T K))
+    // S_s = sym(Q + (A^T S A - (B^T S A)^T K)): with P = sym(S-bar_s), S-bar_{t+1} = A P A^T + ..., and
+    // (B^T S A)-bar -= K P, X-bar -= (B^T S A) P, one pass over P's columns.
     if (rec.need_s_mat[s]) {
-      p_bar = 0.5 * (s_mat_bar + s_mat_bar.transpose());
+      blocks::symmetrize(sbar, p_bar);
       if (rec.need_q) q_bar += p_bar;
-      blocks::left_mul<false>(A, p_bar, w);  // A P
-      blocks::right_mul_t(A, w, apa);         // A P A^T
-      next_s_mat_bar += apa;
+      for (Index c = 0; c < k; ++c) blocks::apply_rows(rows_a, p_bar.col(c).data(), w.col(c).data());  // A P
+      blocks::right_mul_t(A, w, nbar);                                                                 // A P A^T
       if (rec.need_a) {
-        if (s + 1 < T) {
+        if (symmetric_next) {
           blocks::pattern_dot(A, Snext, w, 2.0, a_bar);
-        } else {  // S_T = Q, perhaps not symmetric: (Q + Q^T) A P
+        } else {  // (Q + Q^T) A P
           q_t = Snext.transpose();
           blocks::pattern_dot(A, Snext, w, 1.0, a_bar);
           blocks::pattern_dot(A, q_t, w, 1.0, a_bar);
         }
       }
-      btsa_bar.noalias() -= gain * p_bar.transpose();
-      x_bar.leftCols(k).noalias() -= btsa * p_bar;
+      gain_t = gain.transpose();
+      btsa_t = btsa.transpose();
+      for (Index c = 0; c < k; ++c)
+        for (Index j = 0; j < m; ++j) {
+          btsa_bar(j, c) -= gain_t.col(j).dot(p_bar.col(c));
+          x_bar(j, c) -= btsa_t.col(j).dot(p_bar.col(c));
+        }
+    } else {
+      nbar.setZero();
     }
     // [K k] = sym(M)^-1 [B^T S A, B^T s], M = B^T S B + R
     if (rec.need_m[s] || rec.need_y[s]) {
       g = x_bar;
-      cholesky_solve<double>(rec.L(s), g);
+      solve_transposed(rec.L(s), g, gt);
       if (rec.need_m[s]) {
         dm.noalias() = g * x.transpose();
         for (Index j = 0; j < m; ++j)  // dm := -sym(dm), in place
@@ -272,12 +319,19 @@ void block_riccati_backward(const BlockRecursion& rec, Var<S> y, Tape<double>& i
     if (rec.need_a) blocks::pattern_dot(A, bts, btsa_bar, 1.0, a_bar);
     bt_bar.noalias() += v_bar * snext.transpose();
     next_s_vec_bar.noalias() += B * v_bar;
-    bt_bar.noalias() += bts_bar * Snext.transpose();
-    next_s_mat_bar.noalias() += B * bts_bar;
-    s_mat_bar = next_s_mat_bar;
+    if (symmetric_next) {  // B^T-bar += bts_bar S^T = bts_bar S, one pass over S
+      bts_bar_t = bts_bar.transpose();
+      for (Index c = 0; c < k; ++c)
+        for (Index j = 0; j < m; ++j) bt_bar(j, c) += bts_bar_t.col(j).dot(Snext.col(c));
+    } else {
+      bt_bar.noalias() += bts_bar * Snext.transpose();
+    }
+    for (Index c = 0; c < k; ++c)  // S-bar_{t+1} += B bts_bar
+      for (Index j = 0; j < m; ++j) nbar.col(c) += B.col(j) * bts_bar(j, c);
+    std::swap(s_mat_bar, next_s_mat_bar);
     s_vec_bar = next_s_vec_bar;
   }
-  if (rec.need_q) q_bar += s_mat_bar;
+  if (rec.need_q) q_bar += Map(s_mat_bar, k, k);
   if (rec.need_qg) qg_bar += s_vec_bar;
   b_bar += bt_bar.transpose();
 
