@@ -82,23 +82,44 @@ inline void apply_rows(const RowForm& f, const double* __restrict x, double* __r
   for (Index r = p2; r < f.k; ++r) y[r] = al[r] * x[r];
 }
 
-/// out = (in + in^T) / 2 for a square matrix (out must not alias in), in 4 x 4 tiles transposed in registers;
-/// out is exactly symmetric.
+// Eigen's packet types carry vector attributes that GCC drops (harmlessly) when they name a template argument.
+#if defined(__GNUC__) && !defined(__clang__)
+#pragma GCC diagnostic push
+#pragma GCC diagnostic ignored "-Wignored-attributes"
+#endif
+/// out = (in + in^T) / 2 for a square matrix (out must not alias in; both with contiguous columns), in tiles of one
+/// SIMD packet square transposed in registers; out is exactly symmetric.
 inline void symmetrize(In in, Map out) {
-  const Index k = in.rows(), k4 = k / 4 * 4;
-  for (Index jb = 0; jb < k4; jb += 4)
-    for (Index ib = jb; ib < k4; ib += 4) {
-      const Eigen::Matrix4d s = 0.5 * (in.block<4, 4>(ib, jb) + in.block<4, 4>(jb, ib).transpose());
-      out.block<4, 4>(ib, jb) = s;
-      out.block<4, 4>(jb, ib) = s.transpose();
+  using P = Eigen::internal::packet_traits<double>::type;
+  constexpr Index n = Eigen::internal::unpacket_traits<P>::size;
+  const Index k = in.rows(), kn = k / n * n, ld_in = in.outerStride(), ld_out = out.outerStride();
+  const double* a = in.data();
+  double* o = out.data();
+  const P half = Eigen::internal::pset1<P>(0.5);
+  for (Index jb = 0; jb < kn; jb += n)
+    for (Index ib = jb; ib < kn; ib += n) {
+      Eigen::internal::PacketBlock<P, n> lower, upper;  // in(ib.., jb..) and in(jb.., ib..), column by column
+      for (Index c = 0; c < n; ++c) {
+        lower.packet[c] = Eigen::internal::ploadu<P>(a + (jb + c) * ld_in + ib);
+        upper.packet[c] = Eigen::internal::ploadu<P>(a + (ib + c) * ld_in + jb);
+      }
+      Eigen::internal::ptranspose(upper);
+      for (Index c = 0; c < n; ++c)
+        lower.packet[c] = Eigen::internal::pmul(half, Eigen::internal::padd(lower.packet[c], upper.packet[c]));
+      for (Index c = 0; c < n; ++c) Eigen::internal::pstoreu(o + (jb + c) * ld_out + ib, lower.packet[c]);
+      Eigen::internal::ptranspose(lower);
+      for (Index c = 0; c < n; ++c) Eigen::internal::pstoreu(o + (ib + c) * ld_out + jb, lower.packet[c]);
     }
-  for (Index j = 0; j < k; ++j)  // the last k - k4 rows and columns
-    for (Index i = std::max(k4, j); i < k; ++i) {
+  for (Index j = 0; j < k; ++j)  // the last k - kn rows and columns
+    for (Index i = std::max(kn, j); i < k; ++i) {
       const double v = 0.5 * (in(i, j) + in(j, i));
       out(i, j) = v;
       out(j, i) = v;
     }
 }
+#if defined(__GNUC__) && !defined(__clang__)
+#pragma GCC diagnostic pop
+#endif
 
 /// G(r, c) += scale * x(r) y(c) on A's pattern, into the compact 2 x k adjoint g (x, y k x 1).
 inline void pattern_outer(const BlockMatrix& a, In x, In y, double scale, Map g) {
