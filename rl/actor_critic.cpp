@@ -38,6 +38,9 @@ typename koopman::KoopmanLqr<S>::Def koopman_def(const ActorCriticDef& d) {
   k.learn_r = f.learn_r;
   k.full_q = f.full_q;
   k.least_squares = false;  // PPO's rollouts need a fixed policy; the least-squares fit is a batch-time option
+  k.dynamics = f.dynamics;
+  k.real_eigenvalues = f.real_eigenvalues;
+  k.max_eigen_magnitude = f.max_eigen_magnitude;
   k.a_init_std = f.a_init_std;
   k.b_init_std = f.b_init_std;
   k.log_q_init = f.log_q_init;

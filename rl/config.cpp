@@ -255,6 +255,11 @@ std::vector<Field> fields(TrainConfig& c) {
           }),
       bool_field("koopman.learn_r", k.learn_r),
       bool_field("koopman.full_q", k.full_q),
+      enum_field<koopman::Dynamics>("koopman.dynamics", k.dynamics, "one of dense, block-diagonal",
+                                    koopman::dynamics_from_name, koopman::dynamics_name),
+      int_field("koopman.real_eigenvalues", k.real_eigenvalues, -1, kMaxLatentDim),  // -1: latent_dim % 2
+      float_field("koopman.max_eigen_magnitude", k.max_eigen_magnitude,
+                  {0, 100, false, false, "(block-diagonal: every |eigenvalue| stays below it; 0 leaves them free)"}),
       float_field("koopman.a_init_std", k.a_init_std, {-kInf, 10, false, false, "(a negative value means 1/sqrt(k))"}),
       float_field("koopman.b_init_std", k.b_init_std, {-kInf, 10, false, false, "(a negative value means 1/sqrt(k))"}),
       float_field("koopman.log_q_init", k.log_q_init, {-20, 20}),
