@@ -1,6 +1,7 @@
 // `koop bench koopman`: the Koopman LQR policy (x_dim 8, u_dim 2, float) next to the same cases written in
 // PyTorch from the paper's equations (tools/bench/koopman_torch.py, run with --torch). Case names are the same on
-// both sides; the ratio is torch time / koop time from the same run.
+// both sides; the ratio is torch time / koop time from the same run. The Riccati grid (riccati_grid.hpp) adds dense
+// and block-diagonal A at k 16..256 with a FLOP rate; its block cases are compared with PyTorch's dense twin.
 
 #include <benchmark/benchmark.h>
 
@@ -24,6 +25,7 @@
 #include "koopman/koopman_lqr.hpp"
 #include "nn/optim.hpp"
 #include "tools/bench/harness.hpp"
+#include "tools/bench/riccati_grid.hpp"
 
 #ifndef KOOP_TORCH_SCRIPT
 #define KOOP_TORCH_SCRIPT "tools/bench/koopman_torch.py"
@@ -98,14 +100,16 @@ void train_case(benchmark::State& state, Index batch) {
 
 struct Case {
   std::string name;
-  double goal;  ///< the ratio torch/koop to reach
+  double goal;             ///< the ratio torch/koop to reach
+  std::string torch_name;  ///< the PyTorch case it is compared with
+  double flops = 0;        ///< floating-point operations per call, where counted (0: not)
 };
 
 std::vector<Case> register_all() {
   std::vector<Case> cases;
   auto reg = [&](const std::string& name, double goal, auto fn) {
     benchmark::RegisterBenchmark(("koopman/" + name).c_str(), fn)->Unit(benchmark::kMicrosecond);
-    cases.push_back({name, goal});
+    cases.push_back({name, goal, name});
   };
   for (Index k : {4, 16, 64})
     for (int horizon : {5, 20, 50})
@@ -118,6 +122,10 @@ std::vector<Case> register_all() {
     reg(fmt::format("act_h{}", hidden), 50, [hidden](benchmark::State& s) { act_case(s, hidden); });
   for (Index batch : {64, 4096})
     reg(fmt::format("train_b{}", batch), batch == 64 ? 20 : 2, [batch](benchmark::State& s) { train_case(s, batch); });
+  for (GridCase& g : riccati_grid()) {
+    benchmark::RegisterBenchmark(("koopman/" + g.name).c_str(), g.run)->Unit(benchmark::kMicrosecond);
+    cases.push_back({g.name, 0, g.torch_name, g.flops});
+  }
   return cases;
 }
 
@@ -258,20 +266,27 @@ int run_koopman(const SuiteOptions& o) {
   std::vector<std::vector<JsonField>> records;
   if (torch) {
     std::cout << "torch side: " << torch->blas() << "; float32, 1 thread; each case timed right after its koop twin\n";
-    std::cout << fmt::format("{:<26} {:>12} {:>12} {:>9} {:>7}\n", "case", "koop us", "torch us", "ratio", "goal");
+    std::cout << fmt::format("{:<26} {:>12} {:>9} {:>12} {:>9} {:>7}\n", "case", "koop us", "GFLOP/s", "torch us",
+                             "ratio", "goal");
   } else {
-    std::cout << fmt::format("{:<26} {:>12}\n", "case", "koop us");
+    std::cout << fmt::format("{:<26} {:>12} {:>9}\n", "case", "koop us", "GFLOP/s");
   }
   std::cout << std::flush;
   int met = 0, with_goal = 0;
+  std::map<std::string, double> torch_times, koop_times;  // a torch case compared twice is timed once
   for (const Case* c : selected) {
     const std::map<std::string, Measurement> res = run_registered("^koopman/" + c->name + "$", o.min_time);
     auto k = res.find("koopman/" + c->name);
     if (k == res.end()) continue;
     const double koop_us = k->second.ns / 1e3;
+    koop_times[c->name] = koop_us;
+    const double gflops = c->flops > 0 ? c->flops / (koop_us * 1e3) : nan;
+    const std::string rate = c->flops > 0 ? fmt::format("{:.2f}", gflops) : "-";
     double torch_us = nan, ratio = nan;
     if (torch) {
-      torch_us = torch->time(c->name);
+      auto cached = torch_times.find(c->torch_name);
+      torch_us = cached != torch_times.end() ? cached->second
+                                             : (torch_times[c->torch_name] = torch->time(c->torch_name));
       ratio = torch_us / koop_us;
       std::string mark;
       if (c->goal > 0) {
@@ -279,16 +294,32 @@ int run_koopman(const SuiteOptions& o) {
         met += ratio >= c->goal;
         mark = ratio >= c->goal ? "  met" : "  MISSED";
       }
-      std::cout << fmt::format("{:<26} {:>12.2f} {:>12.2f} {:>9.1f} {:>7}{}\n", c->name, koop_us, torch_us, ratio,
-                               c->goal > 0 ? fmt::format(">={}", c->goal) : "-", mark);
+      std::cout << fmt::format("{:<26} {:>12.2f} {:>9} {:>12.2f} {:>9.1f} {:>7}{}\n", c->name, koop_us, rate, torch_us,
+                               ratio, c->goal > 0 ? fmt::format(">={}", c->goal) : "-", mark);
     } else {
-      std::cout << fmt::format("{:<26} {:>12.2f}\n", c->name, koop_us);
+      std::cout << fmt::format("{:<26} {:>12.2f} {:>9}\n", c->name, koop_us, rate);
     }
     std::cout << std::flush;
-    records.push_back({str("case", c->name), num("koop_us", koop_us), num("torch_us", torch_us), num("ratio", ratio),
+    records.push_back({str("case", c->name), num("koop_us", koop_us), num("gflops", gflops),
+                       str("torch_case", c->torch_name), num("torch_us", torch_us), num("ratio", ratio),
                        num("goal", c->goal > 0 ? c->goal : nan)});
   }
   if (torch) std::cout << fmt::format("goals met: {} of {} (ratio = torch us / koop us, same run)\n", met, with_goal);
+  // Block-diagonal against dense A from this run, where both of a pair ran.
+  bool header = false;
+  for (const Case* c : selected) {
+    const std::string& name = c->name;
+    if (name.rfind("block_", 0) != 0) continue;
+    auto block = koop_times.find(name), dense = koop_times.find("dense_" + name.substr(6));
+    if (block == koop_times.end() || dense == koop_times.end()) continue;
+    const double block_us = block->second;
+    if (!header)
+      std::cout << fmt::format("{:<20} {:>12} {:>12} {:>14}\n", "block vs dense", "dense us", "block us",
+                               "dense / block");
+    header = true;
+    std::cout << fmt::format("{:<20} {:>12.2f} {:>12.2f} {:>14.1f}\n", name.substr(6), dense->second, block_us,
+                             dense->second / block_us);
+  }
   if (!o.json_path.empty()) write_json(o.json_path, records);
   return 0;
 }

@@ -117,6 +117,19 @@ def forward_case(k, horizon, hidden, batch):
     return run
 
 
+def grid_case(k, horizon, backward):
+    """The Riccati grid's dense cases: the policy forward for one state and, with backward, mean(u^2).backward()."""
+    model = KoopmanLqr(k, horizon, [32, 32])
+    x = torch.randn(1, X_DIM)
+
+    def run():
+        _, u = model(x)
+        if backward:
+            u.square().mean().backward()
+
+    return run
+
+
 def act_case(hidden):
     model = KoopmanLqr(4, 5, hidden)
     with torch.no_grad():
@@ -161,6 +174,11 @@ def cases():
         out.append((f"act_h{hidden}", lambda h=hidden: act_case([h, h])))
     for batch in (64, 4096):
         out.append((f"train_b{batch}", lambda b=batch: train_case(b)))
+    for k in (16, 32, 64, 128, 256):
+        for horizon in (5, 20, 50):
+            for backward in (False, True):
+                name = f"dense_k{k}_T{horizon}_{'fwdbwd' if backward else 'fwd'}"
+                out.append((name, lambda k=k, h=horizon, b=backward: grid_case(k, h, b)))
     return out
 
 
