@@ -174,11 +174,29 @@ RiccatiTerms<S> BlockRiccatiSolver<S>::operator()(Var<S> blocks, Index pairs, Va
     btsa_t = btsa.transpose();
     for (Index c = 0; c < k;) {
       const Index width = c < 2 * rec.pairs ? 2 : 1;
-      blocks::right_mul(A.block_at(c), Snext.middleCols(c, width), sa);  // the first `width` columns of sa
+      const double* s0 = Snext.col(c).data();
+      double *sa0 = sa.col(0).data(), *sa1 = sa.col(1).data();
+      if (width == 2) {  // the block column (S A)(:, c..c+1)
+        const double* s1 = s0 + k;
+        const double a00 = A.at(0, c), a10 = A.at(1, c), a01 = A.at(0, c + 1), a11 = A.at(1, c + 1);
+        for (Index r = 0; r < k; ++r) {
+          sa0[r] = a00 * s0[r] + a10 * s1[r];
+          sa1[r] = a01 * s0[r] + a11 * s1[r];
+        }
+      } else {
+        const double a00 = A.at(0, c);
+        for (Index r = 0; r < k; ++r) sa0[r] = a00 * s0[r];
+      }
       for (Index w = 0; w < width; ++w) {
-        blocks::apply_rows(AT, sa.col(w).data(), P1.col(c + w).data());
-        P1.col(c + w) += Q.col(c + w);
-        for (Index j = 0; j < m; ++j) P1.col(c + w) -= btsa_t.col(j) * gain(j, c + w);
+        double* out = P1.col(c + w).data();
+        blocks::apply_rows(AT, w == 0 ? sa0 : sa1, out);
+        const double* qc = Q.col(c + w).data();
+        for (Index r = 0; r < k; ++r) out[r] += qc[r];
+        for (Index j = 0; j < m; ++j) {
+          const double gj = gain(j, c + w);
+          const double* bt = btsa_t.col(j).data();
+          for (Index r = 0; r < k; ++r) out[r] -= bt[r] * gj;
+        }
       }
       c += width;
     }
@@ -327,7 +345,12 @@ void block_riccati_backward(const BlockRecursion& rec, Var<S> y, Tape<double>& i
       bt_bar.noalias() += bts_bar * Snext.transpose();
     }
     for (Index c = 0; c < k; ++c)  // S-bar_{t+1} += B bts_bar
-      for (Index j = 0; j < m; ++j) nbar.col(c) += B.col(j) * bts_bar(j, c);
+      for (Index j = 0; j < m; ++j) {
+        const double bj = bts_bar(j, c);
+        const double* bc = B.col(j).data();
+        double* out = nbar.col(c).data();
+        for (Index r = 0; r < k; ++r) out[r] += bc[r] * bj;
+      }
     std::swap(s_mat_bar, next_s_mat_bar);
     s_vec_bar = next_s_vec_bar;
   }
