@@ -11,10 +11,11 @@
 #include "tape/guarded.hpp"
 #include "tape/op_builder.hpp"
 
-// The forward pass is RiccatiSolver's with A's products replaced by block kernels:
-//   B^T S A = (B^T S) A,  A^T S A = A^T (S A),  A^T s.
-// The backward pass is RiccatiSolver's adjoint with A-bar kept on A's pattern only. Where the dense node forms
-// a_bar += S^T (A P + B Y) and at_bar += P (S A)^T (P the symmetrised S-bar, Y the adjoint of B^T S A), this node forms
+// The forward pass is RiccatiSolver's with A's products replaced by block kernels: B^T S A = (B^T S) A, and
+// A^T S A = A^T (S A) one block column of S at a time, together with Q and (B^T S A)^T K, then one tiled
+// symmetrisation. The backward pass is RiccatiSolver's adjoint with A-bar kept on A's pattern only. Where the dense
+// node forms a_bar += S^T (A P + B Y) and at_bar += P (S A)^T (P the symmetrised S-bar, Y the adjoint of B^T S A),
+// this node forms
 //   S-bar_{t+1} += A P A^T + B (bts_bar + Y A^T),   A-bar += pattern(s s-bar^T + (S + S^T) A P + (B^T S)^T Y),
 // the last as one dot product of length k per pattern entry. S_t is exactly symmetric for t < T, so S + S^T = 2 S
 // there; S_T = Q is taken as given.

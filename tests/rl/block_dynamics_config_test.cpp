@@ -19,8 +19,8 @@ TEST_CASE("koopman.dynamics, real_eigenvalues and max_eigen_magnitude reach the 
   TrainConfig back;
   apply_toml(back, to_toml(c), "resolved");
   CHECK(to_toml(back) == to_toml(c));
-  CHECK_THROWS_WITH_AS(apply_override(c, "koopman.dynamics=diagonal"), doctest::Contains("known: dense, block-diagonal"),
-                       Error);
+  CHECK_THROWS_WITH_AS(apply_override(c, "koopman.dynamics=diagonal"),
+                       doctest::Contains("known: dense, block-diagonal"), Error);
   CHECK_THROWS_WITH_AS(apply_override(c, "koopman.max_eigen_magnitude=-1"), doctest::Contains("[0, 100]"), Error);
 
   ActorCriticDef d = c.policy;
