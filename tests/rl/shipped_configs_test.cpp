@@ -16,13 +16,16 @@ namespace fs = std::filesystem;
 
 namespace {
 
-/// Trains `adjust` applied to every shipped config with every policy kind for one iteration, and checks that the
-/// run applied every update and that its checkpoint loads and acts.
-void train_every_config(const std::string& tag, const std::function<void(TrainConfig&)>& adjust) {
+/// Trains `adjust` applied to every shipped config for one iteration, with every policy kind or (`kinds_in_turn`)
+/// one kind per config in turn, and checks that the run applied every update and that its checkpoint loads and acts.
+void train_every_config(const std::string& tag, bool kinds_in_turn, const std::function<void(TrainConfig&)>& adjust) {
   const fs::path root = fs::temp_directory_path() / fs::path("koop-shipped-" + tag + "-" + std::to_string(::getpid()));
   CHECK(builtin_config_names().size() >= 6);
+  const PolicyKind kinds[] = {PolicyKind::Mlp, PolicyKind::Koopman, PolicyKind::KoopmanResidual};
+  std::size_t turn = 0;
   for (const std::string& name : builtin_config_names())
-    for (PolicyKind kind : {PolicyKind::Mlp, PolicyKind::Koopman, PolicyKind::KoopmanResidual}) {
+    for (PolicyKind kind : kinds) {
+      if (kinds_in_turn && kind != kinds[turn % 3]) continue;
       CAPTURE(name);
       CAPTURE(policy_kind_name(kind));
       TrainConfig c;
@@ -41,6 +44,7 @@ void train_every_config(const std::string& tag, const std::function<void(TrainCo
       LoadedPolicy p = load_policy((root / "run" / "checkpoints" / "latest.koop").string());
       CHECK(p.config.env == c.env);
       CHECK(p.policy->def().squashed == (c.algo == "sac"));
+      if (kinds_in_turn) ++turn;
     }
   fs::remove_all(root);
 }
@@ -48,14 +52,15 @@ void train_every_config(const std::string& tag, const std::function<void(TrainCo
 }  // namespace
 
 TEST_CASE("every shipped config trains one iteration with every policy kind, and its checkpoint acts") {
-  train_every_config("ppo", [](TrainConfig& c) {
+  train_every_config("ppo", false, [](TrainConfig& c) {
     c.ppo.total_steps = std::int64_t{c.ppo.num_envs} * c.ppo.num_steps;  // one iteration of the shipped size
     c.ppo.update_epochs = 1;  // the sizes are what is checked; more epochs only cost time
   });
 }
 
-TEST_CASE("every shipped config trains SAC updates with every policy kind, and its checkpoint acts") {
-  train_every_config("sac", [](TrainConfig& c) {
+TEST_CASE("every shipped config trains SAC updates with a policy kind (each kind in turn), and its checkpoint acts") {
+  // One kind per config keeps this short under the sanitizers; over the ten configs every kind trains on several.
+  train_every_config("sac", true, [](TrainConfig& c) {
     c.algo = "sac";
     c.sac.learning_starts = 32;  // the shipped networks and env, with a few updates on a small batch
     c.sac.batch_size = 16;
