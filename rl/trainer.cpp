@@ -1,6 +1,8 @@
 #include "rl/trainer.hpp"
 
+#include <algorithm>
 #include <chrono>
+#include <cstdlib>
 #include <cmath>
 #include <filesystem>
 #include <fstream>
@@ -88,14 +90,17 @@ std::string json_string(const std::string& text) {
 
 std::string summary_json(const TrainSummary& s) {
   auto num = [](double v) { return std::isfinite(v) ? fmt::format("{:.6g}", v) : std::string("null"); };
+  auto eval = [&](double v) { return s.eval.returns.empty() ? std::string("null") : num(v); };  // no episodes: none
   return fmt::format(
       "{{\n  \"iterations\": {},\n  \"env_steps\": {},\n  \"wall_seconds\": {},\n  \"steps_per_second\": {},\n"
       "  \"best_return\": {},\n  \"final_return\": {},\n  \"interrupted\": {},\n  \"skipped_updates\": {},\n"
+      "  \"guard_events\": {},\n  \"non_finite_events\": {},\n"
       "  \"eval_episodes\": {},\n  \"eval_mean_return\": {},\n  \"eval_std_return\": {},\n  \"eval_mean_length\": {},\n"
       "  \"diverged\": {},\n  \"divergence\": {},\n  \"checkpoints\": [{}]\n}}\n",
       s.iterations, s.env_steps, num(s.wall_seconds), num(s.steps_per_second), num(s.best_return), num(s.final_return),
-      s.interrupted ? "true" : "false", s.skipped_updates, s.eval.returns.size(), num(s.eval.mean_return),
-      num(s.eval.std_return), num(s.eval.mean_length), s.diverged ? "true" : "false", json_string(s.divergence),
+      s.interrupted ? "true" : "false", s.skipped_updates, s.guard_events, s.non_finite_events, s.eval.returns.size(),
+      eval(s.eval.mean_return), eval(s.eval.std_return), eval(s.eval.mean_length), s.diverged ? "true" : "false",
+      json_string(s.divergence),
       [&] {
         std::string list;
         for (const std::string& c : s.checkpoints) list += (list.empty() ? "" : ", ") + json_string(c);
@@ -112,17 +117,84 @@ void verify_checkpoint(const fs::path& path) {
   }
 }
 
-/// Whether the run in dir finished: its summary.json says it was not interrupted.
-bool finished(const fs::path& dir) {
-  std::ifstream f(dir / "summary.json");
-  std::stringstream ss;
-  ss << f.rdbuf();
-  return ss.str().find("\"interrupted\": false") != std::string::npos;
+/// The whole run's totals of the count columns of metrics.csv (its rows cover every session of a resumed run).
+void add_count_totals(const fs::path& metrics, TrainSummary& s) {
+  std::ifstream in(metrics);
+  std::string line;
+  if (!std::getline(in, line)) return;
+  auto column = [](const std::string& name) {
+    return static_cast<std::size_t>(std::find(kColumns.begin(), kColumns.end(), name) - kColumns.begin());
+  };
+  const std::size_t guard = column("guard_events"), non_finite = column("non_finite_events"),
+                    skipped = column("skipped_updates");
+  s.guard_events = s.non_finite_events = s.skipped_updates = 0;
+  while (std::getline(in, line)) {
+    std::stringstream row(line);
+    std::string cell;
+    for (std::size_t i = 0; std::getline(row, cell, ','); ++i) {
+      if (cell.empty()) continue;
+      const auto count = static_cast<std::int64_t>(std::strtod(cell.c_str(), nullptr));
+      if (i == guard) s.guard_events += count;
+      if (i == non_finite) s.non_finite_events += count;
+      if (i == skipped) s.skipped_updates += static_cast<int>(count);
+    }
+  }
+}
+
+/// The text after `"key": ` in a summary.json written by summary_json (one key per line), or "" if absent.
+std::string summary_field(const std::string& text, const std::string& key) {
+  const std::string tag = "\"" + key + "\": ";
+  const std::size_t at = text.find(tag);
+  if (at == std::string::npos) return "";
+  const std::size_t begin = at + tag.size(), end = text.find('\n', begin);
+  std::string value = text.substr(begin, end == std::string::npos ? std::string::npos : end - begin);
+  if (!value.empty() && value.back() == ',') value.pop_back();
+  return value;
 }
 
 }  // namespace
 
 const std::vector<std::string>& metric_columns() { return kColumns; }
+
+std::optional<TrainSummary> read_summary(const std::string& dir) {
+  std::ifstream f(fs::path(dir) / "summary.json");
+  if (!f) return std::nullopt;
+  std::stringstream ss;
+  ss << f.rdbuf();
+  const std::string text = ss.str();
+  if (summary_field(text, "interrupted").empty()) return std::nullopt;
+  auto number = [&](const char* key) {
+    const std::string v = summary_field(text, key);
+    return v.empty() || v == "null" ? NAN : std::strtod(v.c_str(), nullptr);
+  };
+  auto count = [&](const char* key) {
+    const double v = number(key);
+    return std::isfinite(v) ? static_cast<std::int64_t>(v) : std::int64_t{0};
+  };
+  TrainSummary s;
+  s.out_dir = dir;
+  s.iterations = static_cast<int>(count("iterations"));
+  s.env_steps = count("env_steps");
+  s.wall_seconds = number("wall_seconds");
+  s.steps_per_second = number("steps_per_second");
+  s.best_return = number("best_return");
+  s.final_return = number("final_return");
+  s.interrupted = summary_field(text, "interrupted") == "true";
+  s.skipped_updates = static_cast<int>(count("skipped_updates"));
+  s.guard_events = count("guard_events");
+  s.non_finite_events = count("non_finite_events");
+  s.eval.mean_return = number("eval_mean_return");
+  s.eval.std_return = number("eval_std_return");
+  s.eval.mean_length = number("eval_mean_length");
+  s.diverged = summary_field(text, "diverged") == "true";
+  std::string cause = summary_field(text, "divergence");
+  if (cause.size() >= 2 && cause.front() == '"') cause = cause.substr(1, cause.size() - 2);
+  for (std::size_t i = 0; i < cause.size(); ++i) {  // undoes json_string's escapes
+    if (cause[i] == '\\' && i + 1 < cause.size()) ++i;
+    s.divergence += cause[i];
+  }
+  return s;
+}
 
 TrainConfig load_run_config(const std::string& dir) {
   TrainConfig c;
@@ -143,7 +215,8 @@ TrainSummary train(const TrainConfig& config, const TrainerOptions& options, con
     state = load_checkpoint(latest.string(), *run);
     const std::int64_t done = std::int64_t{learner.iteration()} * learner.steps_per_iteration();
     // A run stopped after its last iteration but before its final evaluation resumes into that evaluation.
-    if (learner.iteration() == learner.num_iterations() && finished(dir))
+    const std::optional<TrainSummary> previous = read_summary(options.out_dir);
+    if (learner.iteration() == learner.num_iterations() && previous && !previous->interrupted)
       throw Error(fmt::format("--resume {}: the run already did all its {} steps; give a larger --steps to extend it",
                               options.out_dir, done));
     truncate_metrics(metrics, learner.iteration());
@@ -176,6 +249,7 @@ TrainSummary train(const TrainConfig& config, const TrainerOptions& options, con
   const double elapsed_before = state.elapsed_seconds;
   const std::int64_t steps_before = learner.iteration() * learner.steps_per_iteration();
   bool best_written = fs::exists(best);
+  int diverged_at = 0;  // the iteration that diverged; latest.koop then holds the state before it
   while (learner.iteration() < learner.num_iterations()) {
     if (options.stop && options.stop->load()) {
       summary.interrupted = true;
@@ -195,7 +269,8 @@ TrainSummary train(const TrainConfig& config, const TrainerOptions& options, con
     if (diverged.empty()) diverged = divergence_cause(*run->policy);
     if (!diverged.empty()) {
       summary.diverged = true;
-      summary.divergence = fmt::format("iteration {}: {}", learner.iteration() + (s.iteration == 0 ? 1 : 0), diverged);
+      diverged_at = learner.iteration() + (s.iteration == 0 ? 1 : 0);
+      summary.divergence = fmt::format("iteration {}: {}", diverged_at, diverged);
       if (s.iteration != 0) csv << metrics_row(s, state.elapsed_seconds, 0) << std::flush;
       before.save(latest.string());  // the last finite state
       break;
@@ -218,7 +293,6 @@ TrainSummary train(const TrainConfig& config, const TrainerOptions& options, con
       for (double r : state.recent_returns) total += r;
       p.recent_return = total / static_cast<double>(state.recent_returns.size());
     }
-    summary.skipped_updates += s.skipped_updates;
     csv << metrics_row(s, state.elapsed_seconds, p.steps_per_second) << std::flush;
     if (!csv) throw Error(fmt::format("cannot append to {}", metrics.string()));
 
@@ -239,11 +313,14 @@ TrainSummary train(const TrainConfig& config, const TrainerOptions& options, con
     summary.final_return = p.recent_return;
     if (on_iteration) on_iteration(s, p);
   }
-  summary.iterations = learner.iteration();
-  summary.env_steps = std::int64_t{learner.iteration()} * learner.steps_per_iteration();
+  csv.close();
+  add_count_totals(metrics, summary);
+  summary.iterations = summary.diverged ? diverged_at - 1 : learner.iteration();  // what latest.koop holds
+  summary.env_steps = std::int64_t{summary.iterations} * learner.steps_per_iteration();
   summary.wall_seconds = state.elapsed_seconds;
   const double session = std::chrono::duration<double>(std::chrono::steady_clock::now() - session_start).count();
-  summary.steps_per_second = static_cast<double>(summary.env_steps - steps_before) / std::max(session, 1e-9);
+  const std::int64_t session_steps = std::max<std::int64_t>(0, summary.env_steps - steps_before);
+  summary.steps_per_second = static_cast<double>(session_steps) / std::max(session, 1e-9);
   summary.best_return = std::isfinite(state.best_return) ? state.best_return : NAN;
   const bool stop_requested = options.stop && options.stop->load();  // a signal during the last iteration: no eval
   if (!summary.interrupted && !summary.diverged && !stop_requested && config.eval_episodes > 0) {

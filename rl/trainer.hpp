@@ -4,6 +4,7 @@
 
 #include <atomic>
 #include <functional>
+#include <optional>
 #include <string>
 
 #include "rl/config.hpp"
@@ -40,7 +41,9 @@ struct TrainSummary {
   double best_return = NAN;
   double final_return = NAN;
   bool interrupted = false;
-  int skipped_updates = 0;
+  int skipped_updates = 0;  ///< over the whole run (resumed sessions included), like the two counts below
+  std::int64_t guard_events = 0;       ///< guarded solves or Riccati steps that took their fallback
+  std::int64_t non_finite_events = 0;  ///< guard events of those that met a non-finite value or adjoint
   bool diverged = false;  ///< the policy diverged; the run ended there, its checkpoints hold its last finite state
   std::string divergence;  ///< the iteration and the cause, when diverged
   EvalResult eval;  ///< deterministic episodes after training (none if eval_episodes is 0, on a stop or a divergence)
@@ -57,6 +60,10 @@ using IterationCallback = std::function<void(const IterationStats&, const TrainP
 /// checkpoint's run with `config`, which may differ from it only in ppo.total_steps or sac.total_steps (the new
 /// length of the run, at least the steps already done) and train.threads; config.toml then records the new values.
 TrainSummary train(const TrainConfig& config, const TrainerOptions& options, const IterationCallback& on_iteration);
+
+/// What DIR/summary.json says (the fields above but eval's per-episode lists and the checkpoints); nullopt when
+/// there is no readable summary. Used by --resume and by `koop sweep`.
+std::optional<TrainSummary> read_summary(const std::string& dir);
 
 /// The resolved config of the run in `dir` (for --resume).
 TrainConfig load_run_config(const std::string& dir);

@@ -56,6 +56,17 @@ TEST_CASE("a run writes its config, metrics, checkpoints and summary") {
   LoadedPolicy p = load_policy((dir.path / "checkpoints/latest.koop").string());
   CHECK(p.config.env == "Pendulum");
   CHECK(p.spec.obs_dim == 3);
+  // summary.json reads back as what train() returned (koop sweep and --resume rely on it).
+  const std::optional<TrainSummary> read = read_summary(dir.str());
+  REQUIRE(read);
+  CHECK(read->iterations == s.iterations);
+  CHECK(read->env_steps == s.env_steps);
+  CHECK(!read->interrupted);
+  CHECK(!read->diverged);
+  CHECK(read->guard_events == s.guard_events);
+  CHECK(read->skipped_updates == s.skipped_updates);
+  CHECK(read->eval.mean_return == doctest::Approx(s.eval.mean_return).epsilon(1e-5));
+  CHECK(!read_summary((dir.path / "checkpoints").string()));
 }
 
 TEST_CASE("an existing run is not overwritten without --force, and a resume needs a checkpoint") {

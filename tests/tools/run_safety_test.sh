@@ -110,6 +110,20 @@ expect_error 2 "a huge --steps" -- train --env Pendulum --steps 9223372036854775
 grep -q "^ppo.gamma  *a number in \[0, 1\]$" "$tmp/keys" || fail "--list-keys does not give the ranges: $(head -3 "$tmp/keys")"
 awk 'NF < 2 { bad = 1 } END { exit bad }' "$tmp/keys" || fail "--list-keys has a key without its range"
 
+# ----- a policy that diverges: exit 3 and its cause in one line; the checkpoint it names is the last finite state --
+diverging=(train --env Pendulum --policy koopman --envs 1 --steps 4096 --set ppo.num_steps=2048 --set ppo.learning_rate=1
+           --set ppo.ent_coef=100 --set train.eval_episodes=0 --quiet)
+expect_error 3 "a diverging run" -- "${diverging[@]}" --out "$tmp/diverged"
+grep -q "diverged at iteration 1: the policy's action std is not a positive finite number" "$tmp/err" ||
+  fail "divergence message: $(cat "$tmp/err")"
+grep -q '"diverged": true' "$tmp/diverged/summary.json" || fail "summary.json does not say diverged"
+grep -q '"iterations": 0,' "$tmp/diverged/summary.json" || fail "summary.json counts the diverged iteration as trained"
+"$koop" eval --checkpoint "$tmp/diverged/checkpoints/latest.koop" --episodes 1 --deterministic >"$tmp/div-eval" 2>&1 ||
+  fail "the diverged run's latest.koop does not evaluate: $(cat "$tmp/div-eval")"
+"$koop" "${diverging[@]}" --set train.on_divergence=stop --out "$tmp/div-stop" >"$tmp/div-stop.out" 2>&1 ||
+  fail "train.on_divergence = stop: exit non-zero: $(cat "$tmp/div-stop.out")"
+grep -q "diverged at iteration 1" "$tmp/div-stop.out" || fail "on_divergence = stop: no word of the divergence"
+
 # ----- every env under random, saturating and extreme actions: no exception, no non-finite output -----
 "$koop" envcheck --steps 2000 >"$tmp/envcheck.out" 2>&1 || fail "envcheck failed: $(cat "$tmp/envcheck.out")"
 grep -q "BipedalWalker .* ok" "$tmp/envcheck.out" || fail "envcheck does not cover BipedalWalker: $(cat "$tmp/envcheck.out")"

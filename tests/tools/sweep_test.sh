@@ -51,6 +51,15 @@ grep -q '"interrupted": false' "$victim/summary.json" || fail "resume: the run d
 "$koop" sweep -o "$sw" --report >"$tmp/report" || fail "--report exits non-zero"
 grep -q "2 of 2" "$tmp/report" || fail "--report prints no table"
 
+# The table counts the runs that diverged (train.on_divergence = stop) beside those that did not.
+"$koop" sweep -o "$tmp/div" --env Pendulum --policy koopman --seeds 1-2 --steps 4096 --set ppo.num_steps=2048 \
+  --set ppo.learning_rate=1 --set ppo.ent_coef=0,100 --set train.on_divergence=stop --set train.eval_episodes=0 -j 2 \
+  >"$tmp/div.out" 2>&1 || fail "a sweep with diverging runs exits non-zero: $(cat "$tmp/div.out")"
+grep -q "ent_coef=100-.* | 2 of 2 | - | - | - | .* s | 2 | 0 | " "$tmp/div/summary.md" ||
+  fail "the table does not count the diverged runs: $(cat "$tmp/div/summary.md")"
+grep -q "ent_coef=0-.* | 2 of 2 | - | - | - | .* s | 0 | 0 | " "$tmp/div/summary.md" ||
+  fail "the table counts a divergence that did not happen: $(cat "$tmp/div/summary.md")"
+
 # A grid file gives the same runs.
 printf '[sweep]\nenv = "Pendulum"\npolicy = ["mlp"]\nseeds = "1-2"\nsteps = 8192\n\n[set]\n"ppo.max_grad_norm" = [0.5, 5.0]\n' \
   >"$tmp/grid.toml"

@@ -5,14 +5,15 @@
 #include <charconv>
 #include <cmath>
 #include <fstream>
-#include <limits>
 #include <map>
+#include <optional>
 #include <regex>
 #include <sstream>
 
 #include <fmt/format.h>
 
 #include "core/error.hpp"
+#include "rl/trainer.hpp"
 
 namespace koop::cli {
 
@@ -220,21 +221,16 @@ std::string grid_toml(const SweepGrid& g) {
 SweepResult read_result(const SweepRun& run, const std::string& run_dir) {
   SweepResult r;
   r.run = &run;
-  std::ifstream f(run_dir + "/summary.json");
-  if (!f) return r;
-  std::stringstream ss;
-  ss << f.rdbuf();
-  const std::string text = ss.str();
-  auto number = [&](const std::string& key) {
-    const std::regex re("\"" + key + "\": (-?[0-9.eE+-]+|null)");
-    std::smatch m;
-    if (!std::regex_search(text, m, re) || m[1] == "null") return std::numeric_limits<double>::quiet_NaN();
-    return std::stod(m[1]);
-  };
-  r.done = text.find("\"interrupted\": false") != std::string::npos;
-  r.eval_mean = number("eval_mean_return");
-  r.eval_std = number("eval_std_return");
-  r.wall_seconds = number("wall_seconds");
+  const std::optional<rl::TrainSummary> s = rl::read_summary(run_dir);
+  if (!s) return r;
+  r.done = !s->interrupted;
+  r.eval_mean = s->eval.mean_return;
+  r.eval_std = s->eval.std_return;
+  r.wall_seconds = s->wall_seconds;
+  r.diverged = s->diverged;
+  r.skipped_updates = s->skipped_updates;
+  r.guard_events = s->guard_events;
+  r.non_finite_events = s->non_finite_events;
   return r;
 }
 
@@ -245,34 +241,46 @@ std::string summary_table(const std::vector<SweepResult>& results) {
     if (!by_setting.count(r.run->setting)) order.push_back(r.run->setting);
     by_setting[r.run->setting].push_back(&r);
   }
-  std::string out = "| setting | seeds done | final eval, mean ± std over seeds | min | max | mean wall time |\n"
-                    "|---|---|---|---|---|---|\n";
+  std::string out = "| setting | seeds done | final eval, mean ± std over seeds | min | max | mean wall time | "
+                    "diverged | skipped updates | guard events (non-finite) |\n"
+                    "|---|---|---|---|---|---|---|---|---|\n";
   for (const std::string& s : order) {
-    std::vector<double> evals, walls;
-    for (const SweepResult* r : by_setting[s])
-      if (r->done && std::isfinite(r->eval_mean)) {
-        evals.push_back(r->eval_mean);
-        walls.push_back(r->wall_seconds);
-      }
+    std::vector<double> evals;
+    double wall = 0;
+    std::int64_t done = 0, diverged = 0, skipped = 0, guards = 0, non_finite = 0;
+    for (const SweepResult* r : by_setting[s]) {
+      if (!r->done) continue;
+      ++done;
+      wall += r->wall_seconds;
+      diverged += r->diverged;
+      skipped += r->skipped_updates;
+      guards += r->guard_events;
+      non_finite += r->non_finite_events;
+      if (std::isfinite(r->eval_mean)) evals.push_back(r->eval_mean);
+    }
+    const std::string counts =
+        done ? fmt::format("{} | {} | {} ({})", diverged, skipped, guards, non_finite) : std::string("- | - | -");
     if (evals.empty()) {
-      out += fmt::format("| {} | 0 of {} | - | - | - | - |\n", s, by_setting[s].size());
+      out += fmt::format("| {} | {} of {} | - | - | - | {} | {} |\n", s, done, by_setting[s].size(),
+                         done ? fmt::format("{:.1f} s", wall / static_cast<double>(done)) : "-", counts);
       continue;
     }
-    double lo = evals[0], hi = evals[0], wall = 0;
+    double lo = evals[0], hi = evals[0];
     for (double e : evals) lo = std::min(lo, e), hi = std::max(hi, e);
-    for (double w : walls) wall += w / static_cast<double>(walls.size());
-    out += fmt::format("| {} | {} of {} | {} | {:.1f} | {:.1f} | {:.1f} s |\n", s, evals.size(), by_setting[s].size(),
-                       mean_std(evals), lo, hi, wall);
+    out += fmt::format("| {} | {} of {} | {} | {:.1f} | {:.1f} | {:.1f} s | {} |\n", s, done, by_setting[s].size(),
+                       mean_std(evals), lo, hi, wall / static_cast<double>(done), counts);
   }
   return out;
 }
 
 std::string summary_csv(const std::vector<SweepResult>& results) {
-  std::string out = "setting,seed,done,eval_mean_return,eval_std_return,wall_seconds\n";
+  std::string out = "setting,seed,done,eval_mean_return,eval_std_return,wall_seconds,diverged,skipped_updates,"
+                    "guard_events,non_finite_events\n";
   auto cell = [](double v) { return std::isfinite(v) ? fmt::format("{:.6g}", v) : std::string(); };
   for (const SweepResult& r : results)
-    out += fmt::format("{},{},{},{},{},{}\n", r.run->setting, r.run->seed, r.done ? 1 : 0, cell(r.eval_mean),
-                       cell(r.eval_std), cell(r.wall_seconds));
+    out += fmt::format("{},{},{},{},{},{},{},{},{},{}\n", r.run->setting, r.run->seed, r.done ? 1 : 0,
+                       cell(r.eval_mean), cell(r.eval_std), cell(r.wall_seconds), r.diverged ? 1 : 0,
+                       r.skipped_updates, r.guard_events, r.non_finite_events);
   return out;
 }
 

@@ -49,13 +49,16 @@ struct SweepResult {
   const SweepRun* run = nullptr;
   bool done = false;  ///< trained to the end (not interrupted)
   double eval_mean = 0, eval_std = 0, wall_seconds = 0;
+  bool diverged = false;  ///< ended early on a divergence (train.on_divergence = "stop")
+  std::int64_t skipped_updates = 0, guard_events = 0, non_finite_events = 0;
 };
 
 /// Reads RUN_DIR/summary.json; done is false when it is missing or says the run was interrupted.
 SweepResult read_result(const SweepRun& run, const std::string& run_dir);
-/// The table over seeds: one row per setting with the final evaluation's mean +- std over seeds.
+/// The table over seeds: one row per setting with the final evaluation's mean +- std over seeds, and the runs
+/// that diverged, the updates skipped and the guard events (all, and those that met a non-finite value).
 std::string summary_table(const std::vector<SweepResult>& results);
-/// One row per run: setting, seed, eval mean and std, wall seconds.
+/// One row per run: setting, seed, eval mean and std, wall seconds, and the counts above.
 std::string summary_csv(const std::vector<SweepResult>& results);
 
 }  // namespace koop::cli
