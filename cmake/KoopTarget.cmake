@@ -26,6 +26,11 @@ function(koop_target target)
     # GCC 12 misreads Eigen's 256-bit loads of small fixed-size vectors as out of bounds.
     target_compile_options(${target} PRIVATE -Wno-array-bounds)
   endif()
+  if(KOOP_SANITIZE)
+    # The sanitizers' instrumentation makes GCC 12 see uninitialised members inside libstdc++'s std::function
+    # (std::regex's state machine) that no path reads; the Release build keeps the warning.
+    target_compile_options(${target} PRIVATE -Wno-maybe-uninitialized)
+  endif()
 endfunction()
 
 # koop_include_root(<target> <folder> <PUBLIC|PRIVATE>): makes "folder/x.hpp" includable by the target (and, PUBLIC,

@@ -2,12 +2,13 @@
 
 #include <toml++/toml.h>
 
+#include <cctype>
 #include <charconv>
+#include <cstring>
 #include <cmath>
 #include <fstream>
 #include <map>
 #include <optional>
-#include <regex>
 #include <sstream>
 
 #include <fmt/format.h>
@@ -185,7 +186,11 @@ std::vector<SweepRun> expand(const SweepGrid& g) {
       }
     combos = next;
   }
-  const std::regex unsafe("[^A-Za-z0-9._=+-]");
+  auto safe = [](std::string s) {  // a file name on any system: letters, digits and ._=+- only
+    for (char& ch : s)
+      if (!std::isalnum(static_cast<unsigned char>(ch)) && !std::strchr("._=+-", ch)) ch = '_';
+    return s;
+  };
   std::vector<SweepRun> runs;
   for (const std::string& env : g.envs)
     for (const std::string& policy : g.policies)
@@ -193,7 +198,7 @@ std::vector<SweepRun> expand(const SweepGrid& g) {
         std::string setting = env + "-" + policy;
         for (const std::string& s : sets) {
           setting += '-';
-          setting += std::regex_replace(s, unsafe, "_");
+          setting += safe(s);
         }
         for (std::int64_t seed : g.seeds)
           runs.push_back({setting, fmt::format("{}-s{}", setting, seed), env, policy, seed, sets});
