@@ -29,13 +29,18 @@ void load_params(const Archive& a, const ParamList<S>& params, const std::string
 
 template <class S>
 GradNorm clip_grad_norm(const ParamList<S>& params, double max_norm) {
-  GradNorm r;
   double total = 0;
   for (const Param<S>* p : params) {
     if (!p->requires_grad) continue;
     total += p->grad.template cast<double>().squaredNorm();
   }
-  r.norm = std::sqrt(total);
+  return clip_grad_norm(params, max_norm, std::sqrt(total));
+}
+
+template <class S>
+GradNorm clip_grad_norm(const ParamList<S>& params, double max_norm, double norm) {
+  GradNorm r;
+  r.norm = norm;
   r.finite = std::isfinite(r.norm);
   if (r.finite && max_norm > 0 && r.norm > max_norm) {
     const auto scale = static_cast<S>(max_norm / (r.norm + 1e-6));
@@ -49,7 +54,8 @@ GradNorm clip_grad_norm(const ParamList<S>& params, double max_norm) {
 #define KOOP_PARAMS(S)                                                                   \
   template void save_params<S>(Archive&, const ParamList<S>&, const std::string&);       \
   template void load_params<S>(const Archive&, const ParamList<S>&, const std::string&); \
-  template GradNorm clip_grad_norm<S>(const ParamList<S>&, double);
+  template GradNorm clip_grad_norm<S>(const ParamList<S>&, double);                      \
+  template GradNorm clip_grad_norm<S>(const ParamList<S>&, double, double);
 KOOP_PARAMS(float)
 KOOP_PARAMS(double)
 

@@ -26,6 +26,9 @@ struct GradNorm {
 /// Scales all gradients together so that their global L2 norm is at most max_norm (max_norm <= 0: only measure).
 template <class S>
 GradNorm clip_grad_norm(const ParamList<S>& params, double max_norm);
+/// The same for a global norm already measured (e.g. combined from groups that partition params): one scaling pass.
+template <class S>
+GradNorm clip_grad_norm(const ParamList<S>& params, double max_norm, double norm);
 
 /// A value going linearly from `start` to `end` over `steps` steps, then staying at `end`.
 struct LinearSchedule {

@@ -65,6 +65,10 @@ Ppo::Ppo(envs::VecEnv& env, ActorCritic<float>& policy, const PpoConfig& config,
       obs_norm_(env.spec().obs_dim, config.obs_clip, config.normalize_obs),
       reward_scaler_(env.num_envs(), config.gamma, config.reward_clip, config.scale_reward),
       rng_(seed ^ 0x5eedc0ffee123457ull) {
+  std::size_t grouped = 0;
+  for (const nn::ParamList<float>& g : clip_groups_) grouped += g.size();
+  if (grouped != params_.size())  // the global clip combines the groups' norms: they must cover every parameter once
+    throw Error(fmt::format("ppo: the clip groups hold {} parameters, the policy {}", grouped, params_.size()));
   if (config.num_envs != env.num_envs())
     throw Error(fmt::format("ppo: config has {} envs but the vector env has {}", config.num_envs, env.num_envs()));
   const Index batch = steps_per_iteration();
@@ -272,7 +276,8 @@ void Ppo::update(IterationStats& s) {
         any_clipped = any_clipped || gg.clipped;
       }
       if (finite && !config_.clip_per_group) {
-        const nn::GradNorm gn = nn::clip_grad_norm(params_, config_.max_grad_norm);
+        // The groups partition the parameters, so their norms combine into the global one: no second pass.
+        const nn::GradNorm gn = nn::clip_grad_norm(params_, config_.max_grad_norm, std::sqrt(total_sq));
         finite = gn.finite;
         any_clipped = gn.clipped;
       }
