@@ -26,9 +26,9 @@ function(koop_target target)
     # GCC 12 misreads Eigen's 256-bit loads of small fixed-size vectors as out of bounds.
     target_compile_options(${target} PRIVATE -Wno-array-bounds)
   endif()
-  if(KOOP_SANITIZE)
-    # The sanitizers' instrumentation makes GCC 12 see uninitialised members inside libstdc++'s std::function
-    # (std::regex's state machine) that no path reads; the Release build keeps the warning.
+  if(KOOP_SANITIZE AND CMAKE_CXX_COMPILER_ID STREQUAL "GNU")
+    # Under -fsanitize, GCC 12 reports std::regex's own std::function members as maybe-uninitialized (inside
+    # libstdc++), which -Werror would turn into a failed build; the Release build keeps the warning.
     target_compile_options(${target} PRIVATE -Wno-maybe-uninitialized)
   endif()
 endfunction()

@@ -1,7 +1,8 @@
 #!/usr/bin/env bash
 # Installs the Debian packages koop needs (skipping those already present), then configures and builds.
-#   tools/setup.sh              Release build in build/, tuned for this machine's CPU (AVX2 where it has it)
-#   tools/setup.sh --sanitize   AddressSanitizer + UBSan build in build-asan/ (optionally: targets to build)
+#   tools/setup.sh [TARGET...]             Release build in build/, tuned for this machine's CPU (AVX2 where it has
+#                                          it): everything, or only the targets named
+#   tools/setup.sh --sanitize [TARGET...]  AddressSanitizer + UBSan build in build-asan/, the same way
 set -euo pipefail
 cd "$(dirname "$0")/.."
 
@@ -24,14 +25,19 @@ jobs=$(nproc)
 if [ "${1:-}" = "--sanitize" ]; then
   shift
   # -O1 -g1 (line tables only): the usual sanitizer level; on 2 cores it builds the CI targets in 9 minutes, not 16.
-  cmake -S . -B build-asan -DKOOP_SANITIZE=ON -DKOOP_WERROR=ON -DCMAKE_BUILD_TYPE=RelWithDebInfo \
+  # Native like the Release build, so the tests run the same vector kernels (AVX2, FMA) that users run.
+  cmake -S . -B build-asan -DKOOP_SANITIZE=ON -DKOOP_NATIVE=ON -DKOOP_WERROR=ON -DCMAKE_BUILD_TYPE=RelWithDebInfo \
         -DCMAKE_CXX_FLAGS_RELWITHDEBINFO="-O1 -g1 -DNDEBUG" >/dev/null
   if (($#)); then
-    for target in "$@"; do cmake --build build-asan -j"$jobs" --target "$target"; done
+    cmake --build build-asan -j"$jobs" --target "$@"
   else
     cmake --build build-asan -j"$jobs"
   fi
 else
   cmake -S . -B build -DCMAKE_BUILD_TYPE=Release -DKOOP_NATIVE=ON -DKOOP_WERROR=ON >/dev/null
-  cmake --build build -j"$jobs"
+  if (($#)); then
+    cmake --build build -j"$jobs" --target "$@"
+  else
+    cmake --build build -j"$jobs"
+  fi
 fi

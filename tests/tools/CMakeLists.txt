@@ -9,10 +9,6 @@ set_tests_properties(run_safety_tests PROPERTIES LABELS tools TIMEOUT 300)
 # koop plot and koop render end to end: pictures and videos from tiny runs, and their one-line errors.
 add_test(NAME plot_render_tests COMMAND ${CMAKE_CURRENT_SOURCE_DIR}/plot_render_test.sh $<TARGET_FILE:koop>)
 set_tests_properties(plot_render_tests PROPERTIES LABELS tools)
-if(KOOP_SANITIZE)
-  set_tests_properties(plot_render_tests PROPERTIES
-    ENVIRONMENT "LSAN_OPTIONS=suppressions=${CMAKE_CURRENT_SOURCE_DIR}/lsan.supp:print_suppressions=0")
-endif()
 
 koop_test(draw_tests LABEL tools SOURCES draw_test.cpp LIBS koop_draw)
 
@@ -32,3 +28,9 @@ set_tests_properties(export_tests PROPERTIES LABELS tools TIMEOUT 300)
 # koop imitate and koop cost-to-go end to end: tiny behaviour-cloning runs whose checkpoints koop eval reads.
 add_test(NAME imitate_tests COMMAND ${CMAKE_CURRENT_SOURCE_DIR}/imitate_test.sh $<TARGET_FILE:koop>)
 set_tests_properties(imitate_tests PROPERTIES LABELS tools)
+
+if(KOOP_SANITIZE)
+  # Every command drives the koop binary, and most of them draw (cairo, fontconfig): the same suppressions for all.
+  set_tests_properties(cli_tests run_safety_tests plot_render_tests sweep_tests export_tests imitate_tests PROPERTIES
+    ENVIRONMENT "LSAN_OPTIONS=suppressions=${CMAKE_CURRENT_SOURCE_DIR}/lsan.supp:print_suppressions=0")
+endif()

@@ -15,8 +15,11 @@ expect_error 2 "bad seed" -- gradcheck --seed minus-one
 expect_error 2 "unknown bench suite" -- bench no_such_suite
 grep -q "tape" "$tmp/err" || fail "unknown suite: the message does not list the known suites"
 expect_error 2 "bench mpc filter matching no row" -- bench mpc --filter no_such_row
-"$koop" bench mpc --filter 'k4_T5$' --min-time 0.01 --json "$tmp/mpc.json" >"$tmp/mpc.out" ||
+expect_error 2 "bench mpc plot to an unknown format" -- bench mpc --plot "$tmp/fig.gif"
+expect_error 2 "a plot of another suite" -- bench tape --plot "$tmp/fig.png"
+"$koop" bench mpc --filter 'k4_T5$' --min-time 0.01 --json "$tmp/mpc.json" --plot "$tmp/fig2c.png" >"$tmp/mpc.out" ||
   fail "bench mpc of one row exits non-zero: $(cat "$tmp/mpc.out")"
+[ -s "$tmp/fig2c.png" ] || fail "bench mpc --plot wrote no picture"
 python3 - "$tmp/mpc.json" <<'PY' || fail "bench mpc JSON is not one Koopman row and two MPC solves"
 import json, math, sys
 rows = json.load(open(sys.argv[1]))

@@ -68,6 +68,20 @@ TEST_CASE("tick labels use as few decimals as the step needs, and k/M for counts
   CHECK(tick_label(250, 50, TickStyle::Si) == "250");
 }
 
+TEST_CASE("a log10 axis has its ticks at whole decades, labelled with the values themselves") {
+  const Ticks t = decade_ticks(std::log10(0.0026), std::log10(41.2));  // 0.0026 ms to 41 ms
+  CHECK(t.step == 1);
+  CHECK(t.lo == -3);
+  CHECK(t.hi == 2);
+  CHECK(t.values.size() == 6);
+  CHECK(tick_label(-2, 1, TickStyle::Log10) == "0.01");
+  CHECK(tick_label(0, 1, TickStyle::Log10) == "1");
+  CHECK(tick_label(2, 1, TickStyle::Log10) == "100");
+  const Ticks wide = decade_ticks(-12, 12);  // many decades: every second one or more, still whole
+  CHECK(wide.values.size() <= 9);
+  for (double v : wide.values) CHECK(v == std::round(v));
+}
+
 TEST_CASE("read_csv reads numbers, empty cells as NaN, and leaves out an unfinished last row") {
   const std::string path = write_temp("koop_draw_test.csv", "a,b\n1,2\n3,\n5,6");
   const Table t = read_csv(path);

@@ -73,6 +73,9 @@ grep -q "8 runs in 4 curves" "$tmp/plot" || fail "plot of a sweep: $(cat "$tmp/p
 # Under mpirun, two ranks share the grid: each run once, the table once.
 if command -v mpirun >/dev/null && "$koop" sweep --help | grep -q mpirun; then
   export OMPI_ALLOW_RUN_AS_ROOT=1 OMPI_ALLOW_RUN_AS_ROOT_CONFIRM=1 OMPI_MCA_rmaps_base_oversubscribe=1
+  # Open MPI's plugins leave allocations at exit and are unloaded before LeakSanitizer reports them, so no
+  # suppression can name them: leak checking is off for this one command (under a sanitizer build).
+  ASAN_OPTIONS="${ASAN_OPTIONS:+$ASAN_OPTIONS:}detect_leaks=0" \
   mpirun -np 2 "$koop" sweep -o "$tmp/mpi" --env Pendulum --policy mlp --seeds 1-4 --steps 8192 -j 1 \
     >"$tmp/mpi.out" 2>&1 || fail "mpirun sweep fails: $(tail -5 "$tmp/mpi.out")"
   grep -q "sweep rank 0/2: 2 runs" "$tmp/mpi.out" || fail "rank 0 did not take half: $(cat "$tmp/mpi.out")"

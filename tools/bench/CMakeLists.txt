@@ -9,8 +9,3 @@ set_source_files_properties(koopman_bench.cpp PROPERTIES
   COMPILE_DEFINITIONS KOOP_TORCH_SCRIPT="${CMAKE_CURRENT_SOURCE_DIR}/koopman_torch.py")
 koop_target(koop_bench)
 koop_include_root(koop_bench tools PUBLIC)
-if(KOOP_SANITIZE AND CMAKE_CXX_COMPILER_ID STREQUAL "GNU")
-  # Under -fsanitize, GCC 12 reports std::regex's own std::function members as maybe-uninitialized (inside
-  # libstdc++), which -Werror would turn into a failed build.
-  target_compile_options(koop_bench PRIVATE -Wno-maybe-uninitialized)
-endif()

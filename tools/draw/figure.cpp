@@ -293,8 +293,8 @@ void draw_figure(cairo_t* cr, double width, double height, const Figure& f) {
   if (xr.empty()) xr.lo = 0, xr.hi = 1;
   if (yr.empty()) yr.lo = 0, yr.hi = 1;
   Mapping m;
-  m.xt = nice_ticks(xr.lo, xr.hi, 8);
-  m.yt = nice_ticks(yr.lo, yr.hi, 8);
+  m.xt = f.x_style == TickStyle::Log10 ? decade_ticks(xr.lo, xr.hi, 8) : nice_ticks(xr.lo, xr.hi, 8);
+  m.yt = f.y_style == TickStyle::Log10 ? decade_ticks(yr.lo, yr.hi, 8) : nice_ticks(yr.lo, yr.hi, 8);
 
   // Margins from the text they hold.
   set_font(cr, st.tick_font());

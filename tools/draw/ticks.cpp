@@ -50,7 +50,20 @@ Ticks nice_ticks(double lo, double hi, int target) {
   return t;
 }
 
+Ticks decade_ticks(double lo, double hi, int target) {
+  Ticks t = nice_ticks(lo, hi, target);
+  if (t.step >= 1) return t;
+  // Finer than a decade: widen to whole decades, one tick each.
+  t.step = 1;
+  t.lo = std::floor(std::min(lo, hi) + 1e-9);
+  t.hi = std::max(t.lo + 1, std::ceil(std::max(lo, hi) - 1e-9));
+  t.values.clear();
+  for (double v = t.lo; v <= t.hi + 1e-9; v += 1) t.values.push_back(v);
+  return t;
+}
+
 std::string tick_label(double value, double step, TickStyle style) {
+  if (style == TickStyle::Log10) return fmt::format("{:g}", std::pow(10.0, value));
   if (std::abs(value) < step * 1e-9) return "0";
   double divisor = 1;
   const char* suffix = "";

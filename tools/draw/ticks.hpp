@@ -17,11 +17,15 @@ struct Ticks {
 enum class TickStyle {
   Plain,  ///< 0, 0.5, 1, -250
   Si,     ///< 0, 500k, 1M, 1.5M (counts such as env steps)
+  Log10,  ///< the axis holds log10 of the data: ticks at whole powers of ten, labelled 0.01, 1, 100
 };
 
 /// Ticks covering [lo, hi] in at most `target` intervals at the finest 1-2-5 step that allows; a degenerate or
 /// reversed range is widened.
 Ticks nice_ticks(double lo, double hi, int target = 8);
+
+/// Ticks at whole powers of ten covering [lo, hi] (log10 values), every second or third one when there are many.
+Ticks decade_ticks(double lo, double hi, int target = 8);
 
 /// The label of tick `value` on an axis whose ticks are `step` apart: as few decimals as the step needs.
 std::string tick_label(double value, double step, TickStyle style);

@@ -18,6 +18,7 @@ struct BenchArgs {
   std::string suite;
   bench::SuiteOptions options;
   bool list = false;
+  std::string plot;  ///< koop bench mpc: Fig. 2 c to this file
 };
 
 int run_bench(const BenchArgs& a) {
@@ -31,7 +32,8 @@ int run_bench(const BenchArgs& a) {
     return 0;
   }
   if (a.suite.empty()) throw Error(fmt::format("bench: name a suite ({})", known));
-  if (a.suite == "mpc") return run_bench_mpc(a.options);
+  if (a.suite == "mpc") return run_bench_mpc(a.options, a.plot);
+  if (!a.plot.empty()) throw Error(fmt::format("bench: --plot draws the mpc suite only, not '{}'", a.suite));
   for (const bench::Suite& s : all)
     if (s.name == a.suite) return s.run(a.options);
   throw Error(fmt::format("bench: unknown suite '{}' (known: {})", a.suite, known));
@@ -48,6 +50,7 @@ void add_bench(CLI::App& app, Runner& run) {
   sub->add_option("--filter", args->options.filter, "run only cases whose name matches this regular expression");
   sub->add_option("--min-time", args->options.min_time, "minimum seconds per case")->check(CLI::PositiveNumber);
   sub->add_flag("--torch", args->options.torch, "also run the PyTorch side, where the suite has one");
+  sub->add_option("--plot", args->plot, "mpc suite: also draw Fig. 2 c (log-scale ms over k per T) to FILE.png|.svg");
   sub->callback([args, &run] { run = [args] { return run_bench(*args); }; });
 }
 

@@ -9,6 +9,7 @@
 
 #include <benchmark/benchmark.h>
 
+#include <algorithm>
 #include <cmath>
 #include <iostream>
 #include <limits>
@@ -23,6 +24,8 @@
 #include "il/ilqr.hpp"
 #include "koopman/koopman_lqr.hpp"
 #include "nn/optim.hpp"
+#include "tools/draw/figure.hpp"
+#include "tools/draw/picture.hpp"
 
 namespace koop::cli {
 
@@ -160,9 +163,55 @@ double time_ms(const std::string& name, double min_time, F fn) {
   return it == res.end() ? std::numeric_limits<double>::quiet_NaN() : it->second.ns / 1e6;
 }
 
+/// One row of the table: a Koopman case and the MPC times at its horizon.
+struct Row {
+  Index k = 0;
+  int horizon = 0;
+  double koopman = NAN, koopman_grad = NAN, mpc32 = NAN, mpc128 = NAN;
+};
+
+/// Fig. 2 (c): one panel per horizon, milliseconds per action (log scale) over k for the Koopman policy (with and
+/// without its backward pass) and MPC at 32 and 128 iterations.
+void draw_fig2c(const std::string& path, const std::vector<Row>& rows) {
+  std::vector<int> horizons;
+  for (const Row& r : rows)
+    if (std::find(horizons.begin(), horizons.end(), r.horizon) == horizons.end()) horizons.push_back(r.horizon);
+  const int panel_w = 420, height = 440, width = panel_w * static_cast<int>(horizons.size());
+  draw::write_picture(path, width, height, [&](cairo_t* cr) {
+    for (std::size_t p = 0; p < horizons.size(); ++p) {
+      draw::Figure f;
+      f.title = fmt::format("T = {}", horizons[p]);
+      f.x_label = "embedding size k";
+      f.y_label = p == 0 ? "ms per action (log scale)" : "";
+      f.y_style = draw::TickStyle::Log10;
+      const char* labels[] = {"Koopman", "Koopman + grad", "MPC, 32 iterations", "MPC, 128 iterations"};
+      for (int c = 0; c < 4; ++c) {
+        draw::Series s;
+        s.label = labels[c];
+        s.colour = draw::palette_colour(static_cast<std::size_t>(c));
+        for (const Row& r : rows) {
+          if (r.horizon != horizons[p]) continue;
+          const double ms[] = {r.koopman, r.koopman_grad, r.mpc32, r.mpc128};
+          if (!(ms[c] > 0)) continue;
+          s.x.push_back(static_cast<double>(r.k));
+          s.y.push_back(std::log10(ms[c]));
+        }
+        f.series.push_back(std::move(s));
+      }
+      cairo_save(cr);
+      cairo_translate(cr, static_cast<double>(p) * panel_w, 0);
+      cairo_rectangle(cr, 0, 0, panel_w, height);  // draw_figure paints its background over all it may
+      cairo_clip(cr);
+      draw::draw_figure(cr, panel_w, height, f);
+      cairo_restore(cr);
+    }
+  });
+}
+
 }  // namespace
 
-int run_bench_mpc(const bench::SuiteOptions& o) {
+int run_bench_mpc(const bench::SuiteOptions& o, const std::string& plot_path) {
+  if (!plot_path.empty()) draw::picture_format(plot_path);  // a bad extension fails before minutes of timing
   const std::regex filter = bench::case_filter(o, "mpc");
   std::vector<std::pair<Index, int>> rows;
   std::map<int, bool> horizons;
@@ -218,6 +267,7 @@ int run_bench_mpc(const bench::SuiteOptions& o) {
                            "koopman ms", "+grad ms", "mpc32 ms", "+grad ms", "mpc128 ms", "+grad ms", "mpc32/koop",
                            "mpc128/koop");
   std::vector<std::vector<bench::JsonField>> records;
+  std::vector<Row> drawn;
   for (const auto& [k, horizon] : rows) {
     Rng prng(static_cast<std::uint64_t>(100 * k + horizon));
     auto c = std::make_unique<KoopCase>(k, horizon, prng);
@@ -231,6 +281,7 @@ int run_bench_mpc(const bench::SuiteOptions& o) {
                              k, horizon, fwd, grad, m32.fwd, m32.grad, m128.fwd, m128.grad, m32.fwd / fwd,
                              m128.fwd / fwd)
               << std::flush;
+    drawn.push_back({k, horizon, fwd, grad, m32.fwd, m128.fwd});
     records.push_back({bench::str("case", "koopman_" + row_key(k, horizon)), bench::num("k", static_cast<double>(k)), bench::num("T", horizon), bench::num("koopman_ms", fwd),
                        bench::num("koopman_grad_ms", grad), bench::num("mpc32_ms", m32.fwd),
                        bench::num("mpc32_grad_ms", m32.grad), bench::num("mpc128_ms", m128.fwd),
@@ -255,6 +306,10 @@ int run_bench_mpc(const bench::SuiteOptions& o) {
   }
   benchmark::ClearRegisteredBenchmarks();
   if (!o.json_path.empty()) bench::write_json(o.json_path, records);
+  if (!plot_path.empty()) {
+    draw_fig2c(plot_path, drawn);
+    std::cout << fmt::format("wrote {}\n", plot_path);
+  }
   return 0;
 }
 
