@@ -59,6 +59,11 @@ grep -q "ent_coef=100-.* | 2 of 2 | - | - | - | .* s | 2 | 0 | " "$tmp/div/summa
   fail "the table does not count the diverged runs: $(cat "$tmp/div/summary.md")"
 grep -q "ent_coef=0-.* | 2 of 2 | - | - | - | .* s | 0 | 0 | " "$tmp/div/summary.md" ||
   fail "the table counts a divergence that did not happen: $(cat "$tmp/div/summary.md")"
+# Axes given out of key order: `koop sweep -o DIR` alone reads them back from sweep.toml (sorted) and finds the
+# same runs done.
+"$koop" sweep -o "$tmp/div" --report >"$tmp/div.report" 2>&1 || fail "--report of a two-axis sweep fails"
+grep -q "ent_coef=100-.* | 2 of 2 |" "$tmp/div.report" ||
+  fail "a sweep read back from sweep.toml does not find its runs: $(cat "$tmp/div.report")"
 
 # A grid file gives the same runs.
 printf '[sweep]\nenv = "Pendulum"\npolicy = ["mlp"]\nseeds = "1-2"\nsteps = 8192\n\n[set]\n"ppo.max_grad_norm" = [0.5, 5.0]\n' \

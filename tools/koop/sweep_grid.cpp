@@ -2,6 +2,7 @@
 
 #include <toml++/toml.h>
 
+#include <algorithm>
 #include <cctype>
 #include <charconv>
 #include <cstring>
@@ -195,8 +196,12 @@ std::vector<SweepRun> expand(const SweepGrid& g) {
   for (const std::string& env : g.envs)
     for (const std::string& policy : g.policies)
       for (const auto& sets : combos) {
+        // The name lists the settings by key, so it does not depend on the order the axes came in: a grid file
+        // (whose [set] table reads back sorted) names the same runs as the command line that wrote it.
+        std::vector<std::string> named = sets;
+        std::sort(named.begin(), named.end());
         std::string setting = env + "-" + policy;
-        for (const std::string& s : sets) {
+        for (const std::string& s : named) {
           setting += '-';
           setting += safe(s);
         }

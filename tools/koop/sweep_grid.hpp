@@ -25,7 +25,7 @@ struct SweepGrid {
 
 /// One run of the grid: its setting (everything but the seed) and its directory name.
 struct SweepRun {
-  std::string setting;  ///< e.g. "InvertedPendulum-koopman-ppo.max_grad_norm=5"
+  std::string setting;  ///< e.g. "InvertedPendulum-koopman-ppo.max_grad_norm=5" (the --set parts sorted by key)
   std::string name;     ///< setting + "-s" + seed
   std::string env, policy;
   std::int64_t seed = 0;
