@@ -10,5 +10,5 @@ cd "$(dirname "$0")/.."
 release_only="alloc|layering|package_tests|example_"
 tools/setup.sh koop tape_alloc_tests koopman_alloc_tests envs_alloc_tests rl_alloc_tests koopman_pendulum ppo_pendulum
 ctest --test-dir build --output-on-failure -j"$(nproc)" -R "$release_only"
-tools/setup.sh --sanitize
+tools/setup.sh --sanitize sanitizer_suite
 ctest --test-dir build-asan --output-on-failure -j"$(nproc)" -E "$release_only"

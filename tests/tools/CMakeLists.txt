@@ -21,6 +21,7 @@ set_tests_properties(sweep_tests PROPERTIES LABELS tools)
 add_executable(export_reference export_reference.cpp)
 target_link_libraries(export_reference PRIVATE koop::rl)
 koop_target(export_reference)
+add_dependencies(sanitizer_suite koop export_reference)  # the programs these tests drive
 add_test(NAME export_tests COMMAND ${CMAKE_CURRENT_SOURCE_DIR}/export_test.sh $<TARGET_FILE:koop>
                                    $<TARGET_FILE:export_reference> ${CMAKE_CXX_COMPILER})
 set_tests_properties(export_tests PROPERTIES LABELS tools TIMEOUT 300)
