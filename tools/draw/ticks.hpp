@@ -24,7 +24,7 @@ enum class TickStyle {
 /// reversed range is widened.
 Ticks nice_ticks(double lo, double hi, int target = 8);
 
-/// Ticks at whole powers of ten covering [lo, hi] (log10 values), every second or third one when there are many.
+/// Ticks at whole powers of ten covering [lo, hi] (log10 values); with many decades, every 2nd, 5th or 10th one.
 Ticks decade_ticks(double lo, double hi, int target = 8);
 
 /// The label of tick `value` on an axis whose ticks are `step` apart: as few decimals as the step needs.
