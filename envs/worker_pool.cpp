@@ -35,7 +35,7 @@ void spin_then_wait(std::atomic<T>& a, Pred done, int& spin) {
 constexpr std::uint64_t kIndexMask = 0xffff;
 
 std::uint64_t epoch_of(std::uint64_t b) { return b >> 32; }
-int count_of(std::uint64_t b) { return static_cast<int>((b >> 16) & kIndexMask); }
+int end_of(std::uint64_t b) { return static_cast<int>((b >> 16) & kIndexMask); }
 int next_of(std::uint64_t b) { return static_cast<int>(b & kIndexMask); }
 
 }  // namespace
@@ -43,6 +43,7 @@ int next_of(std::uint64_t b) { return static_cast<int>(b & kIndexMask); }
 WorkerPool::WorkerPool(int workers) {
   if (workers < 1) throw EnvError("WorkerPool: need at least one worker, got " + std::to_string(workers));
   errors_.resize(static_cast<std::size_t>(workers));
+  blocks_ = std::vector<Block>(static_cast<std::size_t>(workers));
   error_index_.resize(static_cast<std::size_t>(workers));
   threads_.reserve(static_cast<std::size_t>(workers - 1));
   for (int w = 1; w < workers; ++w) threads_.emplace_back([this, w] { worker_loop(w); });
@@ -55,23 +56,37 @@ WorkerPool::~WorkerPool() {
   for (std::thread& t : threads_) t.join();
 }
 
-void WorkerPool::work(int worker, std::uint64_t epoch) {
-  std::uint64_t b = batch_.load(std::memory_order_acquire);
+bool WorkerPool::claim_from(int block, std::uint64_t epoch, int& index, int& count) {
+  std::atomic<std::uint64_t>& word = blocks_[static_cast<std::size_t>(block)].word;
+  std::uint64_t b = word.load(std::memory_order_acquire);
   for (;;) {
-    if (epoch_of(b) != epoch || next_of(b) >= count_of(b)) return;
-    if (!batch_.compare_exchange_weak(b, b + 1, std::memory_order_acq_rel, std::memory_order_acquire)) continue;
-    // Index next_of(b) is ours. The batch cannot end before it is done, so task_ and call_ are still its own.
-    const int index = next_of(b), count = count_of(b);
-    try {
-      call_(task_, index);
-    } catch (...) {
-      const auto w = static_cast<std::size_t>(worker);
-      if (!errors_[w] || index < error_index_[w]) {
-        errors_[w] = std::current_exception();
-        error_index_[w] = index;
+    if (epoch_of(b) != epoch || next_of(b) >= end_of(b)) return false;
+    if (word.compare_exchange_weak(b, b + 1, std::memory_order_acq_rel, std::memory_order_acquire)) break;
+  }
+  // Index next_of(b) is ours. The batch cannot end before it is done, so task_, call_ and count_ are its own.
+  index = next_of(b);
+  count = count_;
+  return true;
+}
+
+void WorkerPool::work(int worker, std::uint64_t epoch) {
+  const int workers = size();
+  // The worker's own block first, then the others' leftovers in turn.
+  for (int k = 0; k < workers; ++k) {
+    const int block = (worker + k) % workers;
+    int index = 0, count = 0;
+    while (claim_from(block, epoch, index, count)) {
+      try {
+        call_(task_, index);
+      } catch (...) {
+        const auto w = static_cast<std::size_t>(worker);
+        if (!errors_[w] || index < error_index_[w]) {
+          errors_[w] = std::current_exception();
+          error_index_[w] = index;
+        }
       }
+      if (done_.fetch_add(1, std::memory_order_acq_rel) + 1 == count) done_.notify_one();
     }
-    if (done_.fetch_add(1, std::memory_order_acq_rel) + 1 == count) done_.notify_one();
   }
 }
 
@@ -81,11 +96,19 @@ void WorkerPool::run_erased(int count, void* task, Trampoline call) {
   if (count == 0) return;
   task_ = task;
   call_ = call;
+  count_ = count;
   for (auto& e : errors_) e = nullptr;
   done_.store(0, std::memory_order_relaxed);
   ++epoch_;
-  // Publishes task_, call_ and done_ = 0 to every helper that reads this epoch.
-  batch_.store((static_cast<std::uint64_t>(epoch_) << 32) | (static_cast<std::uint64_t>(count) << 16), std::memory_order_release);
+  // Publishes task_, call_, count_ and done_ = 0 to every helper that reads this epoch in a block. A helper that
+  // sees some blocks published and not yet the rest simply claims from those; the caller scans every block after
+  // publishing them all, so no index is left behind.
+  const int workers = size();
+  for (int w = 0; w < workers; ++w) {
+    const auto begin = static_cast<std::uint64_t>(count * w / workers), end = static_cast<std::uint64_t>(count * (w + 1) / workers);
+    blocks_[static_cast<std::size_t>(w)].word.store((static_cast<std::uint64_t>(epoch_) << 32) | (end << 16) | begin,
+                                                    std::memory_order_release);
+  }
   if (!threads_.empty()) {
     generation_.fetch_add(1, std::memory_order_acq_rel);
     generation_.notify_all();
@@ -110,7 +133,7 @@ void WorkerPool::worker_loop(int index) {
     spin_then_wait(generation_, [seen](int g) { return g != seen; }, spin);
     seen = generation_.load(std::memory_order_acquire);
     if (stop_.load(std::memory_order_acquire)) return;
-    work(index, epoch_of(batch_.load(std::memory_order_acquire)));
+    work(index, epoch_of(blocks_[static_cast<std::size_t>(index)].word.load(std::memory_order_acquire)));
   }
 }
 
