@@ -130,7 +130,7 @@ CloneResult clone(rl::ActorCritic<float>& policy, const ExpertDataset& data, con
     adam.zero_grad();
     koopman::Transitions<float> tr{t.constant(gather(data.obs, batch)), t.constant(gather(data.actions, batch)),
                                    t.constant(gather(data.next_obs, batch))};
-    rl::ActorCritic<float>::ActorOut out = policy.actor(t, tr.x);
+    rl::ActorCritic<float>::ActorOut out = policy.actor(t, tr.x, km ? &tr : nullptr);
     Var<float> bc = mse(out.mean, tr.u), loss = bc;
     CloneProgress p;
     if (km) {

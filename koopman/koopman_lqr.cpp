@@ -231,7 +231,17 @@ KoopmanForward<S> KoopmanLqr<S>::lqr(Tape<S>& t, Var<S> phi_x, Var<S> av, Var<S>
 
 template <class S>
 KoopmanForward<S> KoopmanLqr<S>::forward(Tape<S>& t, Var<S> x, const Transitions<S>* fit_batch) {
-  Var<S> phi_x = encode(t, x);
+  // With transitions from x, phi(x) and phi(x') in one pass over both stacked: half the network nodes.
+  const bool stacked = fit_batch && fit_batch->x.is(x) && fit_batch->x_next.valid() &&
+                       fit_batch->x_next.cols() == x.cols() && fit_batch->x_next.rows() == x.rows();
+  Var<S> phi_x, phi_next;
+  if (stacked) {
+    Var<S> both = encode(t, concat({x, fit_batch->x_next}, Dim::Rows));
+    phi_x = slice(both, 0, 0, x.rows(), def_.latent_dim);
+    phi_next = slice(both, x.rows(), 0, x.rows(), def_.latent_dim);
+  } else {
+    phi_x = encode(t, x);
+  }
   KoopmanForward<S> f;
   if (structured()) {
     f = lqr(t, phi_x, a_blocks_var(t.param(a_radius), t.param(a_angle)), t.param(b), false);
@@ -244,6 +254,10 @@ KoopmanForward<S> KoopmanLqr<S>::forward(Tape<S>& t, Var<S> x, const Transitions
     f = lqr(t, phi_x, t.constant(ls_a_), t.constant(ls_b_), false);
   }
   f.x = x;
+  if (stacked) {
+    f.x_next = fit_batch->x_next;
+    f.phi_next = phi_next;
+  }
   return f;
 }
 
@@ -293,7 +307,8 @@ Var<S> KoopmanLqr<S>::fit_loss(Tape<S>& t, const Transitions<S>& batch, const Ko
   if (mask.valid() && (mask.rows() != batch.x.rows() || mask.cols() != 1))
     throw Error(fmt::format("{}: the fit mask is {}x{}, the batch has {} rows", name_, mask.rows(), mask.cols(),
                             batch.x.rows()));
-  return element_mse(encode(t, batch.x_next) - pred, mask);
+  Var<S> z_next = f && f->phi_next.valid() && f->x_next.is(batch.x_next) ? f->phi_next : encode(t, batch.x_next);
+  return element_mse(z_next - pred, mask);
 }
 
 template <class S>

@@ -45,6 +45,8 @@ template <class S>
 struct KoopmanForward {
   Var<S> x;              ///< the states it was computed for
   Var<S> phi;            ///< N x k
+  Var<S> x_next;         ///< the fit batch's next states, when forward() was given a batch of transitions from x
+  Var<S> phi_next;       ///< phi(x_next), computed in the same pass as phi (else empty)
   Var<S> u;              ///< N x m: -phi K0^T + k0^T
   Var<S> a, b;           ///< the dynamics used (the parameters, or the least-squares fit); A is always k x k
   Var<S> a_blocks;       ///< BlockDiagonal dynamics: A in the compact 2 x k form the recursion read (else empty)
@@ -102,7 +104,8 @@ class KoopmanLqr {
   /// The decoder: N x k -> N x n (requires Def::decoder).
   Var<S> decode(Tape<S>& t, Var<S> z);
   /// phi, the Riccati recursion and the policy output for a batch of states. In least-squares mode, pass the
-  /// batch A and B are fitted to (without one the last fit is used, as a constant).
+  /// batch A and B are fitted to (without one the last fit is used, as a constant). A batch whose states are `x`
+  /// also gets phi(x') from the same pass over x and x' stacked (KoopmanForward::phi_next), which fit_loss() uses.
   KoopmanForward<S> forward(Tape<S>& t, Var<S> x, const Transitions<S>* fit_batch = nullptr);
   /// The policy output u (N x m).
   Var<S> policy(Tape<S>& t, Var<S> x) { return forward(t, x).u; }

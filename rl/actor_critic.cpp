@@ -113,13 +113,13 @@ Var<S> rescaled_log_std(Var<S> raw, double lo, double hi) {
 }  // namespace
 
 template <class S>
-typename ActorCritic<S>::ActorOut ActorCritic<S>::actor(Tape<S>& t, Var<S> obs) {
+typename ActorCritic<S>::ActorOut ActorCritic<S>::actor(Tape<S>& t, Var<S> obs, const koopman::Transitions<S>* fit_batch) {
   ActorOut out;
   if (koopman_) {
-    out.koopman = koopman_->forward(t, obs);
+    out.koopman = koopman_->forward(t, obs, fit_batch);
     out.mean = out.koopman.u;
   } else if (residual_) {
-    out.koopman = residual_->forward(t, obs);
+    out.koopman = residual_->forward(t, obs, fit_batch);
     out.mean = out.koopman.u;
   } else if (def_.squashed) {
     const Var<S> heads = actor_mlp_(t, obs);

@@ -60,8 +60,9 @@ class ActorCritic {
   ActorCritic(const ActorCritic&) = delete;
   ActorCritic& operator=(const ActorCritic&) = delete;
 
-  /// Mean actions for a batch of observations (N x obs -> N x act).
-  ActorOut actor(Tape<S>& t, Var<S> obs);
+  /// Mean actions for a batch of observations (N x obs -> N x act). Koopman kinds given the transitions from `obs`
+  /// that their fit loss will use encode x and x' in one pass (KoopmanLqr::forward).
+  ActorOut actor(Tape<S>& t, Var<S> obs, const koopman::Transitions<S>* fit_batch = nullptr);
   /// The log-std as a 1 x act row.
   Var<S> log_std(Tape<S>& t);
   /// State values (N x 1); throws koop::Error for a squashed policy (it has no value function).

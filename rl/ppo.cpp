@@ -236,7 +236,11 @@ void Ppo::update(IterationStats& s) {
       const std::uint64_t non_finite_at_start = t.guard_stats().non_finite;
       optimizer_.zero_grad();
       Var<float> obs = t.constant(mb_obs);
-      typename ActorCritic<float>::ActorOut actor = policy_.actor(t, obs);
+      // The minibatch's transitions (x, clipped u, x') for the Koopman fit; the actor encodes x and x' together.
+      koopman::Transitions<float> tr;
+      const bool fits = kp && config_.fit_coef != 0;
+      if (fits) tr = {obs, t.constant(mb_clipped), t.constant(mb_next)};
+      typename ActorCritic<float>::ActorOut actor = policy_.actor(t, obs, fits ? &tr : nullptr);
       Var<float> log_std = policy_.log_std(t);
       Var<float> new_logprob = gaussian_log_prob(t.constant(mb_act), actor.mean, log_std);
       // detail: the clipped surrogate and the value loss clipped around the rollout's values (ppo_loss.hpp).
@@ -248,8 +252,7 @@ void Ppo::update(IterationStats& s) {
       // The Koopman auxiliary losses (paper Eq. 20) on this minibatch's transitions (x, clipped u, x').
       Var<float> fit, recons, norm;
       if (kp) {
-        koopman::Transitions<float> tr{obs, t.constant(mb_clipped), t.constant(mb_next)};
-        if (config_.fit_coef != 0) {
+        if (fits) {
           fit = kp->fit_loss(t, tr, &actor.koopman, any_masked ? t.constant(mb_mask) : Var<float>{});
           loss += coef(config_.fit_coef) * fit;
         }

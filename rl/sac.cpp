@@ -275,7 +275,11 @@ bool Sac::update(const ReplayBatch& b, IterationStats& s) {
   non_finite_at_start = t.guard_stats().non_finite;
   fill_normal(rng_, noise_);
   Var<float> obs = t.constant(b.obs);
-  typename ActorCritic<float>::ActorOut act = policy_.actor(t, obs);
+  // The batch's exact transitions for the Koopman fit; the actor encodes x and x' together.
+  koopman::Transitions<float> tr;
+  const bool fits = kp && config_.fit_coef != 0;
+  if (fits) tr = {obs, t.constant(b.actions), t.constant(b.next_obs)};
+  typename ActorCritic<float>::ActorOut act = policy_.actor(t, obs, fits ? &tr : nullptr);
   Var<float> u_new = act.mean + exp(act.log_std) * t.constant(noise_);
   Var<float> log_pi = squashed_log_prob(u_new, act.mean, act.log_std);
   Var<float> a_new = tanh(u_new);
@@ -299,8 +303,7 @@ bool Sac::update(const ReplayBatch& b, IterationStats& s) {
   Var<float> la = actor_loss(log_pi, min_q, alpha);
   Var<float> loss = la, fit, recons, norm;
   if (kp) {
-    koopman::Transitions<float> tr{obs, t.constant(b.actions), t.constant(b.next_obs)};
-    if (config_.fit_coef != 0) loss += coef(config_.fit_coef) * (fit = kp->fit_loss(t, tr, &act.koopman));
+    if (fits) loss += coef(config_.fit_coef) * (fit = kp->fit_loss(t, tr, &act.koopman));
     if (kp->def().decoder && config_.recons_coef != 0)
       loss += coef(config_.recons_coef) * (recons = kp->recons_loss(t, obs, &act.koopman));
     if (config_.matrix_norm_coef != 0) loss += coef(config_.matrix_norm_coef) * (norm = kp->matrix_norm_loss(t));

@@ -3,6 +3,7 @@
 
 #include <doctest/doctest.h>
 
+#include <tuple>
 #include <vector>
 
 #include "approx.hpp"
@@ -75,6 +76,34 @@ TEST_CASE("masked rows leave the fit loss and its gradient") {
   Transitions<double> batch{t.constant(x), t.constant(u), t.constant(x2)};
   CHECK_THROWS_WITH_AS(p.fit_loss(t, batch, nullptr, t.constant(Md::Ones(5, 1))), doctest::Contains("fit mask is 5x1"),
                        Error);
+}
+
+TEST_CASE("a forward pass given the transitions encodes x and x' together, and the losses come out the same") {
+  Rng rng(4);
+  KoopmanLqr<double> p("k", small_def(), rng);
+  const Md x = rng.normal_matrix<double>(5, 3), u = rng.normal_matrix<double>(5, 2), x2 = rng.normal_matrix<double>(5, 3);
+  // The policy output plus the fit loss, with phi(x') from its own pass or from the forward pass's stacked one.
+  auto run = [&](bool stacked) {
+    for (Param<double>* q : p.params()) q->zero_grad();
+    Tape<double> t;
+    Transitions<double> batch{t.constant(x), t.constant(u), t.constant(x2)};
+    KoopmanForward<double> f = p.forward(t, batch.x, stacked ? &batch : nullptr);
+    CHECK(f.phi_next.valid() == stacked);
+    Var<double> fit = p.fit_loss(t, batch, &f);
+    t.backward(sum(f.u) + fit);
+    std::vector<Md> grads;
+    for (Param<double>* q : p.params()) grads.push_back(q->grad);
+    return std::tuple<Md, double, std::vector<Md>>(f.u.value(), fit.item(), grads);
+  };
+  const auto [u_alone, fit_alone, grads_alone] = run(false);
+  const auto [u_stacked, fit_stacked, grads_stacked] = run(true);
+  CHECK_MAT_NEAR(u_stacked, u_alone, 1e-12);
+  CHECK(fit_stacked == doctest::Approx(fit_alone).epsilon(1e-12));
+  for (std::size_t i = 0; i < grads_alone.size(); ++i) CHECK_MAT_NEAR(grads_stacked[i], grads_alone[i], 1e-12);
+  // Transitions from other states than the forward pass's are encoded on their own.
+  Tape<double> t;
+  Transitions<double> other{t.constant(x2), t.constant(u), t.constant(x)};
+  CHECK_FALSE(p.forward(t, t.constant(x), &other).phi_next.valid());
 }
 
 TEST_CASE("the matrix-norm loss has a finite gradient at A = 0 and B = 0") {
