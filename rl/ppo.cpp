@@ -266,6 +266,7 @@ void Ppo::update(IterationStats& s) {
         }
       }
       t.backward(loss);
+      if (gradient_hook_) gradient_hook_(t);
       // detail: the gradient norm of each group before clipping (logged), then one global clip over every
       // parameter (or, with clip_per_group, one clip per group).
       double group_norms[4] = {0, 0, 0, 0}, total_sq = 0;

@@ -4,6 +4,7 @@
 
 #include <cmath>
 #include <cstdint>
+#include <functional>
 #include <vector>
 
 #include "envs/vec_env.hpp"
@@ -64,6 +65,9 @@ class Ppo final : public Learner {
   std::int64_t steps_per_iteration() const override { return std::int64_t{config_.num_envs} * config_.num_steps; }
   const ObsNormalizer& obs_normalizer() const override { return obs_norm_; }
   std::string archive_prefix() const override { return "ppo/"; }
+  /// Calls `hook` after each minibatch's backward pass, before the gradients are checked, clipped and applied: it
+  /// may read or change the parameters' gradients and the tape's guard counters (logging, custom clipping).
+  void set_gradient_hook(std::function<void(Tape<float>&)> hook) { gradient_hook_ = std::move(hook); }
 
   /// Writes the learner state (optimiser, normalisers, random stream, counters, current observations).
   void save(nn::Archive& a) const override;
@@ -84,6 +88,7 @@ class Ppo final : public Learner {
   RewardScaler reward_scaler_;
   Rng rng_;
   Tape<float> tape_;
+  std::function<void(Tape<float>&)> gradient_hook_;
   int iteration_ = 0;
 
   // The current observations (raw and normalised) and the rollout buffers, row t * num_envs + env.

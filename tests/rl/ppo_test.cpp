@@ -5,6 +5,7 @@
 
 #include "rl/evaluate.hpp"
 #include "rl/ppo.hpp"
+#include "tape/op_builder.hpp"
 
 using namespace koop;
 using namespace koop::rl;
@@ -121,6 +122,36 @@ TEST_CASE("a non-finite loss skips the update and leaves the parameters intact")
     if (p != critic_bias) CHECK(p->value == before[i]);
     ++i;
   }
+}
+
+TEST_CASE("a non-finite value a guard zeroed during the backward pass skips the step, with finite gradients") {
+  // A guarded node (a solve, the Riccati recursion) that meets a non-finite adjoint zeroes it and counts the event,
+  // so the gradients left are finite but partial: PPO must skip the step all the same.
+  Setup s(PolicyKind::Koopman);
+  s.ppo.iterate();
+  int calls = 0;
+  bool gradients_finite = true;
+  s.ppo.set_gradient_hook([&](Tape<float>& t) {
+    ++calls;
+    for (Param<float>* p : s.policy.params()) gradients_finite = gradients_finite && p->grad.allFinite();
+    OpBuilder<float> op(t);
+    ++op.guard_stats().non_finite;  // what the guarded node does when it zeroes the adjoint
+  });
+  std::vector<Matrix<float>> before;
+  for (Param<float>* p : s.policy.params()) before.push_back(p->value);
+  IterationStats st = s.ppo.iterate();
+  CHECK(calls > 0);
+  CHECK(gradients_finite);
+  CHECK(st.skipped_updates == calls);
+  CHECK(st.updates == 0);
+  CHECK(st.non_finite_events == static_cast<std::uint64_t>(calls));
+  std::size_t i = 0;
+  for (Param<float>* p : s.policy.params()) CHECK(p->value == before[i++]);
+  // Without the event the same hook point lets every step through.
+  s.ppo.set_gradient_hook([](Tape<float>&) {});
+  IterationStats ok = s.ppo.iterate();
+  CHECK(ok.skipped_updates == 0);
+  CHECK(ok.updates > 0);
 }
 
 TEST_CASE("a NaN written into A reaches the rollout at once, and iterate() refuses it before any update") {
