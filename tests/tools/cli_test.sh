@@ -115,7 +115,7 @@ head -1 "$sac/metrics.csv" | grep -q "alpha" || fail "SAC metrics.csv has no alp
   || fail "eval of a SAC checkpoint failed: $(cat "$tmp/sac-eval.out")"
 "$koop" render --checkpoint "$sac/checkpoints/latest.koop" --max-steps 5 -o "$tmp/sac.gif" >"$tmp/sac-render.out" 2>&1 \
   || fail "render of a SAC checkpoint failed: $(cat "$tmp/sac-render.out")"
-expect_error 2 "export of a SAC checkpoint" -- export --checkpoint "$sac/checkpoints/latest.koop" -o "$tmp/sac.hpp"
-grep -q "SAC" "$tmp/err" || fail "export of a SAC checkpoint: the message does not say why"
+"$koop" export --checkpoint "$sac/checkpoints/latest.koop" -o "$tmp/sac.hpp" >"$tmp/sac-export.out" 2>&1 \
+  || fail "export of a SAC checkpoint failed: $(cat "$tmp/sac-export.out")"
 
 finish "CLI"

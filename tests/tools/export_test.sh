@@ -25,6 +25,11 @@ train() {
     fail "training $name failed: $(cat "$tmp/$name.train")"
 }
 
+# ckpt_of NAME: the run's best checkpoint, or its latest where no episode set a best (the short SAC runs).
+ckpt_of() {
+  if [ -e "$tmp/$1/checkpoints/best.koop" ]; then echo "$tmp/$1/checkpoints/best.koop"; else echo "$tmp/$1/checkpoints/latest.koop"; fi
+}
+
 # check NAME TOLERANCE EXPORT_FLAGS...: exports $tmp/NAME's best checkpoint, compiles it with a driver and
 # compares the driver's actions with the reference's.
 check() {
@@ -34,7 +39,7 @@ check() {
   dir=${dir// /}
   [ "${1:-}" = --namespace ] && ns=$2
   mkdir -p "$dir"
-  "$koop" export --checkpoint "$tmp/$name/checkpoints/best.koop" -o "$dir/policy.hpp" "$@" >"$dir/export.out" 2>&1 ||
+  "$koop" export --checkpoint "$(ckpt_of "$name")" -o "$dir/policy.hpp" "$@" >"$dir/export.out" 2>&1 ||
     { fail "export of $name $* failed: $(cat "$dir/export.out")"; return; }
   "$cxx" -std=c++17 -Wall -Wextra -Werror -pedantic -O2 "-DPOLICY_NS=$ns" -I "$dir" \
     "$here/export/driver.cpp" "$here/export/second_unit.cpp" -o "$dir/driver" 2>"$dir/compile.err" ||
@@ -54,6 +59,15 @@ sys.exit(0 if diff <= tol else 1)
 PY
 }
 
+# train_sac NAME POLICY: a tiny SAC run (tanh-squashed actor) in $tmp/NAME.
+train_sac() {
+  local name=$1 policy=$2
+  "$koop" train --env Pendulum --policy "$policy" --algo sac --steps 400 --set sac.actor_hidden=[16] \
+    --set sac.critic_hidden=[16] --set sac.batch_size=16 --set sac.learning_starts=100 \
+    --set sac.steps_per_iteration=100 --set train.eval_episodes=1 --out "$tmp/$name" >"$tmp/$name.train" 2>&1 ||
+    fail "training $name failed: $(cat "$tmp/$name.train")"
+}
+
 # Every policy kind, with the activations and options spread over them so each header form is compiled.
 # Pendulum's shipped config trains on raw observations: the normaliser is turned on for all but the last run.
 train mlp mlp ppo.normalize_obs=true policy.actor_output_gain=1
@@ -61,8 +75,11 @@ train koopman koopman ppo.normalize_obs=true koopman.goal=state koopman.activati
 train residual koopman-residual ppo.normalize_obs=true koopman.activation=elu policy.activation=softplus \
   policy.residual_output_gain=0.3
 train raw mlp ppo.normalize_obs=false policy.activation=relu policy.actor_output_gain=0.3
-for name in mlp koopman residual raw; do
-  "$reference" "$tmp/$name/checkpoints/best.koop" "$tmp/$name.states" "$tmp/$name.actions" >"$tmp/$name.ref" ||
+# SAC's squashed actors: the mlp's log-std head is left out, the mean squashed into the bounds.
+train_sac sac-mlp mlp
+train_sac sac-residual koopman-residual
+for name in mlp koopman residual raw sac-mlp sac-residual; do
+  "$reference" "$(ckpt_of "$name")" "$tmp/$name.states" "$tmp/$name.actions" >"$tmp/$name.ref" ||
     fail "the reference actions of $name failed"
 done
 for name in mlp koopman residual; do
@@ -70,8 +87,12 @@ for name in mlp koopman residual; do
   [ "${clipped:-0}" -ge 400 ] || fail "$name: only ${clipped:-no} of the 1000 states reach the normaliser's clip"
 done
 
-for name in mlp koopman residual raw; do check "$name" "$tolerance"; done
-for name in mlp koopman residual; do check "$name" "$float_tolerance" --float; done
+for name in mlp koopman residual raw sac-mlp sac-residual; do check "$name" "$tolerance"; done
+for name in mlp koopman residual sac-mlp; do check "$name" "$float_tolerance" --float; done
+grep -q "squash_half_range\[i\]" "$tmp/sac-mlp-export/policy.hpp" || fail "the SAC header does not squash its action"
+grep -q "actor_1_bias\[1\]" "$tmp/sac-mlp-export/policy.hpp" ||
+  fail "the SAC mlp header should keep the mean head alone (1 output for Pendulum)"
+if grep -q "squash" "$tmp/mlp-export/policy.hpp"; then fail "a PPO header squashes its action"; fi
 check koopman "$tolerance" --namespace robot::pendulum_policy
 
 grep -q "^// The Pendulum koopman policy of $tmp/koopman/checkpoints/best.koop (koop [0-9.]*)" \

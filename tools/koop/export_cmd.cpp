@@ -45,9 +45,6 @@ std::vector<double> column(const Eigen::VectorXd& v) { return {v.data(), v.data(
 
 /// What `koop eval --deterministic` computes from a loaded checkpoint, as plain numbers.
 ExportedPolicy describe(rl::LoadedPolicy& p, const std::string& checkpoint) {
-  if (p.policy->def().squashed)
-    throw Error(fmt::format("export: {} holds a SAC (tanh-squashed) policy; koop export writes PPO policies only so far",
-                            checkpoint));
   ExportedPolicy e;
   e.env = p.config.env;
   e.kind = rl::policy_kind_name(p.config.policy.kind);
@@ -76,6 +73,23 @@ ExportedPolicy describe(rl::LoadedPolicy& p, const std::string& checkpoint) {
       e.residual = export_network(*r, "residual", "the residual MLP, added to u");
   } else {
     e.network = export_network(*p.policy->mean_mlp(), "actor", "the mean action");
+    if (p.policy->def().squashed) {
+      // SAC's mlp actor has a second head, the log-std: the deterministic action reads the mean head only.
+      ExportLayer& last = e.network.layers.back();
+      last.out = e.act_dim;
+      last.weight.resize(static_cast<std::size_t>(last.out * last.in));
+      last.bias.resize(static_cast<std::size_t>(last.out));
+    }
+  }
+  if (p.policy->def().squashed) {
+    e.squashed = true;
+    const rl::ActorCriticDef& d = p.policy->def();
+    const bool bounded = d.action_low.size() == e.act_dim && d.action_high.size() == e.act_dim;
+    for (int j = 0; j < e.act_dim; ++j) {
+      // The values rl::ActorCritic squashes with (float, as koop computes them).
+      e.squash_low.push_back(static_cast<float>(bounded ? d.action_low(j) : -1.0));
+      e.squash_half_range.push_back(static_cast<float>(bounded ? 0.5 * (d.action_high(j) - d.action_low(j)) : 1.0));
+    }
   }
   return e;
 }

@@ -172,18 +172,22 @@ std::string HeaderWriter::intro() const {
                        : "u = k0 - K0 phi(x), with phi the learned observable and K0, k0 the first gain and offset of "
                          "the Riccati solution koop caches after each update" +
                              std::string(p_.residual ? ", plus the residual MLP's output" : "");
+  const std::string squash =
+      p_.squashed ? ", squashed into the env's bounds as SAC's deterministic action: squash_low + (tanh(u) + 1) "
+                    "squash_half_range"
+                  : "";
   return fmt::format(
       "The {} {} policy of {} (koop {}), exported by `koop export` as a standalone C++17 header (standard library "
       "only). act(obs, action) computes the deterministic action `koop eval --deterministic` takes: it reads one raw "
       "observation as the env returns it (kObsDim = {} values), {}, and writes the mean action (kActDim = {} values): "
-      "{}. The action is returned BEFORE the env's clipping, exactly as koop eval passes it to env.step; "
+      "{}{}. The action is returned BEFORE the env's clipping, exactly as koop eval passes it to env.step; "
       "clip_action(action) then applies the clipping env.step does, into [action_low, action_high], and gives what "
       "the env applies. {} arithmetic; no heap, no exceptions, no state: safe to call from a real-time loop. "
       "Observations must be finite (koop eval refuses others). Generated file: export again rather than edit.",
       printable(p_.env), p_.kind, printable(p_.checkpoint), p_.version, p_.obs_dim,
       p_.normalize_obs ? "normalises it with the training run's frozen statistics"
                        : "uses it as it is (the run trained without observation normalisation)",
-      p_.act_dim, what,
+      p_.act_dim, what, squash,
       single_ ? "Single-precision (float) weights and" : "Double-precision weights (koop's float32 values, exact) and");
 }
 
@@ -202,16 +206,21 @@ void HeaderWriter::body() {
   if (!p_.koopman) {
     text_ += "    // the action is the network's output\n";
     text_ += fmt::format("    for (int i = 0; i < kActDim; ++i) action[i] = {}[i];\n", z);
-    return;
+  } else {
+    text_ += "    // the LQR feedback of the cached Riccati solution: u = k0 - K0 phi(x)\n";
+    text_ += "    for (int i = 0; i < kActDim; ++i) {\n      Scalar feedback = 0;\n";
+    text_ += fmt::format("      for (int j = 0; j < kLatentDim; ++j) feedback += lqr_K0[i][j] * {}[j];\n", z);
+    text_ += "      action[i] = lqr_k0[i] - feedback;\n    }\n";
+    if (p_.residual) {
+      const std::string r = network_forward(*p_.residual, x);
+      text_ += "    // plus the residual MLP's correction\n";
+      text_ += fmt::format("    for (int i = 0; i < kActDim; ++i) action[i] += {}[i];\n", r);
+    }
   }
-  text_ += "    // the LQR feedback of the cached Riccati solution: u = k0 - K0 phi(x)\n";
-  text_ += "    for (int i = 0; i < kActDim; ++i) {\n      Scalar feedback = 0;\n";
-  text_ += fmt::format("      for (int j = 0; j < kLatentDim; ++j) feedback += lqr_K0[i][j] * {}[j];\n", z);
-  text_ += "      action[i] = lqr_k0[i] - feedback;\n    }\n";
-  if (p_.residual) {
-    const std::string r = network_forward(*p_.residual, x);
-    text_ += "    // plus the residual MLP's correction\n";
-    text_ += fmt::format("    for (int i = 0; i < kActDim; ++i) action[i] += {}[i];\n", r);
+  if (p_.squashed) {
+    text_ += "    // SAC's squash of the Gaussian mean into the bounds\n";
+    text_ += "    for (int i = 0; i < kActDim; ++i)\n";
+    text_ += "      action[i] = squash_low[i] + (std::tanh(action[i]) + Scalar(1)) * squash_half_range[i];\n";
   }
 }
 
@@ -237,6 +246,11 @@ std::string HeaderWriter::text(const std::string& ns) {
   text_ += "\n  // ----- the env's action bounds (env.step clips into them)\n";
   array_1d("action_low", "kActDim", p_.act_low);
   array_1d("action_high", "kActDim", p_.act_high);
+  if (p_.squashed) {
+    text_ += "\n  // ----- SAC's squash: tanh(u) from [-1, 1] onto [squash_low, squash_low + 2 squash_half_range]\n";
+    array_1d("squash_low", "kActDim", p_.squash_low);
+    array_1d("squash_half_range", "kActDim", p_.squash_half_range);
+  }
   network_arrays(p_.network);
   if (p_.koopman) {
     text_ += "\n  // ----- the cached Riccati solution's first gain K0 [action][latent] and offset k0\n";

@@ -37,6 +37,8 @@ struct ExportedPolicy {
   std::vector<double> gain_k0;    ///< K0, act_dim x latent_dim, row-major
   std::vector<double> offset_k0;  ///< k0, act_dim entries
   std::optional<ExportNetwork> residual;
+  bool squashed = false;  ///< SAC: the action is squash_low + (tanh(u) + 1) squash_half_range, inside the bounds
+  std::vector<double> squash_low, squash_half_range;  ///< act_dim entries each, when squashed
 };
 
 /// How the header is written.
