@@ -28,6 +28,8 @@ assert data[:8] == b"\x89PNG\r\n\x1a\n"
 assert struct.unpack(">II", data[16:24]) == (600, 260)
 PY
 grep -q "rank correlation" "$tmp/map.out" || fail "cost-to-go: no rank correlation line"
+grep -q "over the [0-9]* of 900 cells the expert's 60 rollouts visit" "$tmp/map.out" ||
+  fail "cost-to-go: no correlation over the cells the expert's data visits: $(cat "$tmp/map.out")"
 
 expect_error 2 "an existing checkpoint" -- imitate "${small[@]}" -o "$tmp/koopman.koop"
 expect_error 2 "a non-pendulum env" -- imitate --env Ant "${small[@]}" -o "$tmp/ant.koop"

@@ -11,6 +11,7 @@
 #include <fmt/format.h>
 
 #include "envs/registry.hpp"
+#include "il/behaviour_cloning.hpp"
 #include "il/value_iteration.hpp"
 #include "rl/run.hpp"
 #include "tools/bench/harness.hpp"
@@ -26,6 +27,7 @@ struct CostArgs {
   std::string checkpoint, out = "cost_to_go.png", size = "1000x420", json;
   int resolution = 101, grid = 201, torques = 21;
   double max_speed = 8;
+  int seed = 1, rollouts = 60, steps = 100;  // the expert dataset koop imitate trains on, by default
 };
 
 /// Values scaled onto [0, 1] (a constant map becomes 0).
@@ -47,6 +49,15 @@ Eigen::VectorXd ranks(const Eigen::MatrixXd& v) {
 double pearson(const Eigen::VectorXd& a, const Eigen::VectorXd& b) {
   const Eigen::ArrayXd x = a.array() - a.mean(), y = b.array() - b.mean();
   return (x * y).sum() / std::sqrt((x * x).sum() * (y * y).sum());
+}
+
+/// The entries of `v` where `keep` is set, as one column.
+Eigen::MatrixXd kept(const Eigen::MatrixXd& v, const std::vector<char>& keep) {
+  Eigen::MatrixXd out(static_cast<Index>(std::count(keep.begin(), keep.end(), 1)), 1);
+  Index r = 0;
+  for (Index i = 0; i < v.size(); ++i)
+    if (keep[static_cast<std::size_t>(i)]) out(r++, 0) = v.data()[i];
+  return out;
 }
 
 int run_cost_to_go(const CostArgs& a) {
@@ -84,6 +95,19 @@ int run_cost_to_go(const CostArgs& a) {
   if (!learned.allFinite()) throw Error(fmt::format("cost-to-go: {}: the learned cost-to-go is not finite", a.checkpoint));
 
   const double rho = pearson(ranks(truth), ranks(learned));
+  // The same over the cells the expert's dataset visits: behaviour cloning sees only those states, so the rest of
+  // the learned map is extrapolation.
+  const il::Expert expert = [&vf](const Eigen::VectorXd& x, Eigen::VectorXd& u) { u[0] = vf.action_from_obs(x); };
+  const il::ExpertDataset data = il::collect_expert(*env, expert, a.rollouts, a.steps, static_cast<std::uint64_t>(a.seed));
+  std::vector<char> visited(static_cast<std::size_t>(n * n), 0);
+  for (Index r = 0; r < data.obs.rows(); ++r) {
+    const double th = std::atan2(data.obs(r, 1), data.obs(r, 0)), thd = data.obs(r, 2);
+    const int i = static_cast<int>(std::floor((th + pi) / (2 * pi) * n)),
+              j = static_cast<int>(std::floor((thd + a.max_speed) / (2 * a.max_speed) * n));
+    if (i >= 0 && i < n && j >= 0 && j < n) visited[static_cast<std::size_t>(j * n + i)] = 1;
+  }
+  const auto cells = std::count(visited.begin(), visited.end(), 1);
+  const double rho_data = cells > 1 ? pearson(ranks(kept(truth, visited)), ranks(kept(learned, visited))) : 0.0;
   draw::HeatmapFigure f;
   f.x_label = "angle θ (rad, 0 upright)";
   f.y_label = "angular velocity dθ/dt (rad/s)";
@@ -93,11 +117,15 @@ int run_cost_to_go(const CostArgs& a) {
                     unit_range(learned), -pi, pi, -a.max_speed, a.max_speed, "scaled"});
   draw::write_picture(a.out, size.width, size.height,
                       [&](cairo_t* cr) { draw::draw_heatmaps(cr, size.width, size.height, f); });
-  std::cout << fmt::format("{}: ground truth {:.2f} to {:.2f}, learned {:.3g} to {:.3g}, rank correlation {:.3f}\n",
-                           p.config.env, truth.minCoeff(), truth.maxCoeff(), learned.minCoeff(), learned.maxCoeff(), rho);
+  std::cout << fmt::format("{}: ground truth {:.2f} to {:.2f}, learned {:.3g} to {:.3g}, rank correlation {:.3f}; "
+                           "{:.3f} over the {} of {} cells the expert's {} rollouts visit\n",
+                           p.config.env, truth.minCoeff(), truth.maxCoeff(), learned.minCoeff(), learned.maxCoeff(), rho,
+                           rho_data, cells, n * n, a.rollouts);
   std::cout << "wrote " << a.out << "\n";
   if (!a.json.empty())
     bench::write_json(a.json, {{bench::str("env", p.config.env), bench::num("rank_correlation", rho),
+                                bench::num("rank_correlation_visited", rho_data),
+                                bench::num("visited_cells", static_cast<double>(cells)),
                                 bench::num("vi_seconds", vf.seconds()), bench::num("vi_sweeps", vf.sweeps())}});
   return 0;
 }
@@ -117,6 +145,10 @@ void add_cost_to_go(CLI::App& app, Runner& run) {
   sub->add_option("--max-speed", a->max_speed, "the map's and the grid's speed range (default 8 rad/s)")
       ->check(CLI::Range(0.1, 100.0));
   sub->add_option("--json", a->json, "also write the rank correlation to FILE");
+  sub->add_option("--seed", a->seed, "seed of the expert dataset whose cells the second correlation keeps (default 1, "
+                                     "koop imitate's)")->check(CLI::NonNegativeNumber);
+  sub->add_option("--rollouts", a->rollouts, "expert rollouts of that dataset (default 60)")->check(CLI::Range(1, 100000));
+  sub->add_option("--steps", a->steps, "steps per rollout (default 100)")->check(CLI::Range(1, 100000));
   sub->callback([a, &run] { run = [a] { return run_cost_to_go(*a); }; });
 }
 
