@@ -3,6 +3,7 @@
 // the layouts compare, with the rank correlation of the two maps.
 
 #include <algorithm>
+#include <cmath>
 #include <iostream>
 #include <memory>
 #include <numbers>
@@ -102,9 +103,11 @@ int run_cost_to_go(const CostArgs& a) {
   std::vector<char> visited(static_cast<std::size_t>(n * n), 0);
   for (Index r = 0; r < data.obs.rows(); ++r) {
     const double th = std::atan2(data.obs(r, 1), data.obs(r, 0)), thd = data.obs(r, 2);
-    const int i = static_cast<int>(std::floor((th + pi) / (2 * pi) * n)),
-              j = static_cast<int>(std::floor((thd + a.max_speed) / (2 * a.max_speed) * n));
-    if (i >= 0 && i < n && j >= 0 && j < n) visited[static_cast<std::size_t>(j * n + i)] = 1;
+    if (std::abs(thd) > a.max_speed) continue;  // off the map
+    // A state on the map's edge (the pendulum's speed clip is often exactly max_speed) goes to the edge cell.
+    const int i = std::clamp(static_cast<int>(std::floor((th + pi) / (2 * pi) * n)), 0, n - 1),
+              j = std::clamp(static_cast<int>(std::floor((thd + a.max_speed) / (2 * a.max_speed) * n)), 0, n - 1);
+    visited[static_cast<std::size_t>(j * n + i)] = 1;
   }
   const auto cells = std::count(visited.begin(), visited.end(), 1);
   const double rho_data = cells > 1 ? pearson(ranks(kept(truth, visited)), ranks(kept(learned, visited))) : 0.0;
@@ -145,8 +148,9 @@ void add_cost_to_go(CLI::App& app, Runner& run) {
   sub->add_option("--max-speed", a->max_speed, "the map's and the grid's speed range (default 8 rad/s)")
       ->check(CLI::Range(0.1, 100.0));
   sub->add_option("--json", a->json, "also write the rank correlation to FILE");
-  sub->add_option("--seed", a->seed, "seed of the expert dataset whose cells the second correlation keeps (default 1, "
-                                     "koop imitate's)")->check(CLI::NonNegativeNumber);
+  sub->add_option("--seed", a->seed, "seed of the expert dataset whose cells the second correlation keeps: the one "
+                                     "koop imitate --seed N collects with the same grid, torques and speed range "
+                                     "(default 1)")->check(CLI::NonNegativeNumber);
   sub->add_option("--rollouts", a->rollouts, "expert rollouts of that dataset (default 60)")->check(CLI::Range(1, 100000));
   sub->add_option("--steps", a->steps, "steps per rollout (default 100)")->check(CLI::Range(1, 100000));
   sub->callback([a, &run] { run = [a] { return run_cost_to_go(*a); }; });
