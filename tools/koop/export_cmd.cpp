@@ -83,12 +83,9 @@ ExportedPolicy describe(rl::LoadedPolicy& p, const std::string& checkpoint) {
   }
   if (p.policy->def().squashed) {
     e.squashed = true;
-    const rl::ActorCriticDef& d = p.policy->def();
-    const bool bounded = d.action_low.size() == e.act_dim && d.action_high.size() == e.act_dim;
     for (int j = 0; j < e.act_dim; ++j) {
-      // The values rl::ActorCritic squashes with (float, as koop computes them).
-      e.squash_low.push_back(static_cast<float>(bounded ? d.action_low(j) : -1.0));
-      e.squash_half_range.push_back(static_cast<float>(bounded ? 0.5 * (d.action_high(j) - d.action_low(j)) : 1.0));
+      e.squash_low.push_back(p.policy->squash_low()(j));
+      e.squash_half_range.push_back(p.policy->squash_half_range()(j));
     }
   }
   return e;
