@@ -11,9 +11,9 @@ endif()
 # koop.pc), and core/abi_config.hpp records what they give, so a program built otherwise is refused at compile time.
 set(KOOP_ABI_FLAGS "")
 if(KOOP_NATIVE)
-  # AVX2/FMA where the machine has them. AVX-512 is left out: GCC 12 reports false maybe-uninitialized warnings
-  # inside its AVX-512 intrinsics as Eigen uses them, and 256-bit vectors already take most of the gain.
-  set(KOOP_ABI_FLAGS -march=native -mno-avx512f)
+  # Every vector extension the machine has, AVX-512 included: on a core with 512-bit units Eigen's float products
+  # run 2x faster than with AVX2 (docs/results.md, "AVX-512").
+  set(KOOP_ABI_FLAGS -march=native)
 endif()
 
 # koop_target(<target>): koop's warnings on a target of ours.
@@ -22,6 +22,8 @@ function(koop_target target)
   if(KOOP_WERROR)
     target_compile_options(${target} PRIVATE -Werror)
   endif()
+  # core/x86_intrinsics.hpp before anything else, so that no header reaches the intrinsics outside its pragma.
+  target_compile_options(${target} PRIVATE -include ${PROJECT_SOURCE_DIR}/core/x86_intrinsics.hpp)
   if(KOOP_NATIVE)
     # GCC 12 misreads Eigen's 256-bit loads of small fixed-size vectors as out of bounds.
     target_compile_options(${target} PRIVATE -Wno-array-bounds)

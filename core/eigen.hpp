@@ -3,6 +3,8 @@
 // library does. A mismatch (say the library built with AVX, the program without) would otherwise link cleanly and
 // then free 32-byte-aligned memory as 16-byte-aligned: heap corruption far from its cause.
 
+#include "core/x86_intrinsics.hpp"  // first: see there
+
 #include <Eigen/Core>
 
 #include "core/abi_config.hpp"
