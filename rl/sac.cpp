@@ -225,25 +225,55 @@ bool Sac::update(const ReplayBatch& b, IterationStats& s) {
   nn::Mlp<float>* targets[2] = {&q1_target_, &q2_target_};
   const Index n = b.obs.cols();
 
-  // Soft target. detail: y = r + gamma (1 - terminal) (min(Q1', Q2')(s', a') - alpha log pi(a' | s')), a' ~ pi(. | s')
-  // from the current actor and Q' the target critics; no gradient flows into y.
+  // The actor's two passes read only its own parameters, which change at its step at the end, so both come first:
+  // a' ~ pi(. | s') for the targets, without gradient, on a tape of its own, and a~ = tanh(mean + std eps) on s,
+  // recorded for the actor's step (with the batch's exact (x, u, x') for the Koopman fit; the actor encodes x and
+  // x' together). The mlp actor has no state of its own, so its two passes run side by side; the Koopman actors
+  // share their solver's scratch and run them in turn. Either way the numbers are the same.
   t.reset();
-  std::uint64_t non_finite_at_start = t.guard_stats().non_finite;
+  Tape<float>& nt = next_tape_;
+  nt.reset();
+  const std::uint64_t non_finite_at_start = t.guard_stats().non_finite,
+                      next_non_finite_at_start = nt.guard_stats().non_finite;
   fill_normal(rng_, noise_next_);
-  {
-    NoGrad<float> no_grad(t);
-    typename ActorCritic<float>::ActorOut next = policy_.actor(t, t.constant(b.next_obs));
-    Var<float> u_next = next.mean + exp(next.log_std) * t.constant(noise_next_);
-    Var<float> log_pi_next = squashed_log_prob(u_next, next.mean, next.log_std);
+  fill_normal(rng_, noise_);
+  Var<float> log_pi_next;
+  auto actor_next = [&] {
+    NoGrad<float> no_grad(nt);
+    typename ActorCritic<float>::ActorOut next = policy_.actor(nt, nt.constant(b.next_obs));
+    Var<float> u_next = next.mean + exp(next.log_std) * nt.constant(noise_next_);
+    log_pi_next = squashed_log_prob(u_next, next.mean, next.log_std);
     sa_next_.resize(b.obs.rows(), n + b.actions.cols());
     sa_next_ << b.next_obs, u_next.value().array().tanh().matrix();
-    auto target_q = [&](int i) { q_next_[i] = targets[i]->infer(sa_next_, target_ws_[i]); };
-    pool_.for_each(2, target_q);
-    y_ = (b.rewards.array() + gamma * (1.0f - b.terminals.array()) *
-                                  (q_next_[0].array().min(q_next_[1].array()) - alpha * log_pi_next.value().array()))
-             .matrix();
+  };
+  Var<float> obs = t.constant(b.obs);
+  koopman::Transitions<float> tr;
+  const bool fits = kp && config_.fit_coef != 0;
+  if (fits) tr = {obs, t.constant(b.actions), t.constant(b.next_obs)};
+  typename ActorCritic<float>::ActorOut act;
+  Var<float> u_new, log_pi, a_new;
+  auto actor_now = [&] {
+    act = policy_.actor(t, obs, fits ? &tr : nullptr);
+    u_new = act.mean + exp(act.log_std) * t.constant(noise_);
+    log_pi = squashed_log_prob(u_new, act.mean, act.log_std);
+    a_new = tanh(u_new);
+  };
+  if (kp) {
+    actor_next();
+    actor_now();
+  } else {
+    auto both = [&](int i) { i == 0 ? actor_now() : actor_next(); };
+    pool_.for_each(2, both);
   }
-  if (t.guard_stats().non_finite != non_finite_at_start) return false;
+
+  // Soft target. detail: y = r + gamma (1 - terminal) (min(Q1', Q2')(s', a') - alpha log pi(a' | s')), a' from the
+  // current actor and Q' the target critics; no gradient flows into y.
+  if (nt.guard_stats().non_finite != next_non_finite_at_start) return false;
+  auto target_q = [&](int i) { q_next_[i] = targets[i]->infer(sa_next_, target_ws_[i]); };
+  pool_.for_each(2, target_q);
+  y_ = (b.rewards.array() + gamma * (1.0f - b.terminals.array()) *
+                                (q_next_[0].array().min(q_next_[1].array()) - alpha * log_pi_next.value().array()))
+           .matrix();
 
   // Critics, one per worker on its own tape. detail: each regresses on y, mean (Q_i(s, a) - y)^2, with a = tanh(u)
   // of the stored u; a step whose loss or gradient is not finite is skipped as a whole.
@@ -269,20 +299,9 @@ bool Sac::update(const ReplayBatch& b, IterationStats& s) {
   s.value_loss = q_loss_[0] + q_loss_[1];
   s.q_mean = q_mean_[0];
 
-  // Actor. detail: a~ = tanh(mean + std eps) reparameterised; each critic, a constant here, gives min(Q1, Q2)(s, a~)
-  // its value and its gradient in a~ on its own worker; the Koopman losses on the batch's exact (x, u, x') join.
-  t.reset();
-  non_finite_at_start = t.guard_stats().non_finite;
-  fill_normal(rng_, noise_);
-  Var<float> obs = t.constant(b.obs);
-  // The batch's exact transitions for the Koopman fit; the actor encodes x and x' together.
-  koopman::Transitions<float> tr;
-  const bool fits = kp && config_.fit_coef != 0;
-  if (fits) tr = {obs, t.constant(b.actions), t.constant(b.next_obs)};
-  typename ActorCritic<float>::ActorOut act = policy_.actor(t, obs, fits ? &tr : nullptr);
-  Var<float> u_new = act.mean + exp(act.log_std) * t.constant(noise_);
-  Var<float> log_pi = squashed_log_prob(u_new, act.mean, act.log_std);
-  Var<float> a_new = tanh(u_new);
+  // Actor. detail: a~ = tanh(mean + std eps) reparameterised (above); each critic, a constant here, gives
+  // min(Q1, Q2)(s, a~) its value and its gradient in a~ on its own worker; the Koopman losses on the batch's exact
+  // (x, u, x') join.
   auto critic_gradient = [&](int i) {
     Tape<float>& qt = q_tapes_[i];
     qt.reset();

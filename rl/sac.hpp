@@ -98,7 +98,8 @@ class Sac final : public Learner {
   nn::Adam<float> actor_opt_, critic_opt_, alpha_opt_;
   ReplayBuffer replay_;
   ObsNormalizer obs_norm_;
-  Tape<float> tape_;  // the actor's
+  Tape<float> tape_;       // the actor's
+  Tape<float> next_tape_;  // the actor's pass on s', for the targets
   // The critics' work of an update runs on one tape and one workspace per critic, one critic per worker.
   envs::WorkerPool pool_;
   Tape<float> q_tapes_[2];

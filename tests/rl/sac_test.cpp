@@ -1,5 +1,5 @@
 // SAC: the squashed log-density, the replay ring, the target and entropy-coefficient updates, the Koopman terms in
-// the actor's gradient, exact resume, and learning on Pendulum.
+// the actor's gradient, exact resume, the same numbers on one and two threads, and learning on Pendulum.
 
 #include <doctest/doctest.h>
 
@@ -208,6 +208,28 @@ TEST_CASE("a SAC run stopped and resumed gives the same metrics as an uninterrup
       CHECK(expected[i] == got[i]);
     }
     CHECK(rest.eval.mean_return == whole.eval.mean_return);
+  }
+}
+
+TEST_CASE("SAC's updates give the same numbers on one thread and on two") {
+  // Two threads run the critics side by side and, for the mlp actor, its passes on s and s' too.
+  for (PolicyKind kind : {PolicyKind::Mlp, PolicyKind::Koopman}) {
+    CAPTURE(policy_kind_name(kind));
+    std::vector<std::string> metrics[2];
+    for (int threads : {1, 2}) {
+      TrainConfig c = small_sac(kind);
+      c.sac.update_threads = threads;
+      TempDir dir("sac-threads");
+      TrainerOptions o;
+      o.out_dir = dir.str();
+      train(c, o, nullptr);
+      metrics[threads - 1] = test::metrics_without_times(dir.path / "metrics.csv");
+    }
+    REQUIRE(metrics[0].size() == metrics[1].size());
+    for (std::size_t i = 0; i < metrics[0].size(); ++i) {
+      INFO("row " << i + 1 << "\n 1 thread  " << metrics[0][i] << "\n 2 threads " << metrics[1][i]);
+      CHECK(metrics[0][i] == metrics[1][i]);
+    }
   }
 }
 
