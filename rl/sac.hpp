@@ -46,7 +46,7 @@ struct SacConfig {
   double recons_coef = 1.0;
   double matrix_norm_coef = 0.0;
   bool save_replay_buffer = true;  ///< false: checkpoints leave the buffer out (small files; a resume is inexact)
-  int update_threads = 2;      ///< threads for the two critics' work in an update (1 or 2; results do not change)
+  int update_threads = 2;      ///< threads for an update's critics and mlp actor passes (1 or 2; results do not change)
 };
 
 class Sac final : public Learner {
