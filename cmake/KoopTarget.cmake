@@ -12,7 +12,7 @@ endif()
 set(KOOP_ABI_FLAGS "")
 if(KOOP_NATIVE)
   # Every vector extension the machine has, AVX-512 included: on a core with 512-bit units Eigen's float products
-  # run 2x faster than with AVX2 (docs/results.md, "AVX-512").
+  # run 1.8x faster than with AVX2 (docs/results.md, "AVX-512").
   set(KOOP_ABI_FLAGS -march=native)
 endif()
 

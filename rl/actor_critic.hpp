@@ -95,8 +95,9 @@ class ActorCritic {
   /// Every parameter, in a fixed order (for checkpoints).
   nn::ParamList<S> params();
   const ActorCriticDef& def() const { return def_; }
-  /// A squashed policy's map of tanh(u) onto the bounds: low + (tanh(u) + 1) half_range (1 x act each).
+  /// A squashed policy's map of tanh(u) onto the bounds, low + (tanh(u) + 1) half_range: its low (1 x act).
   const Eigen::Array<S, 1, Eigen::Dynamic>& squash_low() const { return squash_low_; }
+  /// The half range of that map (1 x act).
   const Eigen::Array<S, 1, Eigen::Dynamic>& squash_half_range() const { return squash_half_range_; }
 
  private:
