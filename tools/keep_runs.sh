@@ -11,7 +11,7 @@ fi
 src=$1 dest=$2
 [ -f "$src/sweep.toml" ] || { echo "keep_runs: $src holds no sweep (no sweep.toml)" >&2; exit 1; }
 mkdir -p "$dest/runs"
-for f in sweep.toml summary.md summary.csv; do
+for f in sweep.toml config.toml summary.md summary.csv; do
   [ -f "$src/$f" ] && cp "$src/$f" "$dest/$f"
 done
 kept=0

@@ -71,6 +71,24 @@ printf '[sweep]\nenv = "Pendulum"\npolicy = ["mlp"]\nseeds = "1-2"\nsteps = 8192
 "$koop" sweep -o "$tmp/fromfile" --grid "$tmp/grid.toml" --dry-run >"$tmp/dry2" || fail "grid file dry run fails"
 [ "$(wc -l <"$tmp/dry2")" -eq 4 ] || fail "grid file: expected 4 commands: $(cat "$tmp/dry2")"
 
+# A --config file is copied into the sweep: a run started after the file is gone still gets its settings, from
+# any directory, and a changed file is refused rather than mixed into the same sweep.
+mkdir -p "$tmp/cfgdir"
+printf '[ppo]\nnum_steps = 1024\n' >"$tmp/cfgdir/mine.toml"
+cfg_grid=(-o "$tmp/cfgsweep" --env Pendulum --policy mlp --seeds 1-2 --steps 2048 --config "$tmp/cfgdir/mine.toml"
+  --set train.eval_episodes=0 -j 2)
+"$koop" sweep "${cfg_grid[@]}" >"$tmp/cfg.out" 2>&1 || fail "a sweep with --config fails: $(cat "$tmp/cfg.out")"
+grep -q '^config = "config.toml"' "$tmp/cfgsweep/sweep.toml" || fail "sweep.toml does not name the config's copy"
+cmp -s "$tmp/cfgdir/mine.toml" "$tmp/cfgsweep/config.toml" || fail "the sweep's config.toml is not the user's file"
+rm -rf "$tmp/cfgsweep/runs/Pendulum-mlp-train.eval_episodes=0-s2" "$tmp/cfgdir"
+(cd / && "$koop" sweep -o "$tmp/cfgsweep" >"$tmp/cfg.again" 2>&1) || fail "continuing a sweep whose config file is gone fails: $(cat "$tmp/cfg.again")"
+grep -q "num_steps = 1024" "$tmp/cfgsweep/runs/Pendulum-mlp-train.eval_episodes=0-s2/config.toml" ||
+  fail "a run started later did not get the sweep's config"
+mkdir -p "$tmp/cfgdir"
+printf '[ppo]\nnum_steps = 512\n' >"$tmp/cfgdir/mine.toml"
+expect_error 2 "a changed config" -- sweep "${cfg_grid[@]}"
+grep -q "differs from the config" "$tmp/err" || fail "a changed config: $(cat "$tmp/err")"
+
 # koop plot draws a sweep directory: one curve per setting.
 "$koop" plot "$sw" -o "$tmp/sweep.png" >"$tmp/plot" || fail "plot of a sweep fails: $(cat "$tmp/plot")"
 grep -q "8 runs in 4 curves" "$tmp/plot" || fail "plot of a sweep: $(cat "$tmp/plot")"

@@ -17,6 +17,7 @@
 #include <iostream>
 #include <map>
 #include <memory>
+#include <sstream>
 #include <thread>
 
 #include <fmt/format.h>
@@ -27,6 +28,7 @@
 
 #include "core/atomic_file.hpp"
 #include "core/error.hpp"
+#include "rl/config.hpp"
 #include "tools/koop/commands.hpp"
 #include "tools/koop/format.hpp"
 #include "tools/koop/sweep_grid.hpp"
@@ -134,6 +136,34 @@ std::string eval_text(const SweepResult& r) {
   return std::isfinite(r.eval_mean) ? fmt::format("eval {:.1f} ± {:.1f}", r.eval_mean, r.eval_std) : "no eval";
 }
 
+/// A whole file's text; throws koop::Error naming it if it cannot be read.
+std::string read_text_file(const std::string& path) {
+  std::ifstream f(path, std::ios::binary);
+  std::stringstream ss;
+  ss << f.rdbuf();
+  if (!f) throw Error(fmt::format("sweep: cannot read {}", path));
+  return ss.str();
+}
+
+/// A --config that names a file is copied into the sweep as config.toml and every run reads the copy, so runs
+/// started later, or from another directory or machine, get the settings the sweep started with. A shipped name
+/// (paper/X.toml) resolves anywhere and is kept as it is. Returns the --config to give the runs.
+std::string keep_config_copy(const fs::path& root, const std::string& config) {
+  std::error_code ec;
+  if (config.empty() || !fs::is_regular_file(config, ec)) return config;
+  const fs::path copy = root / "config.toml";
+  if (fs::exists(copy, ec) && fs::equivalent(copy, config, ec)) return copy.string();
+  rl::TrainConfig probe;
+  rl::apply_toml_file(probe, config);  // a malformed config fails here, once, not in every run
+  const std::string text = read_text_file(config);
+  if (fs::exists(copy, ec) && read_text_file(copy.string()) != text)
+    throw Error(fmt::format("sweep: --config {} differs from the config {} started with ({}); start a new sweep "
+                            "directory for new settings",
+                            config, root.string(), copy.string()));
+  write_file_atomically(copy.string(), text);
+  return copy.string();
+}
+
 int sweep(SweepArgs& a) {
   for (const std::string& s : a.sets) a.grid.axes.push_back(parse_axis(s));
   if (!a.seeds.empty()) a.grid.seeds = parse_seeds(a.seeds);
@@ -177,7 +207,12 @@ int sweep(SweepArgs& a) {
   fs::create_directories(root / "runs", ec);
   fs::create_directories(root / "logs", ec);
   if (ec) throw Error(fmt::format("sweep: cannot create {} ({})", a.out, ec.message()));
-  if (ranks.rank() == 0) write_file_atomically(stored.string(), grid_toml(a.grid));
+  a.grid.config = keep_config_copy(root, a.grid.config);
+  if (ranks.rank() == 0) {
+    SweepGrid as_stored = a.grid;  // sweep.toml names the copy from beside itself
+    if (as_stored.config == (root / "config.toml").string()) as_stored.config = "config.toml";
+    write_file_atomically(stored.string(), grid_toml(as_stored));
+  }
 
   std::vector<const SweepRun*> todo;
   int skipped = 0;

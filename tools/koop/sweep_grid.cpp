@@ -7,6 +7,7 @@
 #include <charconv>
 #include <cmath>
 #include <cstring>
+#include <filesystem>
 #include <fstream>
 #include <map>
 #include <optional>
@@ -160,7 +161,13 @@ void apply_grid_file(SweepGrid& g, const std::string& path) {
           throw Error(fmt::format("{}: sweep.seeds must be a list or a range like \"1-10\"", path));
         }
       } else if (key == "config") {
-        if (g.config.empty()) g.config = strings_of(value, "sweep.config").at(0);
+        if (!g.config.empty()) continue;
+        g.config = strings_of(value, "sweep.config").at(0);
+        // A relative path is read from beside the grid file first (a sweep's own copy, config.toml, is there).
+        const std::filesystem::path beside = std::filesystem::path(path).parent_path() / g.config;
+        std::error_code ec;
+        if (std::filesystem::path(g.config).is_relative() && std::filesystem::is_regular_file(beside, ec))
+          g.config = beside.string();
       } else if (key == "steps") {
         auto i = value.value_exact<std::int64_t>();
         if (!i || *i <= 0) throw Error(fmt::format("{}: sweep.steps must be a positive whole number", path));

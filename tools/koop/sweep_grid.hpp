@@ -37,7 +37,8 @@ SweepAxis parse_axis(const std::string& assignment);
 /// "1-10", "1,3,5" or "4" (one seed) as a list; throws koop::Error on anything else.
 std::vector<std::int64_t> parse_seeds(const std::string& text);
 /// Reads a grid file: a [sweep] table (env, policy, seeds, config, steps) and a [set] table of key = value or
-/// key = [values]; what the command line gave already wins over the file.
+/// key = [values]; what the command line gave already wins over the file. A relative config path names a file
+/// beside the grid file where one is there, else it is kept as written (a path from here, or a shipped name).
 void apply_grid_file(SweepGrid& grid, const std::string& path);
 /// Every run, env-major then policy, axis values and seed; checks that the grid is not empty.
 std::vector<SweepRun> expand(const SweepGrid& grid);
