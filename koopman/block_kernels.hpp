@@ -26,24 +26,78 @@ struct BlockMatrix {
   }
 };
 
-/// Y = X A (X any number of rows, k columns): column operations.
-inline void right_mul(const BlockMatrix& a, In x, Map y) {
+/// Y = X A (transposed false) or X A^T (true), X any number of rows and k columns: column operations, on raw
+/// columns (the rows are few, often m, where Eigen's per-column expressions cost more than the arithmetic).
+inline void right_mul_any(const BlockMatrix& a, bool transposed, In x, Map y) {
+  const Index rows = x.rows(), ldx = x.outerStride(), ldy = y.outerStride();
+  const double* xd = x.data();
+  double* yd = y.data();
   for (Index i = 0; i < 2 * a.pairs; i += 2) {
     const double a00 = a.at(0, i), a10 = a.at(1, i), a01 = a.at(0, i + 1), a11 = a.at(1, i + 1);
-    y.col(i) = a00 * x.col(i) + a10 * x.col(i + 1);
-    y.col(i + 1) = a01 * x.col(i) + a11 * x.col(i + 1);
+    const double c00 = a00, c10 = transposed ? a01 : a10, c01 = transposed ? a10 : a01, c11 = a11;
+    const double *x0 = xd + i * ldx, *x1 = x0 + ldx;
+    double *y0 = yd + i * ldy, *y1 = y0 + ldy;
+    for (Index r = 0; r < rows; ++r) {
+      const double u = x0[r], w = x1[r];
+      y0[r] = c00 * u + c10 * w;
+      y1[r] = c01 * u + c11 * w;
+    }
   }
-  for (Index i = 2 * a.pairs; i < a.k; ++i) y.col(i) = a.at(0, i) * x.col(i);
+  for (Index i = 2 * a.pairs; i < a.k; ++i) {
+    const double c = a.at(0, i);
+    const double* xi = xd + i * ldx;
+    double* yi = yd + i * ldy;
+    for (Index r = 0; r < rows; ++r) yi[r] = c * xi[r];
+  }
 }
 
+/// Y = X A (X any number of rows, k columns): column operations.
+inline void right_mul(const BlockMatrix& a, In x, Map y) { right_mul_any(a, false, x, y); }
+
 /// Y = X A^T: column operations.
-inline void right_mul_t(const BlockMatrix& a, In x, Map y) {
-  for (Index i = 0; i < 2 * a.pairs; i += 2) {
-    const double a00 = a.at(0, i), a10 = a.at(1, i), a01 = a.at(0, i + 1), a11 = a.at(1, i + 1);
-    y.col(i) = a00 * x.col(i) + a01 * x.col(i + 1);
-    y.col(i + 1) = a10 * x.col(i) + a11 * x.col(i + 1);
+inline void right_mul_t(const BlockMatrix& a, In x, Map y) { right_mul_any(a, true, x, y); }
+
+namespace detail {
+/// Columns j0 .. j0 + NJ of Y = X B, eight rows at a time with the NJ sums in registers over X's columns.
+template <int NJ>
+void right_product_columns(const double* x, Index ldx, Index rows, Index cols, const double* b, Index ldb,
+                           double* y, Index ldy) {
+  Index r = 0;
+#if defined(__GNUC__)
+  using V = double __attribute__((vector_size(64)));
+  for (; r + 8 <= rows; r += 8) {
+    V acc[NJ] = {};
+    for (Index c = 0; c < cols; ++c) {
+      V xv;
+      __builtin_memcpy(&xv, x + c * ldx + r, sizeof xv);
+      for (int j = 0; j < NJ; ++j) acc[j] += xv * b[j * ldb + c];
+    }
+    for (int j = 0; j < NJ; ++j) __builtin_memcpy(y + j * ldy + r, &acc[j], sizeof acc[j]);
   }
-  for (Index i = 2 * a.pairs; i < a.k; ++i) y.col(i) = a.at(0, i) * x.col(i);
+#endif
+  for (; r < rows; ++r)
+    for (int j = 0; j < NJ; ++j) {
+      double sum = 0;
+      for (Index c = 0; c < cols; ++c) sum += x[c * ldx + r] * b[j * ldb + c];
+      y[j * ldy + r] = sum;
+    }
+}
+}  // namespace detail
+
+/// Y = X B (X k x n, B n x m, Y k x m, not aliasing either): four columns of Y at a time, their sums kept in
+/// registers over one pass through X (no dot products to reduce, no stores until a row chunk is done).
+inline void right_product(In x, In b, Map y) {
+  const Index ldx = x.outerStride(), ldb = b.outerStride(), ldy = y.outerStride();
+  for (Index j0 = 0; j0 < b.cols(); j0 += 4) {
+    const double* bj = b.data() + j0 * ldb;
+    double* yj = y.data() + j0 * ldy;
+    switch (std::min<Index>(4, b.cols() - j0)) {
+      case 1: detail::right_product_columns<1>(x.data(), ldx, x.rows(), x.cols(), bj, ldb, yj, ldy); break;
+      case 2: detail::right_product_columns<2>(x.data(), ldx, x.rows(), x.cols(), bj, ldb, yj, ldy); break;
+      case 3: detail::right_product_columns<3>(x.data(), ldx, x.rows(), x.cols(), bj, ldb, yj, ldy); break;
+      default: detail::right_product_columns<4>(x.data(), ldx, x.rows(), x.cols(), bj, ldb, yj, ldy); break;
+    }
+  }
 }
 
 /// Per-row coefficients of a row operation y = A x or y = A^T x: y[r] = alpha[r] x[r] + beta[r] x[r ^ 1] inside the
@@ -52,6 +106,8 @@ struct RowForm {
   double* alpha;  ///< k entries
   double* beta;   ///< k entries (0 on 1 x 1 blocks)
   Index k, pairs;
+  /// The rows r0.. (r0 even) as a row form of their own.
+  RowForm from_row(Index r0) const { return {alpha + r0, beta + r0, k - r0, std::max<Index>(0, pairs - r0 / 2)}; }
 };
 
 /// Fills f with the coefficients of A (transposed false) or A^T (true).
@@ -69,17 +125,49 @@ inline void fill_row_form(const BlockMatrix& a, bool transposed, RowForm f) {
   }
 }
 
-/// y = (A or A^T) x for one vector of k entries (y must not alias x).
-inline void apply_rows(const RowForm& f, const double* __restrict x, double* __restrict y) {
+/// y = (A or A^T) x + add - sum_j coef[j] g(:, j) for one vector of k entries, with g k x m (columns g_stride
+/// apart); add and g may be null (then m is 0). y must not alias x. Eight rows at a time where they are all in 2 x 2
+/// blocks: y = alpha x + beta (x with each row pair swapped).
+inline void apply_rows(const RowForm& f, const double* __restrict x, double* __restrict y,
+                       const double* __restrict add = nullptr, const double* __restrict g = nullptr,
+                       Index g_stride = 0, const double* __restrict coef = nullptr, Index m = 0) {
   const double* __restrict al = f.alpha;
   const double* __restrict be = f.beta;
-  const Index p2 = 2 * f.pairs;
-  for (Index i = 0; i < p2; i += 2) {
+  const Index p2 = 2 * f.pairs, k = f.k;
+  Index i = 0;
+#if defined(__GNUC__)
+  using V = double __attribute__((vector_size(64)));
+  for (; i + 8 <= p2; i += 8) {
+    V xv, av, bv, out;
+    __builtin_memcpy(&xv, x + i, sizeof xv);
+    __builtin_memcpy(&av, al + i, sizeof av);
+    __builtin_memcpy(&bv, be + i, sizeof bv);
+    out = av * xv + bv * __builtin_shufflevector(xv, xv, 1, 0, 3, 2, 5, 4, 7, 6);
+    if (add) {
+      V t;
+      __builtin_memcpy(&t, add + i, sizeof t);
+      out += t;
+      for (Index j = 0; j < m; ++j) {
+        __builtin_memcpy(&t, g + j * g_stride + i, sizeof t);
+        out -= coef[j] * t;
+      }
+    }
+    __builtin_memcpy(y + i, &out, sizeof out);
+  }
+#endif
+  const Index vectorised = i;
+  for (; i < p2; i += 2) {
     const double x0 = x[i], x1 = x[i + 1];
     y[i] = al[i] * x0 + be[i] * x1;
     y[i + 1] = al[i + 1] * x1 + be[i + 1] * x0;
   }
-  for (Index r = p2; r < f.k; ++r) y[r] = al[r] * x[r];
+  for (Index r = p2; r < k; ++r) y[r] = al[r] * x[r];
+  if (!add) return;
+  for (Index r = vectorised; r < k; ++r) {
+    double v = y[r] + add[r];
+    for (Index j = 0; j < m; ++j) v -= coef[j] * g[j * g_stride + r];
+    y[r] = v;
+  }
 }
 
 // Eigen's packet types carry vector attributes that GCC drops (harmlessly) when they name a template argument.
@@ -116,6 +204,27 @@ inline void symmetrize(In in, Map out) {
       out(i, j) = v;
       out(j, i) = v;
     }
+}
+
+/// a := its lower triangle mirrored onto the upper, in place (square, contiguous columns), in tiles of one SIMD
+/// packet square transposed in registers; a is then exactly symmetric.
+inline void mirror_lower(Map a) {
+  using P = Eigen::internal::packet_traits<double>::type;
+  constexpr Index n = Eigen::internal::unpacket_traits<P>::size;
+  const Index k = a.rows(), kn = k / n * n, ld = a.outerStride();
+  double* d = a.data();
+  for (Index jb = 0; jb < kn; jb += n) {
+    for (Index c = 1; c < n; ++c)  // the diagonal tile
+      for (Index r = 0; r < c; ++r) d[(jb + c) * ld + jb + r] = d[(jb + r) * ld + jb + c];
+    for (Index ib = jb + n; ib < kn; ib += n) {
+      Eigen::internal::PacketBlock<P, n> tile;  // a(ib.., jb..), column by column
+      for (Index c = 0; c < n; ++c) tile.packet[c] = Eigen::internal::ploadu<P>(d + (jb + c) * ld + ib);
+      Eigen::internal::ptranspose(tile);
+      for (Index c = 0; c < n; ++c) Eigen::internal::pstoreu(d + (ib + c) * ld + jb, tile.packet[c]);
+    }
+  }
+  for (Index j = 0; j < k; ++j)  // the last k - kn rows
+    for (Index i = std::max(kn, j + 1); i < k; ++i) d[i * ld + j] = d[j * ld + i];
 }
 #if defined(__GNUC__) && !defined(__clang__)
 #pragma GCC diagnostic pop

@@ -38,6 +38,16 @@ double* doubles(const OpBuilder<S>& t, Index n) {
 /// n rounded up to whole cache lines of doubles, so that per-step arrays start on a cache line.
 Index lines(Index n) { return (n + 7) / 8 * 8; }
 
+/// The distance in doubles between S_t and S_{t+1}: whole cache lines, and for matrices of a page or more, half a
+/// page off a multiple of the page, so that a step's stores into S_t and loads from S_{t+1} at the same (row,
+/// column) never share their low 12 address bits (which would stall the loads behind the stores).
+Index s_stride(Index k) {
+  const Index n = lines(k * k);
+  if (n * Index(sizeof(double)) < 4096) return n;
+  const Index page = 4096 / Index(sizeof(double)), rest = n % page;
+  return n + (page / 2 - rest + page) % page;
+}
+
 /// What one call recorded for the backward pass.
 struct BlockRecursion {
   Index k = 0, m = 0, pairs = 0;
@@ -52,7 +62,7 @@ struct BlockRecursion {
   BlockMatrix A() const { return {a, k, pairs}; }
   blocks::RowForm rows_of_a() const { return {row_a, row_a + k, k, pairs}; }
   blocks::RowForm rows_of_at() const { return {row_at, row_at + k, k, pairs}; }
-  CMap S(int t) const { return CMap(s_mat + t * lines(k * k), k, k); }
+  CMap S(int t) const { return CMap(s_mat + t * s_stride(k), k, k); }
   CMap s(int t) const { return CMap(s_vec + t * lines(k), k, 1); }
   CMap BtS(int t) const { return CMap(bts + t * lines(m * k), m, k); }
   CMap BtSA(int t) const { return CMap(btsa + t * lines(m * k), m, k); }
@@ -122,7 +132,7 @@ RiccatiTerms<S> BlockRiccatiSolver<S>::operator()(Var<S> blocks, Index pairs, Va
   rec.b = doubles(t, k * m);
   rec.row_a = doubles(t, 2 * k);
   rec.row_at = doubles(t, 2 * k);
-  rec.s_mat = doubles(t, (T + 1) * lines(k * k));
+  rec.s_mat = doubles(t, (T + 1) * s_stride(k));
   rec.s_vec = doubles(t, (T + 1) * lines(k));
   rec.bts = doubles(t, T * lines(m * k));
   rec.btsa = doubles(t, T * lines(m * k));
@@ -148,8 +158,10 @@ RiccatiTerms<S> BlockRiccatiSolver<S>::operator()(Var<S> blocks, Index pairs, Va
   const CMap Q = rec.S(T), QG = rec.s(T);
   Map R(inner.scratch(m * m), m, m), M(inner.scratch(m * m), m, m);
   R = t.val(r).template cast<double>();
-  Map P1(inner.scratch(k * k), k, k), sa(inner.scratch(2 * k), k, 2), btsa_t(inner.scratch(k * m), k, m);
-  Map v1(inner.scratch(k), k, 1), v2(inner.scratch(k), k, 1), xt(inner.scratch((k + 1) * m), k + 1, m);
+  Map qsym(inner.scratch(k * k), k, k), sa(inner.scratch(2 * k), k, 2), btsa_t(inner.scratch(k * m), k, m);
+  Map sb(inner.scratch(k * m), k, m), v1(inner.scratch(k), k, 1), v2(inner.scratch(k), k, 1);
+  Map xt(inner.scratch((k + 1) * m), k + 1, m);
+  blocks::symmetrize(Q, qsym);  // sym(Q + X) = sym(Q) + sym(X), and A^T sym(Q) A = sym(A^T Q A)
 
   rec.need_s_mat[T] = rec.need_q;
   rec.need_s_vec[T] = rec.need_qg;
@@ -158,8 +170,13 @@ RiccatiTerms<S> BlockRiccatiSolver<S>::operator()(Var<S> blocks, Index pairs, Va
     const CMap Snext = rec.S(s + 1), snext = rec.s(s + 1);
     Map bts = writable(rec.BtS(s)), btsa = writable(rec.BtSA(s)), v = writable(rec.V(s));
     Map l = writable(rec.L(s)), x = writable(rec.X(s));
-    for (Index c = 0; c < k; ++c)  // B^T S, one pass over S
-      for (Index j = 0; j < m; ++j) bts(j, c) = bv.col(j).dot(Snext.col(c));
+    if (s + 1 < T) {  // B^T S = (S B)^T for the exactly symmetric S_{t+1}: column axpys, one pass over S
+      blocks::right_product(Snext, bv, sb);
+      bts = sb.transpose();
+    } else {  // S_T = Q as given
+      for (Index c = 0; c < k; ++c)
+        for (Index j = 0; j < m; ++j) bts(j, c) = bv.col(j).dot(Snext.col(c));
+    }
     blocks::right_mul(A, bts, btsa);
     v.noalias() = btv * snext;
     M.noalias() = bts.lazyProduct(bv);
@@ -170,38 +187,34 @@ RiccatiTerms<S> BlockRiccatiSolver<S>::operator()(Var<S> blocks, Index pairs, Va
     solve_transposed(CMap(l.data(), m, m), x, xt);
     if (M.allFinite() && !x.allFinite()) ++ist.non_finite;
     const CMap gain(x.data(), m, k);
-    // S_s = sym(Q + (A^T S A - (B^T S A)^T K)), s_s = (A^T s - K^T B^T s) + Qg.
-    // One pass over S's columns, a block column at a time: S A, then A^T (S A), Q and (B^T S A)^T K.
+    // S_s = sym(Q) + sym(A^T S A - (B^T S A)^T K), s_s = (A^T s - K^T B^T s) + Qg. The second term is symmetric
+    // in exact arithmetic, so only its lower triangle is formed (from the row chunk that holds the diagonal) and
+    // then mirrored: one pass over a block column of S at a time, S A, then A^T (S A), sym(Q) and (B^T S A)^T K.
+    const CMap Ssym = s + 1 < T ? Snext : CMap(qsym.data(), k, k);
+    Map out = writable(rec.S(s));
     btsa_t = btsa.transpose();
     for (Index c = 0; c < k;) {
-      const Index width = c < 2 * rec.pairs ? 2 : 1;
-      const double* s0 = Snext.col(c).data();
+      const Index width = c < 2 * rec.pairs ? 2 : 1, r0 = c / 8 * 8;
+      const double* s0 = Ssym.col(c).data();
       double *sa0 = sa.col(0).data(), *sa1 = sa.col(1).data();
-      if (width == 2) {  // the block column (S A)(:, c..c+1)
+      if (width == 2) {  // the block column (S A)(r0.., c..c+1)
         const double* s1 = s0 + k;
         const double a00 = A.at(0, c), a10 = A.at(1, c), a01 = A.at(0, c + 1), a11 = A.at(1, c + 1);
-        for (Index r = 0; r < k; ++r) {
+        for (Index r = r0; r < k; ++r) {
           sa0[r] = a00 * s0[r] + a10 * s1[r];
           sa1[r] = a01 * s0[r] + a11 * s1[r];
         }
       } else {
         const double a00 = A.at(0, c);
-        for (Index r = 0; r < k; ++r) sa0[r] = a00 * s0[r];
+        for (Index r = r0; r < k; ++r) sa0[r] = a00 * s0[r];
       }
-      for (Index w = 0; w < width; ++w) {
-        double* out = P1.col(c + w).data();
-        blocks::apply_rows(AT, w == 0 ? sa0 : sa1, out);
-        const double* qc = Q.col(c + w).data();
-        for (Index r = 0; r < k; ++r) out[r] += qc[r];
-        for (Index j = 0; j < m; ++j) {
-          const double gj = gain(j, c + w);
-          const double* bt = btsa_t.col(j).data();
-          for (Index r = 0; r < k; ++r) out[r] -= bt[r] * gj;
-        }
-      }
+      const blocks::RowForm rows = AT.from_row(r0);
+      for (Index w = 0; w < width; ++w)  // A^T (S A) + sym(Q) - (B^T S A)^T K, rows r0.. of a column
+        blocks::apply_rows(rows, (w == 0 ? sa0 : sa1) + r0, out.col(c + w).data() + r0,
+                           qsym.col(c + w).data() + r0, btsa_t.data() + r0, k, gain.data() + (c + w) * m, m);
       c += width;
     }
-    blocks::symmetrize(P1, writable(rec.S(s)));
+    blocks::mirror_lower(out);
     blocks::apply_rows(AT, snext.data(), v1.data());
     v2.noalias() = gain.transpose() * v;
     writable(rec.s(s)) = (v1 - v2) + QG;
