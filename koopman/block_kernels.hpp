@@ -65,15 +65,19 @@ void right_product_columns(const double* x, Index ldx, Index rows, Index cols, c
   Index r = 0;
 #if defined(__GNUC__)
   using V = double __attribute__((vector_size(64)));
-  for (; r + 8 <= rows; r += 8) {
-    V acc[NJ] = {};
-    for (Index c = 0; c < cols; ++c) {
-      V xv;
-      __builtin_memcpy(&xv, x + c * ldx + r, sizeof xv);
-      for (int j = 0; j < NJ; ++j) acc[j] += xv * b[j * ldb + c];
+  // 32 rows at a time where there are, so that 4 NJ independent sums hide the multiply-add latency.
+  for (const Index chunks : {4, 1})
+    for (; r + 8 * chunks <= rows; r += 8 * chunks) {
+      V acc[4][NJ] = {};
+      for (Index c = 0; c < cols; ++c)
+        for (Index h = 0; h < chunks; ++h) {
+          V xv;
+          __builtin_memcpy(&xv, x + c * ldx + r + 8 * h, sizeof xv);
+          for (int j = 0; j < NJ; ++j) acc[h][j] += xv * b[j * ldb + c];
+        }
+      for (Index h = 0; h < chunks; ++h)
+        for (int j = 0; j < NJ; ++j) __builtin_memcpy(y + j * ldy + r + 8 * h, &acc[h][j], sizeof acc[h][j]);
     }
-    for (int j = 0; j < NJ; ++j) __builtin_memcpy(y + j * ldy + r, &acc[j], sizeof acc[j]);
-  }
 #endif
   for (; r < rows; ++r)
     for (int j = 0; j < NJ; ++j) {
@@ -125,15 +129,19 @@ inline void fill_row_form(const BlockMatrix& a, bool transposed, RowForm f) {
   }
 }
 
-/// y = (A or A^T) x + add - sum_j coef[j] g(:, j) for one vector of k entries, with g k x m (columns g_stride
-/// apart); add and g may be null (then m is 0). y must not alias x. Eight rows at a time where they are all in 2 x 2
-/// blocks: y = alpha x + beta (x with each row pair swapped).
-inline void apply_rows(const RowForm& f, const double* __restrict x, double* __restrict y,
-                       const double* __restrict add = nullptr, const double* __restrict g = nullptr,
-                       Index g_stride = 0, const double* __restrict coef = nullptr, Index m = 0) {
+namespace detail {
+/// apply_rows with M of g's columns fixed at compile time (M < 0: no add and no g; M = kAnyM: m at run time).
+constexpr int kAnyM = 64;
+template <int M>
+void apply_rows_impl(const RowForm& f, const double* __restrict x, double* __restrict y,
+                     const double* __restrict add, const double* __restrict g, Index g_stride,
+                     const double* __restrict coef, Index m) {
   const double* __restrict al = f.alpha;
   const double* __restrict be = f.beta;
   const Index p2 = 2 * f.pairs, k = f.k;
+  constexpr int fixed = M == kAnyM ? 0 : M;
+  double c[fixed > 0 ? fixed : 1] = {};
+  for (int j = 0; j < fixed; ++j) c[j] = coef[j];
   Index i = 0;
 #if defined(__GNUC__)
   using V = double __attribute__((vector_size(64)));
@@ -143,14 +151,15 @@ inline void apply_rows(const RowForm& f, const double* __restrict x, double* __r
     __builtin_memcpy(&av, al + i, sizeof av);
     __builtin_memcpy(&bv, be + i, sizeof bv);
     out = av * xv + bv * __builtin_shufflevector(xv, xv, 1, 0, 3, 2, 5, 4, 7, 6);
-    if (add) {
-      V t;
-      __builtin_memcpy(&t, add + i, sizeof t);
-      out += t;
-      for (Index j = 0; j < m; ++j) {
+    if constexpr (M >= 0) {
+      V rest, t;  // add - sum_j coef[j] g(:, j), a chain of its own
+      __builtin_memcpy(&rest, add + i, sizeof rest);
+      const Index mm = M == kAnyM ? m : M;
+      for (Index j = 0; j < mm; ++j) {
         __builtin_memcpy(&t, g + j * g_stride + i, sizeof t);
-        out -= coef[j] * t;
+        rest -= (M == kAnyM ? coef[j] : c[j]) * t;
       }
+      out += rest;
     }
     __builtin_memcpy(y + i, &out, sizeof out);
   }
@@ -162,11 +171,30 @@ inline void apply_rows(const RowForm& f, const double* __restrict x, double* __r
     y[i + 1] = al[i + 1] * x1 + be[i + 1] * x0;
   }
   for (Index r = p2; r < k; ++r) y[r] = al[r] * x[r];
-  if (!add) return;
-  for (Index r = vectorised; r < k; ++r) {
-    double v = y[r] + add[r];
-    for (Index j = 0; j < m; ++j) v -= coef[j] * g[j * g_stride + r];
-    y[r] = v;
+  if constexpr (M >= 0) {
+    for (Index r = vectorised; r < k; ++r) {
+      double rest = add[r];
+      for (Index j = 0; j < m; ++j) rest -= coef[j] * g[j * g_stride + r];
+      y[r] += rest;
+    }
+  }
+}
+}  // namespace detail
+
+/// y = (A or A^T) x + add - sum_j coef[j] g(:, j) for one vector of k entries, with g k x m (columns g_stride
+/// apart); add and g may be null (then m is 0). y must not alias x. Eight rows at a time where they are all in 2 x 2
+/// blocks: y = alpha x + beta (x with each row pair swapped).
+inline void apply_rows(const RowForm& f, const double* __restrict x, double* __restrict y,
+                       const double* __restrict add = nullptr, const double* __restrict g = nullptr,
+                       Index g_stride = 0, const double* __restrict coef = nullptr, Index m = 0) {
+  if (!add) return detail::apply_rows_impl<-1>(f, x, y, add, g, g_stride, coef, 0);
+  switch (m) {
+    case 0: return detail::apply_rows_impl<0>(f, x, y, add, g, g_stride, coef, m);
+    case 1: return detail::apply_rows_impl<1>(f, x, y, add, g, g_stride, coef, m);
+    case 2: return detail::apply_rows_impl<2>(f, x, y, add, g, g_stride, coef, m);
+    case 3: return detail::apply_rows_impl<3>(f, x, y, add, g, g_stride, coef, m);
+    case 4: return detail::apply_rows_impl<4>(f, x, y, add, g, g_stride, coef, m);
+    default: return detail::apply_rows_impl<detail::kAnyM>(f, x, y, add, g, g_stride, coef, m);
   }
 }
 

@@ -264,8 +264,8 @@ void block_riccati_backward(const BlockRecursion& rec, Var<S> y, Tape<double>& i
   Map qg_bar = mat(k, 1), s_vec_bar = mat(k, 1), next_s_vec_bar = mat(k, 1);
   Map p_bar = mat(k, k), w = mat(k, k), q_t = mat(k, k), ak = mat(k, 1);
   Map bts_bar = mat(m, k), bts_bar_t = mat(k, m), btsa_bar = mat(m, k), y_at = mat(m, k), v_bar = mat(m, 1);
-  Map x_bar = mat(m, k + 1), g = mat(m, k + 1), gt = mat(k + 1, m), dm = mat(m, m), gain_t = mat(k, m),
-      btsa_t = mat(k, m);
+  Map x_bar = mat(m, k + 1), g = mat(m, k + 1), gt = mat(k + 1, m), dm = mat(m, m), kt_and_btsa_t = mat(k, 2 * m),
+      p_times = mat(k, 2 * m);
   // S-bar of the step being differentiated and of the next; swapped at the end of each step.
   double* s_mat_bar = mat(k, k).data();
   double* next_s_mat_bar = mat(k, k).data();
@@ -316,13 +316,12 @@ void block_riccati_backward(const BlockRecursion& rec, Var<S> y, Tape<double>& i
           blocks::pattern_dot(A, q_t, w, 1.0, a_bar);
         }
       }
-      gain_t = gain.transpose();
-      btsa_t = btsa.transpose();
-      for (Index c = 0; c < k; ++c)
-        for (Index j = 0; j < m; ++j) {
-          btsa_bar(j, c) -= gain_t.col(j).dot(p_bar.col(c));
-          x_bar(j, c) -= btsa_t.col(j).dot(p_bar.col(c));
-        }
+      // K P and (B^T S A) P as (P [K^T, (B^T S A)^T])^T for the exactly symmetric P: one pass over P.
+      kt_and_btsa_t.leftCols(m) = gain.transpose();
+      kt_and_btsa_t.rightCols(m) = btsa.transpose();
+      blocks::right_product(p_bar, kt_and_btsa_t, p_times);
+      btsa_bar -= p_times.leftCols(m).transpose();
+      x_bar.leftCols(k) -= p_times.rightCols(m).transpose();
     } else {
       nbar.setZero();
     }
@@ -351,10 +350,11 @@ void block_riccati_backward(const BlockRecursion& rec, Var<S> y, Tape<double>& i
     if (rec.need_a) blocks::pattern_dot(A, bts, btsa_bar, 1.0, a_bar);
     bt_bar.noalias() += v_bar * snext.transpose();
     next_s_vec_bar.noalias() += B * v_bar;
-    if (symmetric_next) {  // B^T-bar += bts_bar S^T = bts_bar S, one pass over S
+    if (symmetric_next) {  // B^T-bar += bts_bar S^T = (S bts_bar^T)^T, one pass over S
       bts_bar_t = bts_bar.transpose();
-      for (Index c = 0; c < k; ++c)
-        for (Index j = 0; j < m; ++j) bt_bar(j, c) += bts_bar_t.col(j).dot(Snext.col(c));
+      Map s_times(p_times.data(), k, m);
+      blocks::right_product(Snext, bts_bar_t, s_times);
+      bt_bar += s_times.transpose();
     } else {
       bt_bar.noalias() += bts_bar * Snext.transpose();
     }
