@@ -26,12 +26,21 @@ struct BlockMatrix {
   }
 };
 
-/// Y = X A (transposed false) or X A^T (true), X any number of rows and k columns: column operations, on raw
-/// columns (the rows are few, often m, where Eigen's per-column expressions cost more than the arithmetic).
-inline void right_mul_any(const BlockMatrix& a, bool transposed, In x, Map y) {
+/// Y = X A (transposed false) or X A^T (true), X any number of rows and k columns, plus, when b is given,
+/// b coef (b rows x m with columns ldb apart, coef m x k): column operations on raw columns (the rows are often few,
+/// m, where Eigen's per-column expressions cost more than the arithmetic).
+inline void right_mul_any(const BlockMatrix& a, bool transposed, In x, Map y, const double* b = nullptr,
+                          Index ldb = 0, const double* coef = nullptr, Index m = 0) {
   const Index rows = x.rows(), ldx = x.outerStride(), ldy = y.outerStride();
   const double* xd = x.data();
   double* yd = y.data();
+  auto add_b = [&](Index col, double* __restrict yc) {
+    for (Index j = 0; j < m; ++j) {
+      const double cj = coef[col * m + j];
+      const double* __restrict bj = b + j * ldb;
+      for (Index r = 0; r < rows; ++r) yc[r] += bj[r] * cj;
+    }
+  };
   for (Index i = 0; i < 2 * a.pairs; i += 2) {
     const double a00 = a.at(0, i), a10 = a.at(1, i), a01 = a.at(0, i + 1), a11 = a.at(1, i + 1);
     const double c00 = a00, c10 = transposed ? a01 : a10, c01 = transposed ? a10 : a01, c11 = a11;
@@ -42,12 +51,17 @@ inline void right_mul_any(const BlockMatrix& a, bool transposed, In x, Map y) {
       y0[r] = c00 * u + c10 * w;
       y1[r] = c01 * u + c11 * w;
     }
+    if (b) {
+      add_b(i, y0);
+      add_b(i + 1, y1);
+    }
   }
   for (Index i = 2 * a.pairs; i < a.k; ++i) {
     const double c = a.at(0, i);
     const double* xi = xd + i * ldx;
     double* yi = yd + i * ldy;
     for (Index r = 0; r < rows; ++r) yi[r] = c * xi[r];
+    if (b) add_b(i, yi);
   }
 }
 
@@ -268,9 +282,50 @@ inline void pattern_outer(const BlockMatrix& a, In x, In y, double scale, Map g)
 }
 
 /// G(r, c) += scale * (X^T Y)(r, c) on A's pattern (X, Y with k columns and equal rows): one dot product of columns
-/// per pattern entry, into the compact 2 x k adjoint g.
+/// per pattern entry, into the compact 2 x k adjoint g. A 2 x 2 block's four dot products share one pass over its
+/// two columns of X and of Y (with many rows; with few, as for m x k inputs, the plain dot products).
 inline void pattern_dot(const BlockMatrix& a, In x, In y, double scale, Map g) {
-  for (Index c = 0; c < a.k; ++c) {
+  const Index rows = x.rows();
+  Index c = 0;
+#if defined(__GNUC__)
+  if (rows >= 16) {
+    using V = double __attribute__((vector_size(64)));
+    const Index ldx = x.outerStride(), ldy = y.outerStride(), rv = rows / 8 * 8;
+    for (; c < 2 * a.pairs; c += 2) {
+      const double *x0 = x.data() + c * ldx, *x1 = x0 + ldx, *y0 = y.data() + c * ldy, *y1 = y0 + ldy;
+      V d00 = {}, d10 = {}, d01 = {}, d11 = {};  // d_ij = x_i . y_j
+      for (Index r = 0; r < rv; r += 8) {
+        V u0, u1, w0, w1;
+        __builtin_memcpy(&u0, x0 + r, sizeof u0);
+        __builtin_memcpy(&u1, x1 + r, sizeof u1);
+        __builtin_memcpy(&w0, y0 + r, sizeof w0);
+        __builtin_memcpy(&w1, y1 + r, sizeof w1);
+        d00 += u0 * w0;
+        d10 += u1 * w0;
+        d01 += u0 * w1;
+        d11 += u1 * w1;
+      }
+      double s00 = 0, s10 = 0, s01 = 0, s11 = 0;
+      for (int l = 0; l < 8; ++l) {
+        s00 += d00[l];
+        s10 += d10[l];
+        s01 += d01[l];
+        s11 += d11[l];
+      }
+      for (Index r = rv; r < rows; ++r) {
+        s00 += x0[r] * y0[r];
+        s10 += x1[r] * y0[r];
+        s01 += x0[r] * y1[r];
+        s11 += x1[r] * y1[r];
+      }
+      g(0, c) += scale * s00;
+      g(1, c) += scale * s10;
+      g(0, c + 1) += scale * s01;
+      g(1, c + 1) += scale * s11;
+    }
+  }
+#endif
+  for (; c < a.k; ++c) {
     const Index base = c < 2 * a.pairs ? c - c % 2 : c;
     g(0, c) += scale * x.col(base).dot(y.col(c));
     if (c < 2 * a.pairs) g(1, c) += scale * x.col(base + 1).dot(y.col(c));

@@ -306,7 +306,6 @@ void block_riccati_backward(const BlockRecursion& rec, Var<S> y, Tape<double>& i
       blocks::symmetrize(sbar, p_bar);
       if (rec.need_q) q_bar += p_bar;
       for (Index c = 0; c < k; ++c) blocks::apply_rows(rows_a, p_bar.col(c).data(), w.col(c).data());  // A P
-      blocks::right_mul_t(A, w, nbar);                                                                 // A P A^T
       if (rec.need_a) {
         if (symmetric_next) {
           blocks::pattern_dot(A, Snext, w, 2.0, a_bar);
@@ -322,8 +321,6 @@ void block_riccati_backward(const BlockRecursion& rec, Var<S> y, Tape<double>& i
       blocks::right_product(p_bar, kt_and_btsa_t, p_times);
       btsa_bar -= p_times.leftCols(m).transpose();
       x_bar.leftCols(k) -= p_times.rightCols(m).transpose();
-    } else {
-      nbar.setZero();
     }
     // [K k] = sym(M)^-1 [B^T S A, B^T s], M = B^T S B + R
     if (rec.need_m[s] || rec.need_y[s]) {
@@ -358,13 +355,13 @@ void block_riccati_backward(const BlockRecursion& rec, Var<S> y, Tape<double>& i
     } else {
       bt_bar.noalias() += bts_bar * Snext.transpose();
     }
-    for (Index c = 0; c < k; ++c)  // S-bar_{t+1} += B bts_bar
-      for (Index j = 0; j < m; ++j) {
-        const double bj = bts_bar(j, c);
-        const double* bc = B.col(j).data();
-        double* out = nbar.col(c).data();
-        for (Index r = 0; r < k; ++r) out[r] += bc[r] * bj;
-      }
+    // S-bar_{t+1} = A P A^T + B bts_bar, one pass over its columns
+    if (rec.need_s_mat[s]) {
+      blocks::right_mul_any(A, true, w, nbar, B.data(), k, bts_bar.data(), m);
+    } else {
+      nbar.setZero();
+      nbar.noalias() += B * bts_bar;
+    }
     std::swap(s_mat_bar, next_s_mat_bar);
     s_vec_bar = next_s_vec_bar;
   }
