@@ -103,9 +103,22 @@ void right_product_columns(const double* x, Index ldx, Index rows, Index cols, c
 }  // namespace detail
 
 /// Y = X B (X k x n, B n x m, Y k x m, not aliasing either): four columns of Y at a time, their sums kept in
-/// registers over one pass through X (no dot products to reduce, no stores until a row chunk is done).
+/// registers over one pass through X (no dot products to reduce, no stores until a row chunk is done); for long
+/// columns, which would be read a few rows at a time, X column by column instead.
 inline void right_product(In x, In b, Map y) {
   const Index ldx = x.outerStride(), ldb = b.outerStride(), ldy = y.outerStride();
+  if (x.rows() > 128) {  // long columns: stream X once, column by column, into the L1-resident Y
+    y.setZero();
+    for (Index c = 0; c < x.cols(); ++c) {
+      const double* __restrict xc = x.data() + c * ldx;
+      for (Index j = 0; j < b.cols(); ++j) {
+        const double bcj = b.data()[j * ldb + c];
+        double* __restrict yj = y.data() + j * ldy;
+        for (Index r = 0; r < x.rows(); ++r) yj[r] += xc[r] * bcj;
+      }
+    }
+    return;
+  }
   for (Index j0 = 0; j0 < b.cols(); j0 += 4) {
     const double* bj = b.data() + j0 * ldb;
     double* yj = y.data() + j0 * ldy;
