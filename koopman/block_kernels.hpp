@@ -102,21 +102,15 @@ void right_product_columns(const double* x, Index ldx, Index rows, Index cols, c
 }
 }  // namespace detail
 
-/// Y = X B (X k x n, B n x m, Y k x m, not aliasing either): four columns of Y at a time, their sums kept in
-/// registers over one pass through X (no dot products to reduce, no stores until a row chunk is done); for long
-/// columns, which would be read a few rows at a time, X column by column instead.
-inline void right_product(In x, In b, Map y) {
+/// Y = X B for a symmetric k x k X and a k x m B (Y k x m, not aliasing either). Up to 128 rows: four columns of
+/// Y at a time, their sums kept in registers over one pass through X (no dot products to reduce, no stores until a
+/// row chunk is done). Longer columns would be read a few lines at a time that way, so there Y(r, :) = X(:, r)^T B
+/// (X's symmetry), one streamed column of X per row of Y.
+inline void symmetric_times(In x, In b, Map y) {
   const Index ldx = x.outerStride(), ldb = b.outerStride(), ldy = y.outerStride();
-  if (x.rows() > 128) {  // long columns: stream X once, column by column, into the L1-resident Y
-    y.setZero();
-    for (Index c = 0; c < x.cols(); ++c) {
-      const double* __restrict xc = x.data() + c * ldx;
-      for (Index j = 0; j < b.cols(); ++j) {
-        const double bcj = b.data()[j * ldb + c];
-        double* __restrict yj = y.data() + j * ldy;
-        for (Index r = 0; r < x.rows(); ++r) yj[r] += xc[r] * bcj;
-      }
-    }
+  if (x.rows() > 128) {
+    for (Index r = 0; r < x.rows(); ++r)
+      for (Index j = 0; j < b.cols(); ++j) y(r, j) = x.col(r).dot(b.col(j));
     return;
   }
   for (Index j0 = 0; j0 < b.cols(); j0 += 4) {
@@ -296,12 +290,13 @@ inline void pattern_outer(const BlockMatrix& a, In x, In y, double scale, Map g)
 
 /// G(r, c) += scale * (X^T Y)(r, c) on A's pattern (X, Y with k columns and equal rows): one dot product of columns
 /// per pattern entry, into the compact 2 x k adjoint g. A 2 x 2 block's four dot products share one pass over its
-/// two columns of X and of Y (with many rows; with few, as for m x k inputs, the plain dot products).
+/// two columns of X and of Y for 16 to 128 rows; otherwise (m x k inputs, or columns long enough that four streams
+/// at once cost more than they save) the plain dot products.
 inline void pattern_dot(const BlockMatrix& a, In x, In y, double scale, Map g) {
   const Index rows = x.rows();
   Index c = 0;
 #if defined(__GNUC__)
-  if (rows >= 16) {
+  if (rows >= 16 && rows <= 128) {
     using V = double __attribute__((vector_size(64)));
     const Index ldx = x.outerStride(), ldy = y.outerStride(), rv = rows / 8 * 8;
     for (; c < 2 * a.pairs; c += 2) {

@@ -171,7 +171,7 @@ RiccatiTerms<S> BlockRiccatiSolver<S>::operator()(Var<S> blocks, Index pairs, Va
     Map bts = writable(rec.BtS(s)), btsa = writable(rec.BtSA(s)), v = writable(rec.V(s));
     Map l = writable(rec.L(s)), x = writable(rec.X(s));
     if (s + 1 < T) {  // B^T S = (S B)^T for the exactly symmetric S_{t+1}: column axpys, one pass over S
-      blocks::right_product(Snext, bv, sb);
+      blocks::symmetric_times(Snext, bv, sb);
       bts = sb.transpose();
     } else {  // S_T = Q as given
       for (Index c = 0; c < k; ++c)
@@ -318,7 +318,7 @@ void block_riccati_backward(const BlockRecursion& rec, Var<S> y, Tape<double>& i
       // K P and (B^T S A) P as (P [K^T, (B^T S A)^T])^T for the exactly symmetric P: one pass over P.
       kt_and_btsa_t.leftCols(m) = gain.transpose();
       kt_and_btsa_t.rightCols(m) = btsa.transpose();
-      blocks::right_product(p_bar, kt_and_btsa_t, p_times);
+      blocks::symmetric_times(p_bar, kt_and_btsa_t, p_times);
       btsa_bar -= p_times.leftCols(m).transpose();
       x_bar.leftCols(k) -= p_times.rightCols(m).transpose();
     }
@@ -350,7 +350,7 @@ void block_riccati_backward(const BlockRecursion& rec, Var<S> y, Tape<double>& i
     if (symmetric_next) {  // B^T-bar += bts_bar S^T = (S bts_bar^T)^T, one pass over S
       bts_bar_t = bts_bar.transpose();
       Map s_times(p_times.data(), k, m);
-      blocks::right_product(Snext, bts_bar_t, s_times);
+      blocks::symmetric_times(Snext, bts_bar_t, s_times);
       bt_bar += s_times.transpose();
     } else {
       bt_bar.noalias() += bts_bar * Snext.transpose();
