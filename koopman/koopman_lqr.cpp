@@ -616,25 +616,20 @@ void KoopmanLqr<S>::act(std::span<const S> x, std::span<S> u) {
   Eigen::Map<const Matrix<S>> xs(x.data(), 1, n);
   if (!xs.allFinite()) throw Error(fmt::format("{}: act got a non-finite state", name_));
   if (!cache_fresh()) refresh();
-  // phi(x) layer by layer as matrix-vector products on the workspace's 1 x width rows (contiguous, so they are
-  // vectors too): the 1 x n row products of Mlp::infer go through Eigen's general-product dispatch and a strided
-  // bias add, which at these widths cost several times the arithmetic.
+  // phi(x) layer by layer as matrix-vector products (Linear::infer_one) on the workspace's 1 x width rows: the 1 x n
+  // row products of Mlp::infer's batch path go through Eigen's general-product dispatch and a strided bias add,
+  // which at these widths cost several times the arithmetic.
   using Vec = Eigen::Map<Eigen::Matrix<S, Eigen::Dynamic, 1>>;
-  using ConstVec = Eigen::Map<const Eigen::Matrix<S, Eigen::Dynamic, 1>>;
   std::vector<Matrix<S>>& hs = act_ws_.h;
   hs.resize(phi.layers.size());
   const S* in = x.data();
-  Index in_size = n;
   for (std::size_t l = 0; l < phi.layers.size(); ++l) {
     const nn::Linear<S>& layer = phi.layers[l];
     Matrix<S>& h = hs[l];
     if (h.rows() != 1 || h.cols() != layer.out()) h.resize(1, layer.out());
-    Vec hv(h.data(), layer.out());
-    hv.noalias() = layer.weight.value.transpose() * ConstVec(in, in_size);
-    if (layer.bias.value.size() != 0) hv += ConstVec(layer.bias.value.data(), layer.out());
-    nn::activate_in_place<S>(l + 1 < phi.layers.size() ? phi.hidden : phi.output, hv);
+    layer.infer_one(in, h.data());
+    nn::activate_in_place<S>(l + 1 < phi.layers.size() ? phi.hidden : phi.output, Vec(h.data(), layer.out()));
     in = h.data();
-    in_size = layer.out();
   }
   Eigen::Map<Matrix<S>> out(u.data(), 1, m);
   out = cache_kff_.transpose();

@@ -79,6 +79,13 @@ void act_case(benchmark::State& state, Index hidden) {
   }
 }
 
+/// The floor under act_h256: one read of its [256, 256] layer's 256 KB of float weights, resident in L2 (the
+/// same amount of data, summed so that the read cannot be skipped).
+void l2_read_case(benchmark::State& state) {
+  const Eigen::VectorXf weights = Eigen::VectorXf::Constant(256 * 256, 1.0f);
+  for (auto _ : state) benchmark::DoNotOptimize(weights.sum());
+}
+
 /// One training step: zero_grad, forward, loss = mean(u^2) + fit loss + reconstruction loss, backward, Adam.
 void train_case(benchmark::State& state, Index batch) {
   Rng rng(13);
@@ -120,6 +127,8 @@ std::vector<Case> register_all() {
         [batch](benchmark::State& s) { forward_case(s, 4, 5, 256, batch); });
   for (Index hidden : {32, 256})
     reg(fmt::format("act_h{}", hidden), 50, [hidden](benchmark::State& s) { act_case(s, hidden); });
+  benchmark::RegisterBenchmark("koopman/l2_read_256KB", l2_read_case)->Unit(benchmark::kMicrosecond);
+  cases.push_back({"l2_read_256KB", 0, "", 0});  // no PyTorch twin
   for (Index batch : {64, 4096})
     reg(fmt::format("train_b{}", batch), batch == 64 ? 20 : 2, [batch](benchmark::State& s) { train_case(s, batch); });
   for (GridCase& g : riccati_grid()) {
@@ -283,7 +292,9 @@ int run_koopman(const SuiteOptions& o) {
     const double gflops = c->flops > 0 ? c->flops / (koop_us * 1e3) : nan;
     const std::string rate = c->flops > 0 ? fmt::format("{:.2f}", gflops) : "-";
     double torch_us = nan, ratio = nan;
-    if (torch) {
+    if (torch && c->torch_name.empty()) {
+      std::cout << fmt::format("{:<26} {:>12.2f} {:>9} {:>12} {:>9} {:>7}\n", c->name, koop_us, rate, "-", "-", "-");
+    } else if (torch) {
       auto cached = torch_times.find(c->torch_name);
       torch_us = cached != torch_times.end() ? cached->second
                                              : (torch_times[c->torch_name] = torch->time(c->torch_name));
