@@ -1,5 +1,7 @@
 #include <doctest/doctest.h>
 
+#include <type_traits>
+
 #include "approx.hpp"
 #include "nn/linear.hpp"
 
@@ -21,6 +23,24 @@ TEST_CASE_TEMPLATE("Linear computes x W + b on the tape and without it", S, floa
   Matrix<S> y(4, 2);
   layer.infer(x, y);
   CHECK_MAT_NEAR(y, expected, 1e-6);
+}
+
+TEST_CASE_TEMPLATE("one state through a wide layer: infer_one and batch-1 infer equal x W + b", S, float, double) {
+  Rng rng(3);
+  for (const Index in : {127, 128, 200, 256}) {  // below, at and past the streamed path, with and without a tail
+    for (const bool bias : {true, false}) {
+      Linear<S> layer("fc", {in, 7, Init::Uniform, 1.0, bias}, rng);
+      const Matrix<S> x = rng.normal_matrix<S>(1, in);
+      Matrix<S> expected = x * layer.weight.value;
+      if (bias) expected += layer.bias.value;
+      Matrix<S> y(1, 7), y_one(1, 7);
+      layer.infer(x, y);
+      layer.infer_one(x.data(), y_one.data());
+      const double tol = std::is_same_v<S, float> ? 1e-4 : 1e-12;
+      CHECK_MAT_NEAR(y, expected, tol);
+      CHECK_MAT_NEAR(y_one, expected, tol);
+    }
+  }
 }
 
 TEST_CASE("a Linear without bias has one parameter") {
