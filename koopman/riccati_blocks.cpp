@@ -12,12 +12,13 @@
 #include "tape/op_builder.hpp"
 
 // The forward pass is RiccatiSolver's with A's products replaced by block kernels: B^T S A = (B^T S) A, and
-// A^T S A = A^T (S A) one block column of S at a time, together with Q and (B^T S A)^T K, then one tiled
-// symmetrisation. The backward pass is RiccatiSolver's adjoint with A-bar kept on A's pattern only. Where the dense
+// A^T S A = A^T (S A) one block column of S at a time, together with sym(Q) and (B^T S A)^T K, for the lower
+// triangle only, then mirrored (the sum is symmetric in exact arithmetic, and sym(A^T Q A) = A^T sym(Q) A covers
+// a non-symmetric S_T = Q). The backward pass is RiccatiSolver's adjoint with A-bar kept on A's pattern only. Where the dense
 // node forms a_bar += S^T (A P + B Y) and at_bar += P (S A)^T (P the symmetrised S-bar, Y the adjoint of B^T S A),
 // this node forms
 //   S-bar_{t+1} += A P A^T + B (bts_bar + Y A^T),   A-bar += pattern(s s-bar^T + (S + S^T) A P + (B^T S)^T Y),
-// the last as one dot product of length k per pattern entry. S_t is exactly symmetric for t < T, so S + S^T = 2 S
+// the last as dot products of length k per pattern entry (a 2 x 2 block's four in one pass). S_t is exactly symmetric for t < T, so S + S^T = 2 S
 // there; S_T = Q is taken as given.
 
 namespace koop::koopman {
@@ -170,7 +171,7 @@ RiccatiTerms<S> BlockRiccatiSolver<S>::operator()(Var<S> blocks, Index pairs, Va
     const CMap Snext = rec.S(s + 1), snext = rec.s(s + 1);
     Map bts = writable(rec.BtS(s)), btsa = writable(rec.BtSA(s)), v = writable(rec.V(s));
     Map l = writable(rec.L(s)), x = writable(rec.X(s));
-    if (s + 1 < T) {  // B^T S = (S B)^T for the exactly symmetric S_{t+1}: column axpys, one pass over S
+    if (s + 1 < T) {  // B^T S = (S B)^T for the exactly symmetric S_{t+1}: no dot products to reduce
       blocks::symmetric_times(Snext, bv, sb);
       bts = sb.transpose();
     } else {  // S_T = Q as given
