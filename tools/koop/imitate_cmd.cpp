@@ -24,7 +24,7 @@ namespace {
 struct ImitateArgs {
   std::string env = "MpcPendulum", policy = "koopman", out, json;
   std::vector<std::string> sets;
-  int rollouts = 60, steps = 100, iterations = 4000, batch = 256, episodes = 20;
+  int rollouts = 60, steps = 100, iterations = 4000, batch = 256, episodes = 100;
   int grid = 201, torques = 21;
   double lr = 1e-3, koopman_lr = 1e-2;
   std::int64_t seed = 1;
@@ -151,7 +151,7 @@ void add_imitate(CLI::App& app, Runner& run) {
       ->check(CLI::Range(0.0, 1.0));
   sub->add_option("--grid", a->grid, "value-iteration grid: 201 gives 200 angles x 201 speeds (the default)")->check(CLI::Range(4, 2001));
   sub->add_option("--torques", a->torques, "value-iteration torque levels (default 21)")->check(CLI::Range(2, 1001));
-  sub->add_option("--episodes", a->episodes, "closed-loop episodes for the returns (default 20)")
+  sub->add_option("--episodes", a->episodes, "closed-loop episodes for the returns (default 100: the cost's spread over episodes is half its mean, so 20 decide a 10 % comparison by chance)")
       ->check(CLI::Range(1, 100000));
   sub->add_option("--seed", a->seed, "seed of the dataset, the policy and the episodes")->check(CLI::NonNegativeNumber);
   sub->add_option("--set", a->sets, "config override KEY=VALUE (repeatable), e.g. koopman.latent_dim=8");
