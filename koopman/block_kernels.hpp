@@ -2,10 +2,12 @@
 // Products with a block-diagonal A in the compact 2 x k form of block_diagonal.hpp, in double, for the block
 // Riccati node (internal). For the 2 x 2 block at columns i, i+1 the compact form holds, column by column,
 // a00 = A(i, i), a10 = A(i+1, i), a01 = A(i, i+1), a11 = A(i+1, i+1); a 1 x 1 block at i holds A(i, i) in row 0.
-// Every function writes its output (which must not alias its input) and costs O(size of X).
+// Every function but mirror_lower (in place) writes an output that must not alias its inputs; the A products cost
+// O(size of X), symmetric_times O(k^2 m). The hand-vectorised loops use the target's vector width (core/simd.hpp).
 
 #include <algorithm>
 
+#include "core/simd.hpp"
 #include "tape/tape.hpp"
 
 namespace koop::koopman::blocks {
@@ -77,20 +79,20 @@ template <int NJ>
 void right_product_columns(const double* x, Index ldx, Index rows, Index cols, const double* b, Index ldb,
                            double* y, Index ldy) {
   Index r = 0;
-#if defined(__GNUC__)
-  using V = double __attribute__((vector_size(64)));
-  // 32 rows at a time where there are, so that 4 NJ independent sums hide the multiply-add latency.
+#if KOOP_HAVE_VECTOR_TYPES
+  using V = simd::Vec<double>;
+  constexpr Index L = simd::kLanes<double>;
+  // Four vectors of rows at a time where there are, so that 4 NJ independent sums hide the multiply-add latency.
   for (const Index chunks : {4, 1})
-    for (; r + 8 * chunks <= rows; r += 8 * chunks) {
+    for (; r + L * chunks <= rows; r += L * chunks) {
       V acc[4][NJ] = {};
       for (Index c = 0; c < cols; ++c)
         for (Index h = 0; h < chunks; ++h) {
-          V xv;
-          __builtin_memcpy(&xv, x + c * ldx + r + 8 * h, sizeof xv);
+          const V xv = simd::load(x + c * ldx + r + L * h);
           for (int j = 0; j < NJ; ++j) acc[h][j] += xv * b[j * ldb + c];
         }
       for (Index h = 0; h < chunks; ++h)
-        for (int j = 0; j < NJ; ++j) __builtin_memcpy(y + j * ldy + r + 8 * h, &acc[h][j], sizeof acc[h][j]);
+        for (int j = 0; j < NJ; ++j) simd::store(y + j * ldy + r + L * h, acc[h][j]);
     }
 #endif
   for (; r < rows; ++r)
@@ -164,25 +166,19 @@ void apply_rows_impl(const RowForm& f, const double* __restrict x, double* __res
   double c[fixed > 0 ? fixed : 1] = {};
   for (int j = 0; j < fixed; ++j) c[j] = coef[j];
   Index i = 0;
-#if defined(__GNUC__)
-  using V = double __attribute__((vector_size(64)));
-  for (; i + 8 <= p2; i += 8) {
-    V xv, av, bv, out;
-    __builtin_memcpy(&xv, x + i, sizeof xv);
-    __builtin_memcpy(&av, al + i, sizeof av);
-    __builtin_memcpy(&bv, be + i, sizeof bv);
-    out = av * xv + bv * __builtin_shufflevector(xv, xv, 1, 0, 3, 2, 5, 4, 7, 6);
+#if KOOP_HAVE_VECTOR_TYPES
+  using V = simd::Vec<double>;
+  constexpr Index L = simd::kLanes<double>;
+  for (; i + L <= p2; i += L) {
+    const V xv = simd::load(x + i);
+    V out = simd::load(al + i) * xv + simd::load(be + i) * simd::swap_pairs(xv);
     if constexpr (M >= 0) {
-      V rest, t;  // add - sum_j coef[j] g(:, j), a chain of its own
-      __builtin_memcpy(&rest, add + i, sizeof rest);
+      V rest = simd::load(add + i);  // add - sum_j coef[j] g(:, j), a chain of its own
       const Index mm = M == kAnyM ? m : M;
-      for (Index j = 0; j < mm; ++j) {
-        __builtin_memcpy(&t, g + j * g_stride + i, sizeof t);
-        rest -= (M == kAnyM ? coef[j] : c[j]) * t;
-      }
+      for (Index j = 0; j < mm; ++j) rest -= (M == kAnyM ? coef[j] : c[j]) * simd::load(g + j * g_stride + i);
       out += rest;
     }
-    __builtin_memcpy(y + i, &out, sizeof out);
+    simd::store(y + i, out);
   }
 #endif
   const Index vectorised = i;
@@ -290,36 +286,28 @@ inline void pattern_outer(const BlockMatrix& a, In x, In y, double scale, Map g)
 
 /// G(r, c) += scale * (X^T Y)(r, c) on A's pattern (X, Y with k columns and equal rows): one dot product of columns
 /// per pattern entry, into the compact 2 x k adjoint g. A 2 x 2 block's four dot products share one pass over its
-/// two columns of X and of Y for 16 to 128 rows; otherwise (m x k inputs, or columns long enough that four streams
-/// at once cost more than they save) the plain dot products.
+/// two columns of X and of Y for 16 to 128 rows; fewer rows (as for m x k inputs with small m), or columns long
+/// enough that four streams at once cost more than they save, take the plain dot products.
 inline void pattern_dot(const BlockMatrix& a, In x, In y, double scale, Map g) {
   const Index rows = x.rows();
   Index c = 0;
-#if defined(__GNUC__)
+#if KOOP_HAVE_VECTOR_TYPES
   if (rows >= 16 && rows <= 128) {
-    using V = double __attribute__((vector_size(64)));
-    const Index ldx = x.outerStride(), ldy = y.outerStride(), rv = rows / 8 * 8;
+    using V = simd::Vec<double>;
+    constexpr Index L = simd::kLanes<double>;
+    const Index ldx = x.outerStride(), ldy = y.outerStride(), rv = rows / L * L;
     for (; c < 2 * a.pairs; c += 2) {
       const double *x0 = x.data() + c * ldx, *x1 = x0 + ldx, *y0 = y.data() + c * ldy, *y1 = y0 + ldy;
       V d00 = {}, d10 = {}, d01 = {}, d11 = {};  // d_ij = x_i . y_j
-      for (Index r = 0; r < rv; r += 8) {
-        V u0, u1, w0, w1;
-        __builtin_memcpy(&u0, x0 + r, sizeof u0);
-        __builtin_memcpy(&u1, x1 + r, sizeof u1);
-        __builtin_memcpy(&w0, y0 + r, sizeof w0);
-        __builtin_memcpy(&w1, y1 + r, sizeof w1);
+      for (Index r = 0; r < rv; r += L) {
+        const V u0 = simd::load(x0 + r), u1 = simd::load(x1 + r), w0 = simd::load(y0 + r), w1 = simd::load(y1 + r);
         d00 += u0 * w0;
         d10 += u1 * w0;
         d01 += u0 * w1;
         d11 += u1 * w1;
       }
-      double s00 = 0, s10 = 0, s01 = 0, s11 = 0;
-      for (int l = 0; l < 8; ++l) {
-        s00 += d00[l];
-        s10 += d10[l];
-        s01 += d01[l];
-        s11 += d11[l];
-      }
+      double s00 = simd::sum<double>(d00), s10 = simd::sum<double>(d10), s01 = simd::sum<double>(d01),
+             s11 = simd::sum<double>(d11);
       for (Index r = rv; r < rows; ++r) {
         s00 += x0[r] * y0[r];
         s10 += x1[r] * y0[r];

@@ -616,9 +616,8 @@ void KoopmanLqr<S>::act(std::span<const S> x, std::span<S> u) {
   Eigen::Map<const Matrix<S>> xs(x.data(), 1, n);
   if (!xs.allFinite()) throw Error(fmt::format("{}: act got a non-finite state", name_));
   if (!cache_fresh()) refresh();
-  // phi(x) layer by layer as matrix-vector products (Linear::infer_one) on the workspace's 1 x width rows: the 1 x n
-  // row products of Mlp::infer's batch path go through Eigen's general-product dispatch and a strided bias add,
-  // which at these widths cost several times the arithmetic.
+  // phi(x) layer by layer with Linear::infer_one on the workspace's 1 x width rows (what Mlp::infer does for one
+  // row too; kept here so that act needs no Eigen::Ref of the state and reuses the workspace as it is).
   using Vec = Eigen::Map<Eigen::Matrix<S, Eigen::Dynamic, 1>>;
   std::vector<Matrix<S>>& hs = act_ws_.h;
   hs.resize(phi.layers.size());

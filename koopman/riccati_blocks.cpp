@@ -18,8 +18,8 @@
 // node forms a_bar += S^T (A P + B Y) and at_bar += P (S A)^T (P the symmetrised S-bar, Y the adjoint of B^T S A),
 // this node forms
 //   S-bar_{t+1} += A P A^T + B (bts_bar + Y A^T),   A-bar += pattern(s s-bar^T + (S + S^T) A P + (B^T S)^T Y),
-// the last as dot products of length k per pattern entry (a 2 x 2 block's four in one pass). S_t is exactly symmetric for t < T, so S + S^T = 2 S
-// there; S_T = Q is taken as given.
+// the last as dot products of length k per pattern entry (a 2 x 2 block's four in one pass at 16 to 128 rows).
+// S_t is exactly symmetric for t < T, so S + S^T = 2 S there; S_T = Q is taken as given.
 
 namespace koop::koopman {
 

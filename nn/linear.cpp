@@ -4,6 +4,8 @@
 
 #include <fmt/format.h>
 
+#include "core/simd.hpp"
+
 namespace koop::nn {
 
 template <class S>
@@ -33,38 +35,23 @@ Var<S> Linear<S>::operator()(Tape<S>& t, Var<S> x) {
 
 template <class S>
 void Linear<S>::infer(const Eigen::Ref<const Matrix<S>>& x, Eigen::Ref<Matrix<S>> y) const {
-  if (x.rows() == 1 && x.innerStride() == 1 && y.innerStride() == 1 && x.outerStride() == 1 &&
-      y.outerStride() == 1) {
+  if (x.rows() == 1 && y.rows() == 1 && x.cols() == in() && y.cols() == out() && x.innerStride() == 1 &&
+      y.innerStride() == 1 && x.outerStride() == 1 && y.outerStride() == 1) {
     return infer_one(x.data(), y.data());
   }
   y.noalias() = x * weight.value;
   if (bias.value.size() != 0) y.rowwise() += bias.value.row(0);
 }
 
-namespace {
-#if defined(__GNUC__)
-/// 64 bytes of S as a vector (the attribute cannot name a template parameter directly).
-template <class S>
-struct Vector64;
-template <>
-struct Vector64<float> {
-  typedef float type __attribute__((vector_size(64)));
-};
-template <>
-struct Vector64<double> {
-  typedef double type __attribute__((vector_size(64)));
-};
-#endif
-}  // namespace
-
 // Eigen's transposed matrix-vector product reads several columns of W side by side; at [256, 256] that costs about
 // 1.5x the time of reading W once from L2, where one column after another (one stream) runs at that read time.
+// Below 256 inputs Eigen's is as fast or faster.
 template <class S>
 void Linear<S>::infer_one(const S* x, S* y) const {
   const Index n = in(), m = out();
   const S* w = weight.value.data();
   const S* b = bias.value.size() != 0 ? bias.value.data() : nullptr;
-  if (n < 128) {  // short columns: one reduction per output would cost more than the stream saves
+  if (n < 256) {
     using Vec = Eigen::Map<Eigen::Matrix<S, Eigen::Dynamic, 1>>;
     using ConstVec = Eigen::Map<const Eigen::Matrix<S, Eigen::Dynamic, 1>>;
     Vec yv(y, m);
@@ -76,26 +63,15 @@ void Linear<S>::infer_one(const S* x, S* y) const {
     const S* col = w + j * n;
     S sum = 0;
     Index i = 0;
-#if defined(__GNUC__)
-    constexpr Index lanes = 64 / Index(sizeof(S));
-    using V = typename Vector64<S>::type;
-    if (n >= 2 * lanes) {
-      V a0 = {}, a1 = {}, u, v;
-      for (; i + 2 * lanes <= n; i += 2 * lanes) {
-        __builtin_memcpy(&u, col + i, sizeof u);
-        __builtin_memcpy(&v, x + i, sizeof v);
-        a0 += u * v;
-        __builtin_memcpy(&u, col + i + lanes, sizeof u);
-        __builtin_memcpy(&v, x + i + lanes, sizeof v);
-        a1 += u * v;
-      }
-      a0 += a1;
-      S t[lanes];  // a tree of halves: log2(lanes) dependent adds rather than lanes of them
-      __builtin_memcpy(t, &a0, sizeof a0);
-      for (Index width = lanes / 2; width >= 1; width /= 2)
-        for (Index l = 0; l < width; ++l) t[l] += t[l + width];
-      sum = t[0];
+#if KOOP_HAVE_VECTOR_TYPES
+    using V = simd::Vec<S>;
+    constexpr Index lanes = simd::kLanes<S>;
+    V a0 = {}, a1 = {};
+    for (; i + 2 * lanes <= n; i += 2 * lanes) {
+      a0 += simd::load(col + i) * simd::load(x + i);
+      a1 += simd::load(col + i + lanes) * simd::load(x + i + lanes);
     }
+    sum = simd::sum<S>(a0 + a1);
 #endif
     for (; i < n; ++i) sum += col[i] * x[i];
     y[j] = b ? sum + b[j] : sum;

@@ -33,8 +33,9 @@ class Linear {
   Var<S> operator()(Tape<S>& t, Var<S> x);
   /// The layer without a tape: y = x W + b (y must be N x out; no allocation).
   void infer(const Eigen::Ref<const Matrix<S>>& x, Eigen::Ref<Matrix<S>> y) const;
-  /// The same for one input of in() values into out() values (y must not alias x): from 128 inputs on, each output
-  /// is the dot product of x with one column of W, taken in turn, so W is read as one contiguous stream.
+  /// The same for one input of in() values into out() values (y must not alias x; no size checks): from 256 inputs
+  /// on, each output is the dot product of x with one column of W, taken in turn, so W is read as one contiguous
+  /// stream. Its last bits may differ from a batch's row (another summation order).
   void infer_one(const S* x, S* y) const;
   /// Appends this layer's parameters.
   void collect(ParamList<S>& out);

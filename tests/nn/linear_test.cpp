@@ -27,7 +27,7 @@ TEST_CASE_TEMPLATE("Linear computes x W + b on the tape and without it", S, floa
 
 TEST_CASE_TEMPLATE("one state through a wide layer: infer_one and batch-1 infer equal x W + b", S, float, double) {
   Rng rng(3);
-  for (const Index in : {127, 128, 200, 256}) {  // below, at and past the streamed path, with and without a tail
+  for (const Index in : {255, 256, 300, 512}) {  // below, at and past the streamed path, with and without a tail
     for (const bool bias : {true, false}) {
       Linear<S> layer("fc", {in, 7, Init::Uniform, 1.0, bias}, rng);
       const Matrix<S> x = rng.normal_matrix<S>(1, in);

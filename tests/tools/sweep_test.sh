@@ -88,6 +88,16 @@ mkdir -p "$tmp/cfgdir"
 printf '[ppo]\nnum_steps = 512\n' >"$tmp/cfgdir/mine.toml"
 expect_error 2 "a changed config" -- sweep "${cfg_grid[@]}"
 grep -q "differs from the config" "$tmp/err" || fail "a changed config: $(cat "$tmp/err")"
+# The same command from a directory where the relative --config is not a file: refused, the copy kept.
+(cd / && "$koop" sweep -o "$tmp/cfgsweep" --env Pendulum --policy mlp --seeds 1-2 --steps 2048 --config mine.toml \
+  --set train.eval_episodes=0 >/dev/null 2>"$tmp/err")
+[ $? -eq 2 ] && grep -q "is not a file here" "$tmp/err" || fail "a --config that is no file here: $(cat "$tmp/err")"
+grep -q '^config = "config.toml"' "$tmp/cfgsweep/sweep.toml" || fail "a refused --config rewrote sweep.toml"
+# A sweep whose copy is gone says so instead of reading some other config.toml.
+rm "$tmp/cfgsweep/config.toml"
+printf '[ppo]\nnum_steps = 256\n' >"$tmp/config.toml"
+(cd "$tmp" && "$koop" sweep -o cfgsweep >/dev/null 2>"$tmp/err")
+[ $? -eq 2 ] && grep -q "config.toml, which is missing" "$tmp/err" || fail "a missing copy: $(cat "$tmp/err")"
 
 # koop plot draws a sweep directory: one curve per setting.
 "$koop" plot "$sw" -o "$tmp/sweep.png" >"$tmp/plot" || fail "plot of a sweep fails: $(cat "$tmp/plot")"

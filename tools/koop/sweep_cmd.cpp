@@ -76,6 +76,17 @@ class Ranks {
   }
   Ranks(const Ranks&) = delete;
   Ranks& operator=(const Ranks&) = delete;
+  /// Whether `ok` holds on every rank (waits until every rank got here).
+  bool all(bool ok) {
+#ifdef KOOP_HAVE_MPI
+    if (mpi_) {
+      int mine = ok ? 1 : 0, every = 0;
+      MPI_Allreduce(&mine, &every, 1, MPI_INT, MPI_MIN, MPI_COMM_WORLD);
+      return every == 1;
+    }
+#endif
+    return ok;
+  }
   /// Waits until every rank got here.
   void barrier() {
 #ifdef KOOP_HAVE_MPI
@@ -147,16 +158,25 @@ std::string read_text_file(const std::string& path) {
 
 /// A --config that names a file is copied into the sweep as config.toml and every run reads the copy, so runs
 /// started later, or from another directory or machine, get the settings the sweep started with. A shipped name
-/// (paper/X.toml) resolves anywhere and is kept as it is. Returns the --config to give the runs.
+/// (paper/X.toml) resolves anywhere and is kept as it is, unless the sweep already holds a copy: then only that
+/// same file is accepted. Returns the --config to give the runs.
 std::string keep_config_copy(const fs::path& root, const std::string& config) {
   std::error_code ec;
-  if (config.empty() || !fs::is_regular_file(config, ec)) return config;
   const fs::path copy = root / "config.toml";
-  if (fs::exists(copy, ec) && fs::equivalent(copy, config, ec)) return copy.string();
+  const bool have_copy = fs::exists(copy, ec);
+  if (config.empty()) return config;
+  if (!fs::is_regular_file(config, ec)) {
+    if (have_copy)
+      throw Error(fmt::format("sweep: {} started with the config file it keeps as {}; --config {} is not a file "
+                              "here (give that file, or leave --config out to continue with the copy)",
+                              root.string(), copy.string(), config));
+    return config;
+  }
+  if (have_copy && fs::equivalent(copy, config, ec)) return copy.string();
   rl::TrainConfig probe;
   rl::apply_toml_file(probe, config);  // a malformed config fails here, once, not in every run
   const std::string text = read_text_file(config);
-  if (fs::exists(copy, ec) && read_text_file(copy.string()) != text)
+  if (have_copy && read_text_file(copy.string()) != text)
     throw Error(fmt::format("sweep: --config {} differs from the config {} started with ({}); start a new sweep "
                             "directory for new settings",
                             config, root.string(), copy.string()));
@@ -171,8 +191,11 @@ int sweep(SweepArgs& a) {
   std::error_code ec;
   const fs::path stored = root / "sweep.toml";
   if (!a.grid_file.empty()) apply_grid_file(a.grid, a.grid_file);
-  else if (a.grid.envs.empty() && a.grid.policies.empty() && fs::exists(stored, ec))
+  else if (a.grid.envs.empty() && a.grid.policies.empty() && fs::exists(stored, ec)) {
     apply_grid_file(a.grid, stored.string());  // `koop sweep -o DIR` alone continues DIR's grid
+    if (a.grid.config == "config.toml")        // the sweep's own copy, which apply_grid_file did not find
+      throw Error(fmt::format("sweep: {} names its config copy config.toml, which is missing", a.out));
+  }
   if (a.grid.seeds.empty()) a.grid.seeds = {1};
   const std::vector<SweepRun> runs = expand(a.grid);
   auto run_dir = [&](const SweepRun& r) { return root / "runs" / r.name; };
@@ -207,7 +230,19 @@ int sweep(SweepArgs& a) {
   fs::create_directories(root / "runs", ec);
   fs::create_directories(root / "logs", ec);
   if (ec) throw Error(fmt::format("sweep: cannot create {} ({})", a.out, ec.message()));
-  a.grid.config = keep_config_copy(root, a.grid.config);
+  // Rank 0 keeps the copy; the others, which may not see the original file, read it once it is there.
+  std::string config_error;
+  if (ranks.rank() == 0) {
+    try {
+      a.grid.config = keep_config_copy(root, a.grid.config);
+    } catch (const Error& e) {
+      config_error = e.what();
+    }
+  }
+  if (!ranks.all(config_error.empty()))
+    throw Error(ranks.rank() == 0 ? config_error : "sweep: rank 0 could not set up the sweep's config");
+  if (ranks.rank() != 0 && !a.grid.config.empty() && fs::exists(root / "config.toml", ec))
+    a.grid.config = (root / "config.toml").string();
   if (ranks.rank() == 0) {
     SweepGrid as_stored = a.grid;  // sweep.toml names the copy from beside itself
     if (as_stored.config == (root / "config.toml").string()) as_stored.config = "config.toml";
