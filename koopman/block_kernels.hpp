@@ -74,7 +74,7 @@ inline void right_mul(const BlockMatrix& a, In x, Map y) { right_mul_any(a, fals
 inline void right_mul_t(const BlockMatrix& a, In x, Map y) { right_mul_any(a, true, x, y); }
 
 namespace detail {
-/// Columns j0 .. j0 + NJ of Y = X B, eight rows at a time with the NJ sums in registers over X's columns.
+/// Columns j0 .. j0 + NJ of Y = X B, a vector of rows at a time with the NJ sums in registers over X's columns.
 template <int NJ>
 void right_product_columns(const double* x, Index ldx, Index rows, Index cols, const double* b, Index ldb,
                            double* y, Index ldy) {
@@ -199,8 +199,8 @@ void apply_rows_impl(const RowForm& f, const double* __restrict x, double* __res
 }  // namespace detail
 
 /// y = (A or A^T) x + add - sum_j coef[j] g(:, j) for one vector of k entries, with g k x m (columns g_stride
-/// apart); add and g may be null (then m is 0). y must not alias x. Eight rows at a time where they are all in 2 x 2
-/// blocks: y = alpha x + beta (x with each row pair swapped).
+/// apart); add and g may be null (then m is 0). y must not alias x. A vector of rows at a time where they are all in
+/// 2 x 2 blocks: y = alpha x + beta (x with each row pair swapped).
 inline void apply_rows(const RowForm& f, const double* __restrict x, double* __restrict y,
                        const double* __restrict add = nullptr, const double* __restrict g = nullptr,
                        Index g_stride = 0, const double* __restrict coef = nullptr, Index m = 0) {

@@ -616,23 +616,10 @@ void KoopmanLqr<S>::act(std::span<const S> x, std::span<S> u) {
   Eigen::Map<const Matrix<S>> xs(x.data(), 1, n);
   if (!xs.allFinite()) throw Error(fmt::format("{}: act got a non-finite state", name_));
   if (!cache_fresh()) refresh();
-  // phi(x) layer by layer with Linear::infer_one on the workspace's 1 x width rows (what Mlp::infer does for one
-  // row too; kept here so that act needs no Eigen::Ref of the state and reuses the workspace as it is).
-  using Vec = Eigen::Map<Eigen::Matrix<S, Eigen::Dynamic, 1>>;
-  std::vector<Matrix<S>>& hs = act_ws_.h;
-  hs.resize(phi.layers.size());
-  const S* in = x.data();
-  for (std::size_t l = 0; l < phi.layers.size(); ++l) {
-    const nn::Linear<S>& layer = phi.layers[l];
-    Matrix<S>& h = hs[l];
-    if (h.rows() != 1 || h.cols() != layer.out()) h.resize(1, layer.out());
-    layer.infer_one(in, h.data());
-    nn::activate_in_place<S>(l + 1 < phi.layers.size() ? phi.hidden : phi.output, Vec(h.data(), layer.out()));
-    in = h.data();
-  }
+  const Matrix<S>& z = phi.infer(xs, act_ws_);  // one row: each layer through Linear::infer_one
   Eigen::Map<Matrix<S>> out(u.data(), 1, m);
   out = cache_kff_.transpose();
-  out.noalias() -= hs.back() * cache_k_.transpose();
+  out.noalias() -= z * cache_k_.transpose();
 }
 
 template <class S>

@@ -147,6 +147,9 @@ std::string eval_text(const SweepResult& r) {
   return std::isfinite(r.eval_mean) ? fmt::format("eval {:.1f} ± {:.1f}", r.eval_mean, r.eval_std) : "no eval";
 }
 
+/// The name of a sweep's copy of its --config file, in the sweep directory (sweep.toml names it from beside itself).
+constexpr const char* kConfigCopy = "config.toml";
+
 /// A whole file's text; throws koop::Error naming it if it cannot be read.
 std::string read_text_file(const std::string& path) {
   std::ifstream f(path, std::ios::binary);
@@ -162,7 +165,7 @@ std::string read_text_file(const std::string& path) {
 /// same file is accepted. Returns the --config to give the runs.
 std::string keep_config_copy(const fs::path& root, const std::string& config) {
   std::error_code ec;
-  const fs::path copy = root / "config.toml";
+  const fs::path copy = root / kConfigCopy;
   const bool have_copy = fs::exists(copy, ec);
   if (config.empty()) return config;
   if (!fs::is_regular_file(config, ec)) {
@@ -173,9 +176,9 @@ std::string keep_config_copy(const fs::path& root, const std::string& config) {
     return config;
   }
   if (have_copy && fs::equivalent(copy, config, ec)) return copy.string();
-  rl::TrainConfig probe;
-  rl::apply_toml_file(probe, config);  // a malformed config fails here, once, not in every run
   const std::string text = read_text_file(config);
+  rl::TrainConfig probe;
+  rl::apply_toml(probe, text, config);  // a malformed config fails here, once, not in every run
   if (have_copy && read_text_file(copy.string()) != text)
     throw Error(fmt::format("sweep: --config {} differs from the config {} started with ({}); start a new sweep "
                             "directory for new settings",
@@ -193,8 +196,8 @@ int sweep(SweepArgs& a) {
   if (!a.grid_file.empty()) apply_grid_file(a.grid, a.grid_file);
   else if (a.grid.envs.empty() && a.grid.policies.empty() && fs::exists(stored, ec)) {
     apply_grid_file(a.grid, stored.string());  // `koop sweep -o DIR` alone continues DIR's grid
-    if (a.grid.config == "config.toml")        // the sweep's own copy, which apply_grid_file did not find
-      throw Error(fmt::format("sweep: {} names its config copy config.toml, which is missing", a.out));
+    if (a.grid.config == kConfigCopy)          // the sweep's own copy, which apply_grid_file did not find
+      throw Error(fmt::format("sweep: {} names its config copy {}, which is missing", a.out, kConfigCopy));
   }
   if (a.grid.seeds.empty()) a.grid.seeds = {1};
   const std::vector<SweepRun> runs = expand(a.grid);
@@ -241,11 +244,11 @@ int sweep(SweepArgs& a) {
   }
   if (!ranks.all(config_error.empty()))
     throw Error(ranks.rank() == 0 ? config_error : "sweep: rank 0 could not set up the sweep's config");
-  if (ranks.rank() != 0 && !a.grid.config.empty() && fs::exists(root / "config.toml", ec))
-    a.grid.config = (root / "config.toml").string();
+  const std::string copy = (root / kConfigCopy).string();
+  if (ranks.rank() != 0 && !a.grid.config.empty() && fs::exists(copy, ec)) a.grid.config = copy;
   if (ranks.rank() == 0) {
     SweepGrid as_stored = a.grid;  // sweep.toml names the copy from beside itself
-    if (as_stored.config == (root / "config.toml").string()) as_stored.config = "config.toml";
+    if (as_stored.config == copy) as_stored.config = kConfigCopy;
     write_file_atomically(stored.string(), grid_toml(as_stored));
   }
 
