@@ -215,6 +215,84 @@ inline void apply_rows(const RowForm& f, const double* __restrict x, double* __r
   }
 }
 
+namespace detail {
+template <int M>
+void block_column_pair_impl(const RowForm& f, const double* __restrict s0, const double* __restrict s1,
+                            const double* a, const double* __restrict add0, const double* __restrict add1,
+                            const double* __restrict g, Index g_stride, const double* __restrict coef0,
+                            const double* __restrict coef1, Index m, double* __restrict y0, double* __restrict y1) {
+  const double* __restrict al = f.alpha;
+  const double* __restrict be = f.beta;
+  const double a00 = a[0], a10 = a[1], a01 = a[2], a11 = a[3];
+  const Index p2 = 2 * f.pairs, k = f.k, mm = M == kAnyM ? m : M;
+  // rest_w = add_w - sum_j coef_w[j] g(:, j), a chain of its own beside the row operation
+  auto rest = [&](const double* add, const double* coef, Index r) {
+    double v = add[r];
+    for (Index j = 0; j < mm; ++j) v -= coef[j] * g[j * g_stride + r];
+    return v;
+  };
+  Index i = 0;
+#if KOOP_HAVE_VECTOR_TYPES
+  using V = simd::Vec<double>;
+  constexpr Index L = simd::kLanes<double>;
+  for (; i + L <= p2; i += L) {
+    const V u = simd::load(s0 + i), w = simd::load(s1 + i);
+    const V x0 = a00 * u + a10 * w, x1 = a01 * u + a11 * w;  // the block column of S A, rows i..i+L
+    const V alv = simd::load(al + i), bev = simd::load(be + i);
+    V o0 = alv * x0 + bev * simd::swap_pairs(x0), o1 = alv * x1 + bev * simd::swap_pairs(x1);
+    V r0 = simd::load(add0 + i), r1 = simd::load(add1 + i);
+    for (Index j = 0; j < mm; ++j) {
+      const V gj = simd::load(g + j * g_stride + i);
+      r0 -= coef0[j] * gj;
+      r1 -= coef1[j] * gj;
+    }
+    o0 += r0;
+    o1 += r1;
+    simd::store(y0 + i, o0);
+    simd::store(y1 + i, o1);
+  }
+#endif
+  for (; i < p2; i += 2) {
+    const double u0 = s0[i], w0 = s1[i], u1 = s0[i + 1], w1 = s1[i + 1];
+    const double x00 = a00 * u0 + a10 * w0, x01 = a00 * u1 + a10 * w1;  // (S A)(i.., c), rows i and i + 1
+    const double x10 = a01 * u0 + a11 * w0, x11 = a01 * u1 + a11 * w1;  // (S A)(i.., c + 1)
+    y0[i] = al[i] * x00 + be[i] * x01 + rest(add0, coef0, i);
+    y0[i + 1] = al[i + 1] * x01 + be[i + 1] * x00 + rest(add0, coef0, i + 1);
+    y1[i] = al[i] * x10 + be[i] * x11 + rest(add1, coef1, i);
+    y1[i + 1] = al[i + 1] * x11 + be[i + 1] * x10 + rest(add1, coef1, i + 1);
+  }
+  for (Index r = p2; r < k; ++r) {
+    y0[r] = al[r] * (a00 * s0[r] + a10 * s1[r]) + rest(add0, coef0, r);
+    y1[r] = al[r] * (a01 * s0[r] + a11 * s1[r]) + rest(add1, coef1, r);
+  }
+}
+}  // namespace detail
+
+/// The two columns c, c + 1 of Y = A^T (S A) + add - G coef for A's 2 x 2 block at c, over the rows of the row
+/// form f of A^T (from_row of some even row; the pointers start at that row): s0, s1 columns c, c + 1 of S, a the
+/// block's compact coefficients (a00, a10, a01, a11), add0, add1 and y0, y1 columns c, c + 1 of add and Y, G k x m
+/// (columns g_stride apart), coef0 and coef1 the m coefficients of each column. The block column of S A is formed
+/// a vector of rows at a time and used at once: one pass, nothing stored but Y.
+inline void block_column_pair(const RowForm& f, const double* __restrict s0, const double* __restrict s1,
+                              const double* a, const double* __restrict add0, const double* __restrict add1,
+                              const double* __restrict g, Index g_stride, const double* __restrict coef0,
+                              const double* __restrict coef1, Index m, double* __restrict y0,
+                              double* __restrict y1) {
+  switch (m) {
+#define KOOP_PAIR_CASE(M) \
+  case M: return detail::block_column_pair_impl<M>(f, s0, s1, a, add0, add1, g, g_stride, coef0, coef1, m, y0, y1);
+    KOOP_PAIR_CASE(0)
+    KOOP_PAIR_CASE(1)
+    KOOP_PAIR_CASE(2)
+    KOOP_PAIR_CASE(3)
+    KOOP_PAIR_CASE(4)
+#undef KOOP_PAIR_CASE
+    default:
+      return detail::block_column_pair_impl<detail::kAnyM>(f, s0, s1, a, add0, add1, g, g_stride, coef0, coef1, m,
+                                                           y0, y1);
+  }
+}
+
 // Eigen's packet types carry vector attributes that GCC drops (harmlessly) when they name a template argument.
 #if defined(__GNUC__) && !defined(__clang__)
 #pragma GCC diagnostic push
@@ -251,25 +329,80 @@ inline void symmetrize(In in, Map out) {
     }
 }
 
-/// a := its lower triangle mirrored onto the upper, in place (square, contiguous columns), in tiles of one SIMD
-/// packet square transposed in registers; a is then exactly symmetric.
-inline void mirror_lower(Map a) {
+namespace detail {
+/// mirror_lower with M columns of b (0 to 4) fixed at compile time, so that y's sums stay in registers.
+template <int M>
+void mirror_lower_times(Map a, const double* b, Index ldb, double* y, Index ldy) {
   using P = Eigen::internal::packet_traits<double>::type;
+  using Eigen::internal::padd;
+  using Eigen::internal::ploadu;
+  using Eigen::internal::pmadd;
+  using Eigen::internal::pset1;
+  using Eigen::internal::pstoreu;
   constexpr Index n = Eigen::internal::unpacket_traits<P>::size;
+  using Tile = Eigen::internal::PacketBlock<P, n>;
   const Index k = a.rows(), kn = k / n * n, ld = a.outerStride();
   double* d = a.data();
+  for (Index j = 0; j < M; ++j) std::fill(y + j * ldy, y + j * ldy + k, 0.0);
+  // acc[0] + acc[1] += sum_c tile[c] b(col0 + c, j), as two chains so that the multiply-adds overlap
+  auto add_tile = [&](const Tile& tile, Index col0, Index j, P* acc) {
+    for (Index c = 0; c < n; ++c) acc[c % 2] = pmadd(tile.packet[c], pset1<P>(b[j * ldb + col0 + c]), acc[c % 2]);
+  };
   for (Index jb = 0; jb < kn; jb += n) {
     for (Index c = 1; c < n; ++c)  // the diagonal tile
       for (Index r = 0; r < c; ++r) d[(jb + c) * ld + jb + r] = d[(jb + r) * ld + jb + c];
-    for (Index ib = jb + n; ib < kn; ib += n) {
-      Eigen::internal::PacketBlock<P, n> tile;  // a(ib.., jb..), column by column
-      for (Index c = 0; c < n; ++c) tile.packet[c] = Eigen::internal::ploadu<P>(d + (jb + c) * ld + ib);
-      Eigen::internal::ptranspose(tile);
-      for (Index c = 0; c < n; ++c) Eigen::internal::pstoreu(d + (ib + c) * ld + jb, tile.packet[c]);
+    P up[M > 0 ? M : 1][2];  // y(jb.., j), kept in registers over the tiles below the diagonal
+    if constexpr (M > 0) {
+      Tile diag;
+      for (Index c = 0; c < n; ++c) diag.packet[c] = ploadu<P>(d + (jb + c) * ld + jb);
+      for (Index j = 0; j < M; ++j) {
+        up[j][0] = ploadu<P>(y + j * ldy + jb);
+        up[j][1] = pset1<P>(0.0);
+        add_tile(diag, jb, j, up[j]);
+      }
     }
+    for (Index ib = jb + n; ib < kn; ib += n) {
+      Tile tile;  // a(ib.., jb..), column by column
+      for (Index c = 0; c < n; ++c) tile.packet[c] = ploadu<P>(d + (jb + c) * ld + ib);
+      for (Index j = 0; j < M; ++j) {
+        P low[2] = {ploadu<P>(y + j * ldy + ib), pset1<P>(0.0)};
+        add_tile(tile, jb, j, low);
+        pstoreu(y + j * ldy + ib, padd(low[0], low[1]));
+      }
+      Eigen::internal::ptranspose(tile);  // now a(jb.., ib..), column by column
+      for (Index c = 0; c < n; ++c) pstoreu(d + (ib + c) * ld + jb, tile.packet[c]);
+      for (Index j = 0; j < M; ++j) add_tile(tile, ib, j, up[j]);
+    }
+    for (Index j = 0; j < M; ++j) pstoreu(y + j * ldy + jb, padd(up[j][0], up[j][1]));
   }
   for (Index j = 0; j < k; ++j)  // the last k - kn rows
     for (Index i = std::max(kn, j + 1); i < k; ++i) d[i * ld + j] = d[j * ld + i];
+  if (kn < k)
+    for (Index j = 0; j < M; ++j)  // what the tiles left out: rows kn.. in full, and columns kn.. of the rows above
+      for (Index r = 0; r < k; ++r) {
+        double sum = 0;
+        for (Index c = r < kn ? kn : 0; c < k; ++c) sum += d[c * ld + r] * b[j * ldb + c];
+        y[j * ldy + r] += sum;
+      }
+}
+}  // namespace detail
+
+/// a := its lower triangle mirrored onto the upper, in place (square, contiguous columns), in tiles of one SIMD
+/// packet square transposed in registers; a is then exactly symmetric. With b (k x m) also y = a b (the mirrored
+/// a; k x m, not aliasing a or b; both with contiguous columns), up to 4 columns of b from the same tiles while they
+/// are in registers (symmetric_times does the rest): no second pass over a.
+inline void mirror_lower(Map a, const double* b = nullptr, Index m = 0, double* y = nullptr) {
+  const Index ld = a.rows(), fused = b ? std::min<Index>(m, 4) : 0;
+  switch (fused) {
+    case 0: detail::mirror_lower_times<0>(a, b, ld, y, ld); break;
+    case 1: detail::mirror_lower_times<1>(a, b, ld, y, ld); break;
+    case 2: detail::mirror_lower_times<2>(a, b, ld, y, ld); break;
+    case 3: detail::mirror_lower_times<3>(a, b, ld, y, ld); break;
+    default: detail::mirror_lower_times<4>(a, b, ld, y, ld); break;
+  }
+  if (b && m > fused)
+    symmetric_times(ConstMatMap<double>(a.data(), ld, ld), ConstMatMap<double>(b + fused * ld, ld, m - fused),
+                    Map(y + fused * ld, ld, m - fused));
 }
 #if defined(__GNUC__) && !defined(__clang__)
 #pragma GCC diagnostic pop

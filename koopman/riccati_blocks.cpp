@@ -7,6 +7,7 @@
 #include <fmt/format.h>
 
 #include "koopman/block_diagonal.hpp"
+#include "core/simd.hpp"
 #include "koopman/block_kernels.hpp"
 #include "tape/guarded.hpp"
 #include "tape/op_builder.hpp"
@@ -74,11 +75,46 @@ struct BlockRecursion {
 
 Map writable(CMap c) { return Map(const_cast<double*>(c.data()), c.rows(), c.cols()); }
 
-/// x := (L L^T)^-1 x for the m x m lower-triangular L and an m x n x, through xt (n x m scratch): the same
-/// substitutions as cholesky_solve, run on the columns of x^T so that they vectorise over n.
-void solve_transposed(CMap l, Map x, Map xt) {
+namespace detail {
+template <int M>
+void transpose_tall_impl(const double* __restrict src, Index lds, Index n, double* __restrict dst, Index m) {
+  const Index mm = M > 0 ? M : m;
+  for (Index c = 0; c < n; ++c)
+    for (Index j = 0; j < mm; ++j) dst[c * mm + j] = src[j * lds + c];
+}
+}  // namespace detail
+
+/// dst := src^T for a tall n x m src (columns lds apart) into the m x n dst with contiguous columns: one pass that
+/// writes dst in order, with m fixed at compile time up to 4 so that the interleave vectorises.
+void transpose_tall(const double* src, Index lds, Index n, double* dst, Index m) {
+  switch (m) {
+    case 1: return detail::transpose_tall_impl<1>(src, lds, n, dst, m);
+    case 2: return detail::transpose_tall_impl<2>(src, lds, n, dst, m);
+    case 3: return detail::transpose_tall_impl<3>(src, lds, n, dst, m);
+    case 4: return detail::transpose_tall_impl<4>(src, lds, n, dst, m);
+    default: return detail::transpose_tall_impl<0>(src, lds, n, dst, m);
+  }
+}
+
+/// Whether the n doubles at p are all finite (p[i] * 0 is 0 for finite p[i], NaN otherwise; sums of lanes).
+bool all_finite(const double* p, Index n) {
+  Index i = 0;
+#if KOOP_HAVE_VECTOR_TYPES
+  using V = simd::Vec<double>;
+  constexpr Index L = simd::kLanes<double>;
+  V zeros = {};
+  for (; i + L <= n; i += L) zeros += simd::load(p + i) * 0.0;
+  if (simd::sum<double>(zeros) != 0) return false;
+#endif
+  double zero = 0;
+  for (; i < n; ++i) zero += p[i] * 0.0;
+  return zero == 0;
+}
+
+/// Y := Y (L L^T)^-1 for the m x m lower-triangular L and an n x m Y, in place: cholesky_solve's substitutions on
+/// the transpose x = Y^T, column operations of length n that vectorise.
+void solve_columns(CMap l, Map xt) {
   const Index m = l.rows();
-  xt = x.transpose();
   for (Index i = 0; i < m; ++i) {  // L z = x
     for (Index p = 0; p < i; ++p) xt.col(i) -= l(i, p) * xt.col(p);
     xt.col(i) /= l(i, i);
@@ -87,6 +123,12 @@ void solve_transposed(CMap l, Map x, Map xt) {
     for (Index p = i + 1; p < m; ++p) xt.col(i) -= l(p, i) * xt.col(p);
     xt.col(i) /= l(i, i);
   }
+}
+
+/// x := (L L^T)^-1 x for an m x n x, through xt (n x m scratch).
+void solve_transposed(CMap l, Map x, Map xt) {
+  xt = x.transpose();
+  solve_columns(l, xt);
   x = xt.transpose();
 }
 
@@ -159,8 +201,8 @@ RiccatiTerms<S> BlockRiccatiSolver<S>::operator()(Var<S> blocks, Index pairs, Va
   const CMap Q = rec.S(T), QG = rec.s(T);
   Map R(inner.scratch(m * m), m, m), M(inner.scratch(m * m), m, m);
   R = t.val(r).template cast<double>();
-  Map qsym(inner.scratch(k * k), k, k), sa(inner.scratch(2 * k), k, 2), btsa_t(inner.scratch(k * m), k, m);
-  Map sb(inner.scratch(k * m), k, m), v1(inner.scratch(k), k, 1), v2(inner.scratch(k), k, 1);
+  Map qsym(inner.scratch(k * k), k, k), sa(inner.scratch(k), k, 1), btsa_t(inner.scratch(k * m), k, m);
+  Map sb(inner.scratch(k * m), k, m);
   Map xt(inner.scratch((k + 1) * m), k + 1, m);
   blocks::symmetrize(Q, qsym);  // sym(Q + X) = sym(Q) + sym(X), and A^T sym(Q) A = sym(A^T Q A)
 
@@ -171,54 +213,51 @@ RiccatiTerms<S> BlockRiccatiSolver<S>::operator()(Var<S> blocks, Index pairs, Va
     const CMap Snext = rec.S(s + 1), snext = rec.s(s + 1);
     Map bts = writable(rec.BtS(s)), btsa = writable(rec.BtSA(s)), v = writable(rec.V(s));
     Map l = writable(rec.L(s)), x = writable(rec.X(s));
-    if (s + 1 < T) {  // B^T S = (S B)^T for the exactly symmetric S_{t+1}: no dot products to reduce
-      blocks::symmetric_times(Snext, bv, sb);
-      bts = sb.transpose();
+    if (s + 1 < T) {  // sb = S_{t+1} B came with S_{t+1} (below); B^T S = sb^T, S_{t+1} being exactly symmetric
     } else {  // S_T = Q as given
       for (Index c = 0; c < k; ++c)
-        for (Index j = 0; j < m; ++j) bts(j, c) = bv.col(j).dot(Snext.col(c));
+        for (Index j = 0; j < m; ++j) sb(c, j) = bv.col(j).dot(Snext.col(c));
     }
-    blocks::right_mul(A, bts, btsa);
-    v.noalias() = btv * snext;
-    M.noalias() = bts.lazyProduct(bv);
-    M += R;
+    transpose_tall(sb.data(), k, k, bts.data(), m);
+    for (Index j = 0; j < m; ++j) {  // (B^T S A)^T = A^T (B^T S)^T, a row operation per column; v = B^T s
+      blocks::apply_rows(AT, sb.col(j).data(), btsa_t.col(j).data());
+      v(j) = bv.col(j).dot(snext.col(0));
+      for (Index i = 0; i < m; ++i) M(i, j) = sb.col(i).dot(bv.col(j)) + R(i, j);  // M = B^T S B + R
+    }
+    transpose_tall(btsa_t.data(), k, k, btsa.data(), m);
     guarded_cholesky<double>(inner, CMap(M.data(), m, m), l);
-    x.leftCols(k) = btsa;
-    x.col(k) = v;
-    solve_transposed(CMap(l.data(), m, m), x, xt);
-    if (M.allFinite() && !x.allFinite()) ++ist.non_finite;
+    xt.topRows(k) = btsa_t;  // [K k]^T = [B^T S A, v]^T M^-1, solved on the columns of the transpose
+    xt.row(k) = v.transpose();
+    solve_columns(CMap(l.data(), m, m), xt);
+    transpose_tall(xt.data(), k + 1, k + 1, x.data(), m);
+    if (all_finite(M.data(), m * m) && !all_finite(x.data(), x.size())) ++ist.non_finite;
     const CMap gain(x.data(), m, k);
     // S_s = sym(Q) + sym(A^T S A - (B^T S A)^T K), s_s = (A^T s - K^T B^T s) + Qg. The second term is symmetric
     // in exact arithmetic, so only its lower triangle is formed (from the row chunk that holds the diagonal) and
     // then mirrored: one pass over a block column of S at a time, S A, then A^T (S A), sym(Q) and (B^T S A)^T K.
     const CMap Ssym = s + 1 < T ? Snext : CMap(qsym.data(), k, k);
     Map out = writable(rec.S(s));
-    btsa_t = btsa.transpose();
     for (Index c = 0; c < k;) {
-      const Index width = c < 2 * rec.pairs ? 2 : 1, r0 = c / 8 * 8;
+      const Index r0 = c / 8 * 8;
       const double* s0 = Ssym.col(c).data();
-      double *sa0 = sa.col(0).data(), *sa1 = sa.col(1).data();
-      if (width == 2) {  // the block column (S A)(r0.., c..c+1)
-        const double* s1 = s0 + k;
-        const double a00 = A.at(0, c), a10 = A.at(1, c), a01 = A.at(0, c + 1), a11 = A.at(1, c + 1);
-        for (Index r = r0; r < k; ++r) {
-          sa0[r] = a00 * s0[r] + a10 * s1[r];
-          sa1[r] = a01 * s0[r] + a11 * s1[r];
-        }
-      } else {
-        const double a00 = A.at(0, c);
-        for (Index r = r0; r < k; ++r) sa0[r] = a00 * s0[r];
-      }
       const blocks::RowForm rows = AT.from_row(r0);
-      for (Index w = 0; w < width; ++w)  // A^T (S A) + sym(Q) - (B^T S A)^T K, rows r0.. of a column
-        blocks::apply_rows(rows, (w == 0 ? sa0 : sa1) + r0, out.col(c + w).data() + r0,
-                           qsym.col(c + w).data() + r0, btsa_t.data() + r0, k, gain.data() + (c + w) * m, m);
-      c += width;
+      if (c < 2 * rec.pairs) {  // one pass: (S A)(r0.., c..c+1) in registers, then A^T (S A) + sym(Q) - (B^T S A)^T K
+        const double a[4] = {A.at(0, c), A.at(1, c), A.at(0, c + 1), A.at(1, c + 1)};
+        blocks::block_column_pair(rows, s0 + r0, s0 + k + r0, a, qsym.col(c).data() + r0,
+                                  qsym.col(c + 1).data() + r0, btsa_t.data() + r0, k, gain.data() + c * m,
+                                  gain.data() + (c + 1) * m, m, out.col(c).data() + r0, out.col(c + 1).data() + r0);
+        c += 2;
+      } else {  // a 1 x 1 block: (S A)(r0.., c), then the same row operation
+        const double a00 = A.at(0, c);
+        double* sa0 = sa.data();
+        for (Index r = r0; r < k; ++r) sa0[r] = a00 * s0[r];
+        blocks::apply_rows(rows, sa0 + r0, out.col(c).data() + r0, qsym.col(c).data() + r0, btsa_t.data() + r0, k,
+                           gain.data() + c * m, m);
+        c += 1;
+      }
     }
-    blocks::mirror_lower(out);
-    blocks::apply_rows(AT, snext.data(), v1.data());
-    v2.noalias() = gain.transpose() * v;
-    writable(rec.s(s)) = (v1 - v2) + QG;
+    blocks::mirror_lower(out, bv.data(), m, sb.data());  // and sb = S_t B for the next step
+    blocks::apply_rows(AT, snext.data(), writable(rec.s(s)).data(), QG.data(), xt.data(), k + 1, v.data(), m);
     // Which nodes of riccati()'s graph on the dense A would need gradients (only the guard counters depend on it).
     const bool ns = rec.need_s_mat[s + 1], nv = rec.need_s_vec[s + 1];
     const bool n_sa = ns || rec.need_a, n_bts = rec.need_b || ns, n_btsa = rec.need_b || n_sa,

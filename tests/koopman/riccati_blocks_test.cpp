@@ -118,6 +118,21 @@ TEST_CASE("the block node equals the dense node with a non-symmetric Q and with 
   compare(random_problem(rng, 40, 19, 3), 0, 6, rng);
 }
 
+TEST_CASE("the block node equals the dense node at the sizes where its kernels change path") {
+  // Whole SIMD tiles and ragged edges (k % 8), all 2x2 blocks or a tail of 1x1 blocks, m within and beyond the
+  // sums S B keeps in registers (4), and above 128 rows.
+  Rng rng(24);
+  struct Size {
+    Index k, pairs, m;
+  };
+  for (const Size& z : {Size{16, 8, 2}, Size{17, 7, 1}, Size{24, 12, 4}, Size{33, 16, 5}, Size{64, 32, 2},
+                        Size{65, 30, 6}, Size{131, 65, 2}}) {
+    CAPTURE(z.k);
+    CAPTURE(z.m);
+    compare(random_problem(rng, z.k, z.pairs, z.m), 0, 4, rng);
+  }
+}
+
 TEST_CASE("the block node equals the dense node when any subset of blocks, B, Q, R, Qg is constant") {
   Rng rng(23);
   for (int subset = 0; subset < 32; ++subset) {
