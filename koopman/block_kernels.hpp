@@ -8,6 +8,7 @@
 #include <algorithm>
 
 #include "core/simd.hpp"
+#include "koopman/small_kernels.hpp"
 #include "tape/tape.hpp"
 
 namespace koop::koopman::blocks {
@@ -73,36 +74,6 @@ inline void right_mul(const BlockMatrix& a, In x, Map y) { right_mul_any(a, fals
 /// Y = X A^T: column operations.
 inline void right_mul_t(const BlockMatrix& a, In x, Map y) { right_mul_any(a, true, x, y); }
 
-namespace detail {
-/// Columns j0 .. j0 + NJ of Y = X B, a vector of rows at a time with the NJ sums in registers over X's columns.
-template <int NJ>
-void right_product_columns(const double* x, Index ldx, Index rows, Index cols, const double* b, Index ldb,
-                           double* y, Index ldy) {
-  Index r = 0;
-#if KOOP_HAVE_VECTOR_TYPES
-  using V = simd::Vec<double>;
-  constexpr Index L = simd::kLanes<double>;
-  // Four vectors of rows at a time where there are, so that 4 NJ independent sums hide the multiply-add latency.
-  for (const Index chunks : {4, 1})
-    for (; r + L * chunks <= rows; r += L * chunks) {
-      V acc[4][NJ] = {};
-      for (Index c = 0; c < cols; ++c)
-        for (Index h = 0; h < chunks; ++h) {
-          const V xv = simd::load(x + c * ldx + r + L * h);
-          for (int j = 0; j < NJ; ++j) acc[h][j] += xv * b[j * ldb + c];
-        }
-      for (Index h = 0; h < chunks; ++h)
-        for (int j = 0; j < NJ; ++j) simd::store(y + j * ldy + r + L * h, acc[h][j]);
-    }
-#endif
-  for (; r < rows; ++r)
-    for (int j = 0; j < NJ; ++j) {
-      double sum = 0;
-      for (Index c = 0; c < cols; ++c) sum += x[c * ldx + r] * b[j * ldb + c];
-      y[j * ldy + r] = sum;
-    }
-}
-}  // namespace detail
 
 /// Y = X B for a symmetric k x k X and a k x m B (Y k x m, not aliasing either). Up to 128 rows: four columns of
 /// Y at a time, their sums kept in registers over one pass through X (no dot products to reduce, no stores until a
@@ -119,10 +90,10 @@ inline void symmetric_times(In x, In b, Map y) {
     const double* bj = b.data() + j0 * ldb;
     double* yj = y.data() + j0 * ldy;
     switch (std::min<Index>(4, b.cols() - j0)) {
-      case 1: detail::right_product_columns<1>(x.data(), ldx, x.rows(), x.cols(), bj, ldb, yj, ldy); break;
-      case 2: detail::right_product_columns<2>(x.data(), ldx, x.rows(), x.cols(), bj, ldb, yj, ldy); break;
-      case 3: detail::right_product_columns<3>(x.data(), ldx, x.rows(), x.cols(), bj, ldb, yj, ldy); break;
-      default: detail::right_product_columns<4>(x.data(), ldx, x.rows(), x.cols(), bj, ldb, yj, ldy); break;
+      case 1: small::detail::right_product_columns<1>(x.data(), ldx, x.rows(), x.cols(), bj, ldb, yj, ldy); break;
+      case 2: small::detail::right_product_columns<2>(x.data(), ldx, x.rows(), x.cols(), bj, ldb, yj, ldy); break;
+      case 3: small::detail::right_product_columns<3>(x.data(), ldx, x.rows(), x.cols(), bj, ldb, yj, ldy); break;
+      default: small::detail::right_product_columns<4>(x.data(), ldx, x.rows(), x.cols(), bj, ldb, yj, ldy); break;
     }
   }
 }

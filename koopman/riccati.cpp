@@ -4,6 +4,8 @@
 
 #include <fmt/format.h>
 
+#include "koopman/block_kernels.hpp"
+#include "koopman/small_kernels.hpp"
 #include "tape/guarded.hpp"
 #include "tape/op_builder.hpp"
 
@@ -50,11 +52,13 @@ RiccatiTerms<S> riccati(Var<S> a, Var<S> b, Var<S> q, Var<S> r, Var<S> qg, int h
 // ----- RiccatiSolver: the same recursion as one node with a hand-written adjoint -----
 //
 // Recording ~20 inner nodes per step made the recursion cost far more than its arithmetic at the sizes that
-// matter (k 4..16, m 1..4). The solver instead evaluates the exact expression graph of riccati() above in plain
-// Eigen, keeps what the adjoint needs in the caller's arena, and differentiates it by hand in reverse. Each guarded
-// solve goes through the same guarded_cholesky / guard_adjoint as solve_spd, and a step's solve only guards the
-// adjoints riccati() would have computed (those of M and Y when they need gradients), so values, gradients and
-// guard counters are those of the composed ops.
+// matter (k 4..64, m 1..4). The solver instead evaluates riccati()'s recursion in plain double loops (the
+// register-blocked kernels of small_kernels.hpp; each product in the order that reads memory in sequence, and
+// S_t's symmetric update as its lower triangle, mirrored), keeps what the adjoint needs in the caller's arena, and
+// differentiates it by hand in reverse. Each guarded solve goes through the same guarded_cholesky / guard_adjoint
+// as solve_spd, and a step's solve only guards the adjoints riccati() would have computed (those of M and Y when
+// they need gradients), so values and gradients are those of the composed ops to rounding, and guard counters
+// the same.
 
 namespace {
 
@@ -97,7 +101,7 @@ struct Recursion {
 
   // Step t reads S_{t+1}, s_{t+1} and writes S_t, s_t; every array starts on a cache line.
   static Index round(Index n) { return DoubleCarver<double>::round(n); }
-  CMap S(int t) const { return CMap(s_mat + t * round(k * k), k, k); }
+  CMap S(int t) const { return CMap(s_mat + t * small::history_stride(k), k, k); }
   CMap s(int t) const { return CMap(s_vec + t * round(k), k, 1); }
   CMap SA(int t) const { return CMap(sa + t * round(k * k), k, k); }
   CMap BtS(int t) const { return CMap(bts + t * round(m * k), m, k); }
@@ -141,11 +145,12 @@ RiccatiTerms<S> RiccatiSolver<S>::operator()(Var<S> a, Var<S> b, Var<S> q, Var<S
   using C = DoubleCarver<S>;
   const Index kk = C::round(k * k), km = C::round(k * m), rk = C::round(k), mk = C::round(m * k), rm = C::round(m),
               mm = C::round(m * m), mx = C::round(m * (k + 1));
-  const Index total = kk + km + (T + 1) * (kk + rk) + T * (kk + 2 * mk + rm + mm + mx) + 4 * C::round(T + 1);
+  const Index total = kk + km + (T + 1) * (small::history_stride(k) + rk) + T * (kk + 2 * mk + rm + mm + mx) +
+                      4 * C::round(T + 1);
   C carve(t, total);
   rec.a = carve.take(k * k);
   rec.b = carve.take(k * m);
-  rec.s_mat = carve.take((T + 1) * kk);
+  rec.s_mat = carve.take((T + 1) * small::history_stride(k));
   rec.s_vec = carve.take((T + 1) * rk);
   rec.sa = carve.take(T * kk);
   rec.bts = carve.take(T * mk);
@@ -159,19 +164,19 @@ RiccatiTerms<S> RiccatiSolver<S>::operator()(Var<S> a, Var<S> b, Var<S> q, Var<S
   rec.need_m = flags();
   rec.need_y = flags();
 
-  Map av(rec.a, k, k), bv(rec.b, k, m), atv(inner.scratch(k * k), k, k), btv(inner.scratch(m * k), m, k);
+  Map av(rec.a, k, k), bv(rec.b, k, m), atv(inner.scratch(k * k), k, k);
   av = t.val(a).template cast<double>();
   bv = t.val(b).template cast<double>();
   atv = av.transpose();
-  btv = bv.transpose();
   writable(rec.S(T)) = t.val(q).template cast<double>();
   writable(rec.s(T)) = t.val(qg).template cast<double>();
   const CMap Q = rec.S(T), QG = rec.s(T);
   Map R(inner.scratch(m * m), m, m), M(inner.scratch(m * m), m, m);
   R = t.val(r).template cast<double>();
-  Map KT(inner.scratch(k * m), k, m), BTSA_T(inner.scratch(k * m), k, m);
-  Map P1(inner.scratch(k * k), k, k), P2(inner.scratch(k * k), k, k), v1(inner.scratch(k), k, 1),
-      v2(inner.scratch(k), k, 1);
+  Map sb(inner.scratch(k * m), k, m), btsa_t(inner.scratch(k * m), k, m), xt(inner.scratch((k + 1) * m), k + 1, m);
+  Map qsym(inner.scratch(k * k), k, k), sa_first(inner.scratch(k * k), k, k), v1(inner.scratch(k), k, 1);
+
+  blocks::symmetrize(Q, qsym);
 
   rec.need_s_mat[T] = rec.need_q;
   rec.need_s_vec[T] = rec.need_qg;
@@ -180,28 +185,36 @@ RiccatiTerms<S> RiccatiSolver<S>::operator()(Var<S> a, Var<S> b, Var<S> q, Var<S
     const CMap Snext = rec.S(s + 1), snext = rec.s(s + 1);
     Map sa = writable(rec.SA(s)), bts = writable(rec.BtS(s)), btsa = writable(rec.BtSA(s)), v = writable(rec.V(s));
     Map l = writable(rec.L(s)), x = writable(rec.X(s));
-    sa.noalias() = Snext * av;
-    bts.noalias() = btv * Snext;
-    btsa.noalias() = btv * sa;
-    v.noalias() = btv * snext;
-    M.noalias() = bts * bv;
-    M += R;
+    // The products of riccati()'s graph, each in the form that reads memory in order: B^T S = (S^T B)^T,
+    // (B^T S A)^T = A^T (S^T B), M = (S^T B)^T B + R; S^T = S below T, where S_{t+1} is exactly symmetric.
+    if (s + 1 == T)  // S_T = Q as given; below T, sb = S_{t+1} B came with S_{t+1} from its mirror
+      for (Index c = 0; c < k; ++c)
+        for (Index j = 0; j < m; ++j) sb(c, j) = bv.col(j).dot(Snext.col(c));
+    small::transpose_tall(sb.data(), k, k, bts.data(), m);
+    small::product(Snext.data(), k, k, av.data(), k, sa.data());
+    small::product(atv.data(), k, k, sb.data(), m, btsa_t.data());
+    small::transpose_tall(btsa_t.data(), k, k, btsa.data(), m);
+    for (Index j = 0; j < m; ++j) {
+      v(j) = bv.col(j).dot(snext.col(0));
+      for (Index i = 0; i < m; ++i) M(i, j) = sb.col(i).dot(bv.col(j)) + R(i, j);
+    }
     guarded_cholesky<double>(inner, CMap(M.data(), m, m), l);
-    x.leftCols(k) = btsa;
-    x.col(k) = v;
-    cholesky_solve<double>(CMap(l.data(), m, m), x);
-    if (M.allFinite() && !x.allFinite()) ++ist.non_finite;
-    const CMap gain(x.data(), m, k);
-    // S_s = sym(Q + (A^T SA - (B^T S A)^T K)), s_s = (A^T s - K^T B^T s) + Qg, in the order riccati() adds them.
-    BTSA_T = btsa.transpose();
-    P1.noalias() = atv * sa;
-    P2.noalias() = BTSA_T * gain;
-    P1 = Q + (P1 - P2);
-    writable(rec.S(s)) = 0.5 * (P1 + P1.transpose());
-    KT = gain.transpose();
-    v1.noalias() = atv * snext;
-    v2.noalias() = KT * v;
-    writable(rec.s(s)) = (v1 - v2) + QG;
+    xt.topRows(k) = btsa_t;  // [K k]^T = M^-1 [B^T S A, v]^T, solved on the columns of the transpose
+    xt.row(k) = v.transpose();
+    small::solve_columns(CMap(l.data(), m, m), xt);
+    small::transpose_tall(xt.data(), k + 1, k + 1, x.data(), m);
+    if (small::all_finite(M.data(), m * m) && !small::all_finite(x.data(), x.size())) ++ist.non_finite;
+    // S_s = sym(Q + (A^T SA - (B^T S A)^T K)) = sym(Q) + sym(A^T SA - (B^T S A)^T K): the second term is symmetric
+    // in exact arithmetic, so only its lower triangle is formed, then mirrored (the mirror also forms S_s B for the
+    // next step); at T - 1 through A^T sym(Q) A = sym(A^T Q A), for a Q that may not be symmetric.
+    // s_s = (A^T s - K^T v) + Qg, in the order riccati() adds them.
+    Map out = writable(rec.S(s));
+    if (s + 1 == T) small::product(qsym.data(), k, k, av.data(), k, sa_first.data());
+    small::product(atv.data(), k, k, (s + 1 == T ? sa_first : sa).data(), k, out.data(), true);
+    small::add_minus_product(qsym.data(), out.data(), btsa_t.data(), x.data(), k, m, out.data(), 0, 0, true);
+    blocks::mirror_lower(out, bv.data(), m, sb.data());
+    small::product(atv.data(), k, k, snext.data(), 1, v1.data());
+    small::add_minus_product(QG.data(), v1.data(), xt.data(), v.data(), k, m, writable(rec.s(s)).data(), k + 1, 1);
     // Which nodes of riccati()'s graph would need gradients (only the guard counters depend on it).
     const bool ns = rec.need_s_mat[s + 1], nv = rec.need_s_vec[s + 1];
     const bool n_sa = ns || rec.need_a, n_bts = rec.need_b || ns, n_btsa = rec.need_b || n_sa,

@@ -7,8 +7,8 @@
 #include <fmt/format.h>
 
 #include "koopman/block_diagonal.hpp"
-#include "core/simd.hpp"
 #include "koopman/block_kernels.hpp"
+#include "koopman/small_kernels.hpp"
 #include "tape/guarded.hpp"
 #include "tape/op_builder.hpp"
 
@@ -29,6 +29,9 @@ namespace {
 using blocks::BlockMatrix;
 using blocks::CMap;
 using blocks::Map;
+using small::all_finite;
+using small::solve_columns;
+using small::transpose_tall;
 
 /// n doubles of the caller's arena, 64-byte aligned.
 template <class S>
@@ -39,16 +42,6 @@ double* doubles(const OpBuilder<S>& t, Index n) {
 
 /// n rounded up to whole cache lines of doubles, so that per-step arrays start on a cache line.
 Index lines(Index n) { return (n + 7) / 8 * 8; }
-
-/// The distance in doubles between S_t and S_{t+1}: whole cache lines, and for matrices of a page or more, half a
-/// page off a multiple of the page, so that a step's stores into S_t and loads from S_{t+1} at the same (row,
-/// column) never share their low 12 address bits (which would stall the loads behind the stores).
-Index s_stride(Index k) {
-  const Index n = lines(k * k);
-  if (n * Index(sizeof(double)) < 4096) return n;
-  const Index page = 4096 / Index(sizeof(double)), rest = n % page;
-  return n + (page / 2 - rest + page) % page;
-}
 
 /// What one call recorded for the backward pass.
 struct BlockRecursion {
@@ -64,7 +57,7 @@ struct BlockRecursion {
   BlockMatrix A() const { return {a, k, pairs}; }
   blocks::RowForm rows_of_a() const { return {row_a, row_a + k, k, pairs}; }
   blocks::RowForm rows_of_at() const { return {row_at, row_at + k, k, pairs}; }
-  CMap S(int t) const { return CMap(s_mat + t * s_stride(k), k, k); }
+  CMap S(int t) const { return CMap(s_mat + t * small::history_stride(k), k, k); }
   CMap s(int t) const { return CMap(s_vec + t * lines(k), k, 1); }
   CMap BtS(int t) const { return CMap(bts + t * lines(m * k), m, k); }
   CMap BtSA(int t) const { return CMap(btsa + t * lines(m * k), m, k); }
@@ -74,56 +67,6 @@ struct BlockRecursion {
 };
 
 Map writable(CMap c) { return Map(const_cast<double*>(c.data()), c.rows(), c.cols()); }
-
-namespace detail {
-template <int M>
-void transpose_tall_impl(const double* __restrict src, Index lds, Index n, double* __restrict dst, Index m) {
-  const Index mm = M > 0 ? M : m;
-  for (Index c = 0; c < n; ++c)
-    for (Index j = 0; j < mm; ++j) dst[c * mm + j] = src[j * lds + c];
-}
-}  // namespace detail
-
-/// dst := src^T for a tall n x m src (columns lds apart) into the m x n dst with contiguous columns: one pass that
-/// writes dst in order, with m fixed at compile time up to 4 so that the interleave vectorises.
-void transpose_tall(const double* src, Index lds, Index n, double* dst, Index m) {
-  switch (m) {
-    case 1: return detail::transpose_tall_impl<1>(src, lds, n, dst, m);
-    case 2: return detail::transpose_tall_impl<2>(src, lds, n, dst, m);
-    case 3: return detail::transpose_tall_impl<3>(src, lds, n, dst, m);
-    case 4: return detail::transpose_tall_impl<4>(src, lds, n, dst, m);
-    default: return detail::transpose_tall_impl<0>(src, lds, n, dst, m);
-  }
-}
-
-/// Whether the n doubles at p are all finite (p[i] * 0 is 0 for finite p[i], NaN otherwise; sums of lanes).
-bool all_finite(const double* p, Index n) {
-  Index i = 0;
-#if KOOP_HAVE_VECTOR_TYPES
-  using V = simd::Vec<double>;
-  constexpr Index L = simd::kLanes<double>;
-  V zeros = {};
-  for (; i + L <= n; i += L) zeros += simd::load(p + i) * 0.0;
-  if (simd::sum<double>(zeros) != 0) return false;
-#endif
-  double zero = 0;
-  for (; i < n; ++i) zero += p[i] * 0.0;
-  return zero == 0;
-}
-
-/// Y := Y (L L^T)^-1 for the m x m lower-triangular L and an n x m Y, in place: cholesky_solve's substitutions on
-/// the transpose x = Y^T, column operations of length n that vectorise.
-void solve_columns(CMap l, Map xt) {
-  const Index m = l.rows();
-  for (Index i = 0; i < m; ++i) {  // L z = x
-    for (Index p = 0; p < i; ++p) xt.col(i) -= l(i, p) * xt.col(p);
-    xt.col(i) /= l(i, i);
-  }
-  for (Index i = m - 1; i >= 0; --i) {  // L^T y = z
-    for (Index p = i + 1; p < m; ++p) xt.col(i) -= l(p, i) * xt.col(p);
-    xt.col(i) /= l(i, i);
-  }
-}
 
 /// x := (L L^T)^-1 x for an m x n x, through xt (n x m scratch).
 void solve_transposed(CMap l, Map x, Map xt) {
@@ -175,7 +118,7 @@ RiccatiTerms<S> BlockRiccatiSolver<S>::operator()(Var<S> blocks, Index pairs, Va
   rec.b = doubles(t, k * m);
   rec.row_a = doubles(t, 2 * k);
   rec.row_at = doubles(t, 2 * k);
-  rec.s_mat = doubles(t, (T + 1) * s_stride(k));
+  rec.s_mat = doubles(t, (T + 1) * small::history_stride(k));
   rec.s_vec = doubles(t, (T + 1) * lines(k));
   rec.bts = doubles(t, T * lines(m * k));
   rec.btsa = doubles(t, T * lines(m * k));

@@ -281,6 +281,28 @@ TEST_CASE("the one-node solver equals the recursion composed of tape ops: values
   }
 }
 
+TEST_CASE("the one-node solver equals the composed recursion where its kernels change path, and for a non-symmetric Q") {
+  // Below, at and above one SIMD vector of rows, ragged edges, m within and beyond the sums S B keeps in
+  // registers (4); a full non-symmetric Q (the recursion reads Q as given).
+  Rng rng(8);
+  struct Size {
+    Index k, m;
+    bool full_q;
+  };
+  for (const Size& z : {Size{3, 2, true}, Size{7, 1, false}, Size{8, 2, true}, Size{9, 3, false}, Size{16, 2, true},
+                        Size{17, 5, false}, Size{33, 2, true}, Size{64, 6, false}}) {
+    CAPTURE(z.k);
+    CAPTURE(z.m);
+    Lqr p = random_lqr(rng, z.k, z.m, true);
+    if (z.full_q) p.q += rng.normal_matrix<double>(z.k, z.k, 0.1);
+    Param<double> a("a", p.a), b("b", p.b), q("q", p.q), r("r", p.r), qg("qg", Md(p.q * p.g));
+    Param<double>* const params[5] = {&a, &b, &q, &r, &qg};
+    const Md seeds[4] = {rng.normal_matrix<double>(z.m, z.k), rng.normal_matrix<double>(z.m, 1),
+                         rng.normal_matrix<double>(z.k, z.k), rng.normal_matrix<double>(z.k, 1)};
+    check_same(run_riccati(false, params, 0, 4, seeds), run_riccati(true, params, 0, 4, seeds));
+  }
+}
+
 TEST_CASE("the one-node solver equals the composed recursion when any subset of A, B, Q, R, Qg is constant") {
   // The node skips the adjoints of inputs that need none; every subset must give the same values, gradients of
   // the others and guard events as the composed ops.

@@ -1,0 +1,177 @@
+#pragma once
+// Small dense kernels in double that both Riccati nodes use (internal): register-blocked products for the short
+// columns of a latent (k up to ~128), tall transposes, the m x m solve on a transpose, a finiteness check. Plain
+// loops at the target's vector width (core/simd.hpp), allocation-free; outputs never alias inputs.
+
+#include <algorithm>
+
+#include "core/simd.hpp"
+#include "tape/tape.hpp"
+
+namespace koop::koopman::small {
+
+using Map = MatMap<double>;
+using CMap = ConstMatMap<double>;
+
+/// The distance in doubles between the k x k matrices S_t and S_{t+1} of a recorded recursion: whole cache lines,
+/// and for matrices of a page or more, half a page off a multiple of the page, so that a step's stores into S_t and
+/// loads from S_{t+1} at the same (row, column) never share their low 12 address bits (which would stall the loads
+/// behind the stores).
+inline Index history_stride(Index k) {
+  const Index n = (k * k + 7) / 8 * 8;
+  if (n * Index(sizeof(double)) < 4096) return n;
+  const Index page = 4096 / Index(sizeof(double)), rest = n % page;
+  return n + (page / 2 - rest + page) % page;
+}
+
+namespace detail {
+#if KOOP_HAVE_VECTOR_TYPES
+/// Rows r .. r + CH vectors of columns j0 .. j0 + NJ of Y = X B, the CH * NJ sums in registers over X's columns.
+template <int CH, int NJ>
+inline void product_rows(const double* x, Index ldx, Index r, Index cols, const double* b, Index ldb, double* y,
+                         Index ldy) {
+  using V = simd::Vec<double>;
+  constexpr Index L = simd::kLanes<double>;
+  V acc[CH][NJ] = {};
+  for (Index c = 0; c < cols; ++c)
+    for (int h = 0; h < CH; ++h) {
+      const V xv = simd::load(x + c * ldx + r + L * h);
+      for (int j = 0; j < NJ; ++j) acc[h][j] += xv * b[j * ldb + c];
+    }
+  for (int h = 0; h < CH; ++h)
+    for (int j = 0; j < NJ; ++j) simd::store(y + j * ldy + r + L * h, acc[h][j]);
+}
+#endif
+
+/// Columns j0 .. j0 + NJ of Y = X B: four (else two, else one) vectors of rows at a time, so that up to 4 NJ
+/// independent sums hide the multiply-add latency; leftover rows one at a time.
+template <int NJ>
+inline void right_product_columns(const double* x, Index ldx, Index rows, Index cols, const double* b, Index ldb,
+                                  double* y, Index ldy) {
+  Index r = 0;
+#if KOOP_HAVE_VECTOR_TYPES
+  constexpr Index L = simd::kLanes<double>;
+  for (; r + 4 * L <= rows; r += 4 * L) product_rows<4, NJ>(x, ldx, r, cols, b, ldb, y, ldy);
+  for (; r + 2 * L <= rows; r += 2 * L) product_rows<2, NJ>(x, ldx, r, cols, b, ldb, y, ldy);
+  for (; r + L <= rows; r += L) product_rows<1, NJ>(x, ldx, r, cols, b, ldb, y, ldy);
+#endif
+  for (; r < rows; ++r)
+    for (int j = 0; j < NJ; ++j) {
+      double sum = 0;
+      for (Index c = 0; c < cols; ++c) sum += x[c * ldx + r] * b[j * ldb + c];
+      y[j * ldy + r] = sum;
+    }
+}
+}  // namespace detail
+
+/// The first row product(..., lower = true) forms in column c: the start of the vector of rows that holds the
+/// diagonal of c's group of four columns.
+inline Index lower_start(Index c) { return c / 4 * 4 / simd::kLanes<double> * simd::kLanes<double>; }
+
+/// Y = X B for any X (rows x cols) and B (cols x n), all with contiguous columns, Y not aliasing either: four
+/// columns of Y at a time with their sums in registers over one pass through X. Meant for short columns (up to
+/// ~128 rows, where one pass holds a few vectors of rows); no packing. Below one vector of rows, Eigen's
+/// coefficient-based product.
+/// With `lower`, only the rows from the vector that holds the diagonal down are formed in each group of four
+/// columns (a square Y's lower triangle and a few entries above it); the rest of Y is left as it was.
+inline void product(const double* x, Index rows, Index cols, const double* b, Index n, double* y,
+                    bool lower = false) {
+  constexpr Index L = simd::kLanes<double>;
+  if (rows < L) {  // not one vector of rows: Eigen's coefficient-based product
+    Map(y, rows, n).noalias() = CMap(x, rows, cols).lazyProduct(CMap(b, cols, n));
+    return;
+  }
+  for (Index j0 = 0; j0 < n; j0 += 4) {
+    const Index r0 = lower ? std::min(lower_start(j0), rows) : 0;
+    const double* xr = x + r0;
+    const double* bj = b + j0 * cols;
+    double* yj = y + j0 * rows + r0;
+    switch (std::min<Index>(4, n - j0)) {
+      case 1: detail::right_product_columns<1>(xr, rows, rows - r0, cols, bj, cols, yj, rows); break;
+      case 2: detail::right_product_columns<2>(xr, rows, rows - r0, cols, bj, cols, yj, rows); break;
+      case 3: detail::right_product_columns<3>(xr, rows, rows - r0, cols, bj, cols, yj, rows); break;
+      default: detail::right_product_columns<4>(xr, rows, rows - r0, cols, bj, cols, yj, rows); break;
+    }
+  }
+}
+
+/// Y = add + (P - G C) for k x n add, P and Y (contiguous columns; n 0 means k), G k x m (columns ldg apart; 0
+/// means k) and C m x n (contiguous): y(:, c) = add(:, c) + (p(:, c) - sum_j G(:, j) C(j, c)), the order the
+/// composed recursion adds in. Y may be P (in place); nothing else may alias. With `lower`, each column from the
+/// rows product(..., lower) formed.
+inline void add_minus_product(const double* add, const double* p, const double* g, const double* coef, Index k,
+                              Index m, double* y, Index ldg = 0, Index n = 0, bool lower = false) {
+  if (ldg == 0) ldg = k;
+  if (n == 0) n = k;
+  for (Index c = 0; c < n; ++c) {
+    const double *addc = add + c * k, *pc = p + c * k, *cc = coef + c * m;
+    double* yc = y + c * k;
+    Index r = lower ? std::min(lower_start(c), k) : 0;
+#if KOOP_HAVE_VECTOR_TYPES
+    using V = simd::Vec<double>;
+    constexpr Index L = simd::kLanes<double>;
+    for (; r + L <= k; r += L) {
+      V sub = {};
+      for (Index j = 0; j < m; ++j) sub += simd::load(g + j * ldg + r) * cc[j];
+      simd::store(yc + r, simd::load(addc + r) + (simd::load(pc + r) - sub));
+    }
+#endif
+    for (; r < k; ++r) {
+      double sub = 0;
+      for (Index j = 0; j < m; ++j) sub += g[j * ldg + r] * cc[j];
+      yc[r] = addc[r] + (pc[r] - sub);
+    }
+  }
+}
+
+namespace detail {
+template <int M>
+inline void transpose_tall_impl(const double* __restrict src, Index lds, Index n, double* __restrict dst, Index m) {
+  const Index mm = M > 0 ? M : m;
+  for (Index c = 0; c < n; ++c)
+    for (Index j = 0; j < mm; ++j) dst[c * mm + j] = src[j * lds + c];
+}
+}  // namespace detail
+
+/// dst := src^T for a tall n x m src (columns lds apart) into the m x n dst with contiguous columns: one pass that
+/// writes dst in order, with m fixed at compile time up to 4 so that the interleave vectorises.
+inline void transpose_tall(const double* src, Index lds, Index n, double* dst, Index m) {
+  switch (m) {
+    case 1: return detail::transpose_tall_impl<1>(src, lds, n, dst, m);
+    case 2: return detail::transpose_tall_impl<2>(src, lds, n, dst, m);
+    case 3: return detail::transpose_tall_impl<3>(src, lds, n, dst, m);
+    case 4: return detail::transpose_tall_impl<4>(src, lds, n, dst, m);
+    default: return detail::transpose_tall_impl<0>(src, lds, n, dst, m);
+  }
+}
+
+/// Whether the n doubles at p are all finite (p[i] * 0 is 0 for finite p[i], NaN otherwise; sums of lanes).
+inline bool all_finite(const double* p, Index n) {
+  Index i = 0;
+#if KOOP_HAVE_VECTOR_TYPES
+  using V = simd::Vec<double>;
+  constexpr Index L = simd::kLanes<double>;
+  V zeros = {};
+  for (; i + L <= n; i += L) zeros += simd::load(p + i) * 0.0;
+  if (simd::sum<double>(zeros) != 0) return false;
+#endif
+  double zero = 0;
+  for (; i < n; ++i) zero += p[i] * 0.0;
+  return zero == 0;
+}
+
+/// Y := Y (L L^T)^-1 for the m x m lower-triangular L and an n x m Y, in place: cholesky_solve's substitutions on
+/// the transpose x = Y^T, column operations of length n that vectorise.
+inline void solve_columns(CMap l, Map xt) {
+  const Index m = l.rows();
+  for (Index i = 0; i < m; ++i) {  // L z = x
+    for (Index p = 0; p < i; ++p) xt.col(i) -= l(i, p) * xt.col(p);
+    xt.col(i) /= l(i, i);
+  }
+  for (Index i = m - 1; i >= 0; --i) {  // L^T y = z
+    for (Index p = i + 1; p < m; ++p) xt.col(i) -= l(p, i) * xt.col(p);
+    xt.col(i) /= l(i, i);
+  }
+}
+
+}  // namespace koop::koopman::small
