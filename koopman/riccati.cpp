@@ -69,11 +69,13 @@ class DoubleCarver {
   DoubleCarver(const OpBuilder<S>& t, Index doubles) {
     static_assert(sizeof(double) % sizeof(S) == 0);
     next_ = static_cast<double*>(static_cast<void*>(t.scratch(doubles * Index(sizeof(double) / sizeof(S)))));
+    end_ = next_ + doubles;
   }
-  /// n doubles, 64-byte aligned.
+  /// n doubles, 64-byte aligned; throws koop::Error past the reserved size (a miscounted reservation).
   double* take(Index n) {
     double* p = next_;
     next_ += round(n);
+    if (next_ > end_) throw Error("riccati: internal scratch reservation too small");
     return p;
   }
   /// n rounded up to whole cache lines of doubles.
@@ -81,6 +83,7 @@ class DoubleCarver {
 
  private:
   double* next_;
+  double* end_;
 };
 
 using Map = MatMap<double>;
@@ -254,20 +257,25 @@ void riccati_backward(const Recursion& rec, Var<S> y, Tape<double>& inner_tape, 
   const int T = rec.horizon;
   const GuardStats before = inner.guard_stats();
   using C = DoubleCarver<S>;
-  C carve(t, 7 * C::round(k * k) + 5 * C::round(k * m) + 2 * C::round(m * (k + 1)) + 2 * C::round(m * m) +
-                 5 * C::round(k) + C::round(m));
+  C carve(t, 9 * C::round(k * k) + 4 * C::round(k * m) + 3 * C::round(2 * k * m) + 3 * C::round(m * (k + 1)) +
+                 2 * C::round(m * m) + 3 * C::round(k) + C::round(m));  // what mat() takes below
   auto mat = [&](Index r, Index c) {
     Map x(carve.take(r * c), r, c);
     x.setZero();
     return x;
   };
-  // Adjoints of the inputs (A reached directly and through A^T, B likewise), and of the running S, s.
-  Map a_bar = mat(k, k), at_bar = mat(k, k), b_bar = mat(k, m), bt_bar = mat(m, k), q_bar = mat(k, k),
+  // Adjoints of the inputs (A reached directly and through A^T, the latter kept transposed so that its products
+  // read memory in order; B likewise), and of the running S, s.
+  Map a_bar = mat(k, k), at_bar_t = mat(k, k), b_bar = mat(k, m), bt_bar_t = mat(k, m), q_bar = mat(k, k),
       r_bar = mat(m, m), qg_bar = mat(k, 1);
   Map s_mat_bar = mat(k, k), s_vec_bar = mat(k, 1), next_s_mat_bar = mat(k, k), next_s_vec_bar = mat(k, 1);
   Map p_bar = mat(k, k), sa_bar = mat(k, k), bts_bar = mat(m, k), btsa_bar = mat(m, k), v_bar = mat(m, 1);
   Map x_bar = mat(m, k + 1), g = mat(m, k + 1), dm = mat(m, m);
+  Map at = mat(k, k), q_t = mat(k, k), kt_and_btsa_t = mat(k, 2 * m), p_times = mat(k, 2 * m),
+      bar_t = mat(k, 2 * m), gt = mat(k + 1, m);
   const CMap A(rec.a, k, k), B(rec.b, k, m);
+  at = A.transpose();
+  q_t = rec.S(T).transpose();  // S_T = Q as given, which need not be symmetric
 
   {
     const MatMap<S> seed = t.adj(y);
@@ -289,34 +297,39 @@ void riccati_backward(const Recursion& rec, Var<S> y, Tape<double>& inner_tape, 
     // s_s = (A^T s - K^T v) + Qg
     if (rec.need_s_vec[s]) {
       if (rec.need_qg) qg_bar += s_vec_bar;
-      at_bar.noalias() += s_vec_bar * snext.transpose();
+      at_bar_t.noalias() += snext * s_vec_bar.transpose();
       next_s_vec_bar.noalias() += A * s_vec_bar;
       x_bar.leftCols(k).noalias() -= v * s_vec_bar.transpose();
       v_bar.noalias() -= gain * s_vec_bar;
     }
     // S_s = sym(Q + (A^T SA - (B^T S A)^T K))
     if (rec.need_s_mat[s]) {
-      p_bar = 0.5 * (s_mat_bar + s_mat_bar.transpose());
+      blocks::symmetrize(s_mat_bar, p_bar);
       if (rec.need_q) q_bar += p_bar;
-      at_bar.noalias() += p_bar * sa.transpose();
-      sa_bar.noalias() += A * p_bar;
-      btsa_bar.noalias() -= gain * p_bar.transpose();
-      x_bar.leftCols(k).noalias() -= btsa * p_bar;
+      small::add_product(sa.data(), p_bar.data(), k, at_bar_t.data());  // at_bar += P (S A)^T, P = P^T
+      small::product(A.data(), k, k, p_bar.data(), k, sa_bar.data());  // sa_bar += A P (from zero)
+      // K P and (B^T S A) P as (P [K^T, (B^T S A)^T])^T: one pass over P
+      kt_and_btsa_t.leftCols(m) = gain.transpose();
+      kt_and_btsa_t.rightCols(m) = btsa.transpose();
+      small::product(p_bar.data(), k, k, kt_and_btsa_t.data(), 2 * m, p_times.data());
+      btsa_bar -= p_times.leftCols(m).transpose();
+      x_bar.leftCols(k) -= p_times.rightCols(m).transpose();
     }
     // [K k] = sym(M)^-1 [B^T S A, B^T s], M = B^T S B + R
     if (rec.need_m[s] || rec.need_y[s]) {
-      g = x_bar;
-      cholesky_solve<double>(rec.L(s), g);
+      gt = x_bar.transpose();  // g = M^-1 x_bar, solved on the columns of the transpose
+      small::solve_columns(rec.L(s), gt);
+      g = gt.transpose();
       if (rec.need_m[s]) {
-        dm.noalias() = g * x.transpose();
+        dm.noalias() = g.lazyProduct(x.transpose());
         for (Index i = 0; i < dm.rows(); ++i) {  // dm := -sym(dm) in place (a temporary would allocate)
           dm(i, i) = -dm(i, i);
           for (Index j = i + 1; j < dm.cols(); ++j) dm(i, j) = dm(j, i) = -0.5 * (dm(i, j) + dm(j, i));
         }
         guard_adjoint<double>(inner, dm);
         if (rec.need_r) r_bar += dm;
-        bts_bar.noalias() += dm * B.transpose();
-        b_bar.noalias() += bts.transpose() * dm;
+        bts_bar.noalias() += dm.lazyProduct(B.transpose());
+        b_bar.noalias() += bts.transpose().lazyProduct(dm);
       }
       if (rec.need_y[s]) {
         guard_adjoint<double>(inner, g);
@@ -325,22 +338,26 @@ void riccati_backward(const Recursion& rec, Var<S> y, Tape<double>& inner_tape, 
       }
     }
     // v = B^T s, B^T S A = B^T SA, B^T S, SA = S A
-    bt_bar.noalias() += v_bar * snext.transpose();
+    // (B^T)-bar += v_bar s^T + (B^T S A)-bar (S A)^T + (B^T S)-bar S^T, kept transposed
+    bt_bar_t.noalias() += snext * v_bar.transpose();
     next_s_vec_bar.noalias() += B * v_bar;
-    bt_bar.noalias() += btsa_bar * sa.transpose();
-    sa_bar.noalias() += B * btsa_bar;
-    bt_bar.noalias() += bts_bar * Snext.transpose();
-    next_s_mat_bar.noalias() += B * bts_bar;
-    next_s_mat_bar.noalias() += sa_bar * A.transpose();
-    a_bar.noalias() += Snext.transpose() * sa_bar;
+    bar_t.leftCols(m) = btsa_bar.transpose();
+    bar_t.rightCols(m) = bts_bar.transpose();
+    small::product(sa.data(), k, k, bar_t.data(), m, bt_bar_t.data(), false, true);
+    small::product(Snext.data(), k, k, bar_t.data() + k * m, m, bt_bar_t.data(), false, true);
+    small::product(B.data(), k, m, btsa_bar.data(), k, sa_bar.data(), false, true);
+    small::product(B.data(), k, m, bts_bar.data(), k, next_s_mat_bar.data(), false, true);
+    small::add_product(sa_bar.data(), at.data(), k, next_s_mat_bar.data());
+    small::add_product((s + 1 < T ? Snext : CMap(q_t.data(), k, k)).data(), sa_bar.data(), k,
+                       a_bar.data());  // S^T sa_bar, S_{t+1} exactly symmetric below T
     s_mat_bar = next_s_mat_bar;
     s_vec_bar = next_s_vec_bar;
   }
   // S_T = Q, s_T = Qg; A^T and B^T were taken once.
   if (rec.need_q) q_bar += s_mat_bar;
   if (rec.need_qg) qg_bar += s_vec_bar;
-  a_bar += at_bar.transpose();
-  b_bar += bt_bar.transpose();
+  a_bar += at_bar_t;
+  b_bar += bt_bar_t;
 
   GuardStats& st = t.guard_stats();
   st.clipped += inner.guard_stats().clipped - before.clipped;

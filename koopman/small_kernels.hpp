@@ -29,10 +29,13 @@ namespace detail {
 /// Rows r .. r + CH vectors of columns j0 .. j0 + NJ of Y = X B, the CH * NJ sums in registers over X's columns.
 template <int CH, int NJ>
 inline void product_rows(const double* x, Index ldx, Index r, Index cols, const double* b, Index ldb, double* y,
-                         Index ldy) {
+                         Index ldy, bool add) {
   using V = simd::Vec<double>;
   constexpr Index L = simd::kLanes<double>;
   V acc[CH][NJ] = {};
+  if (add)
+    for (int h = 0; h < CH; ++h)
+      for (int j = 0; j < NJ; ++j) acc[h][j] = simd::load(y + j * ldy + r + L * h);
   for (Index c = 0; c < cols; ++c)
     for (int h = 0; h < CH; ++h) {
       const V xv = simd::load(x + c * ldx + r + L * h);
@@ -47,17 +50,17 @@ inline void product_rows(const double* x, Index ldx, Index r, Index cols, const 
 /// independent sums hide the multiply-add latency; leftover rows one at a time.
 template <int NJ>
 inline void right_product_columns(const double* x, Index ldx, Index rows, Index cols, const double* b, Index ldb,
-                                  double* y, Index ldy) {
+                                  double* y, Index ldy, bool add = false) {
   Index r = 0;
 #if KOOP_HAVE_VECTOR_TYPES
   constexpr Index L = simd::kLanes<double>;
-  for (; r + 4 * L <= rows; r += 4 * L) product_rows<4, NJ>(x, ldx, r, cols, b, ldb, y, ldy);
-  for (; r + 2 * L <= rows; r += 2 * L) product_rows<2, NJ>(x, ldx, r, cols, b, ldb, y, ldy);
-  for (; r + L <= rows; r += L) product_rows<1, NJ>(x, ldx, r, cols, b, ldb, y, ldy);
+  for (; r + 4 * L <= rows; r += 4 * L) product_rows<4, NJ>(x, ldx, r, cols, b, ldb, y, ldy, add);
+  for (; r + 2 * L <= rows; r += 2 * L) product_rows<2, NJ>(x, ldx, r, cols, b, ldb, y, ldy, add);
+  for (; r + L <= rows; r += L) product_rows<1, NJ>(x, ldx, r, cols, b, ldb, y, ldy, add);
 #endif
   for (; r < rows; ++r)
     for (int j = 0; j < NJ; ++j) {
-      double sum = 0;
+      double sum = add ? y[j * ldy + r] : 0.0;
       for (Index c = 0; c < cols; ++c) sum += x[c * ldx + r] * b[j * ldb + c];
       y[j * ldy + r] = sum;
     }
@@ -68,17 +71,20 @@ inline void right_product_columns(const double* x, Index ldx, Index rows, Index 
 /// diagonal of c's group of four columns.
 inline Index lower_start(Index c) { return c / 4 * 4 / simd::kLanes<double> * simd::kLanes<double>; }
 
-/// Y = X B for any X (rows x cols) and B (cols x n), all with contiguous columns, Y not aliasing either: four
-/// columns of Y at a time with their sums in registers over one pass through X. Meant for short columns (up to
-/// ~128 rows, where one pass holds a few vectors of rows); no packing. Below one vector of rows, Eigen's
-/// coefficient-based product.
-/// With `lower`, only the rows from the vector that holds the diagonal down are formed in each group of four
-/// columns (a square Y's lower triangle and a few entries above it); the rest of Y is left as it was.
+/// Y = X B (or Y += X B with `add`) for any X (rows x cols) and B (cols x n), all with contiguous columns, Y not
+/// aliasing either: four columns of Y at a time with their sums in registers over one pass through X. Meant for
+/// short columns (up to ~128 rows, where one pass holds a few vectors of rows); no packing. Below one vector of
+/// rows, Eigen's coefficient-based product. With `lower`, only the rows from the vector that holds the diagonal
+/// down are formed in each group of four columns (lower_start; a square Y's lower triangle and a few entries above
+/// it); the rest of Y is left as it was.
 inline void product(const double* x, Index rows, Index cols, const double* b, Index n, double* y,
-                    bool lower = false) {
+                    bool lower = false, bool add = false) {
   constexpr Index L = simd::kLanes<double>;
   if (rows < L) {  // not one vector of rows: Eigen's coefficient-based product
-    Map(y, rows, n).noalias() = CMap(x, rows, cols).lazyProduct(CMap(b, cols, n));
+    if (add)
+      Map(y, rows, n).noalias() += CMap(x, rows, cols).lazyProduct(CMap(b, cols, n));
+    else
+      Map(y, rows, n).noalias() = CMap(x, rows, cols).lazyProduct(CMap(b, cols, n));
     return;
   }
   for (Index j0 = 0; j0 < n; j0 += 4) {
@@ -87,13 +93,16 @@ inline void product(const double* x, Index rows, Index cols, const double* b, In
     const double* bj = b + j0 * cols;
     double* yj = y + j0 * rows + r0;
     switch (std::min<Index>(4, n - j0)) {
-      case 1: detail::right_product_columns<1>(xr, rows, rows - r0, cols, bj, cols, yj, rows); break;
-      case 2: detail::right_product_columns<2>(xr, rows, rows - r0, cols, bj, cols, yj, rows); break;
-      case 3: detail::right_product_columns<3>(xr, rows, rows - r0, cols, bj, cols, yj, rows); break;
-      default: detail::right_product_columns<4>(xr, rows, rows - r0, cols, bj, cols, yj, rows); break;
+      case 1: detail::right_product_columns<1>(xr, rows, rows - r0, cols, bj, cols, yj, rows, add); break;
+      case 2: detail::right_product_columns<2>(xr, rows, rows - r0, cols, bj, cols, yj, rows, add); break;
+      case 3: detail::right_product_columns<3>(xr, rows, rows - r0, cols, bj, cols, yj, rows, add); break;
+      default: detail::right_product_columns<4>(xr, rows, rows - r0, cols, bj, cols, yj, rows, add); break;
     }
   }
 }
+
+/// Y += X B for contiguous k x k X and B and Y: product with `add`.
+inline void add_product(const double* x, const double* b, Index k, double* y) { product(x, k, k, b, k, y, false, true); }
 
 /// Y = add + (P - G C) for k x n add, P and Y (contiguous columns; n 0 means k), G k x m (columns ldg apart; 0
 /// means k) and C m x n (contiguous): y(:, c) = add(:, c) + (p(:, c) - sum_j G(:, j) C(j, c)), the order the
