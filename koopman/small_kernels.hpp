@@ -67,6 +67,20 @@ inline void right_product_columns(const double* x, Index ldx, Index rows, Index 
 }
 }  // namespace detail
 
+namespace detail {
+/// Y = X B (or Y += X B) with every size fixed at compile time: Eigen's unrolled coefficient-based product.
+template <int R, int C, int N>
+void fixed_product(const double* x, const double* b, double* y, bool add) {
+  const Eigen::Map<const Eigen::Matrix<double, R, C>> xm(x);
+  const Eigen::Map<const Eigen::Matrix<double, C, N>> bm(b);
+  Eigen::Map<Eigen::Matrix<double, R, N>> ym(y);
+  if (add)
+    ym.noalias() += xm.lazyProduct(bm);
+  else
+    ym.noalias() = xm.lazyProduct(bm);
+}
+}  // namespace detail
+
 /// The first row product(..., lower = true) forms in column c: the start of the vector of rows that holds the
 /// diagonal of c's group of four columns.
 inline Index lower_start(Index c) { return c / 4 * 4 / simd::kLanes<double> * simd::kLanes<double>; }
@@ -74,12 +88,24 @@ inline Index lower_start(Index c) { return c / 4 * 4 / simd::kLanes<double> * si
 /// Y = X B (or Y += X B with `add`) for any X (rows x cols) and B (cols x n), all with contiguous columns, Y not
 /// aliasing either: four columns of Y at a time with their sums in registers over one pass through X. Meant for
 /// short columns (up to ~128 rows, where one pass holds a few vectors of rows); no packing. Below one vector of
-/// rows, Eigen's coefficient-based product. With `lower`, only the rows from the vector that holds the diagonal
+/// rows, Eigen's coefficient-based product (unrolled at compile-time sizes for 4 rows). With `lower`, only the rows from the vector that holds the diagonal
 /// down are formed in each group of four columns (lower_start; a square Y's lower triangle and a few entries above
 /// it); the rest of Y is left as it was.
 inline void product(const double* x, Index rows, Index cols, const double* b, Index n, double* y,
                     bool lower = false, bool add = false) {
   constexpr Index L = simd::kLanes<double>;
+  if (rows == 4 && cols <= 4 && n <= 4) {  // the paper's k 4: sizes fixed at compile time
+    switch (cols * 8 + n) {
+#define KOOP_FIXED_CASE(C, N) \
+  case C * 8 + N: return detail::fixed_product<4, C, N>(x, b, y, add);
+      KOOP_FIXED_CASE(1, 1) KOOP_FIXED_CASE(1, 2) KOOP_FIXED_CASE(1, 3) KOOP_FIXED_CASE(1, 4)
+      KOOP_FIXED_CASE(2, 1) KOOP_FIXED_CASE(2, 2) KOOP_FIXED_CASE(2, 3) KOOP_FIXED_CASE(2, 4)
+      KOOP_FIXED_CASE(3, 1) KOOP_FIXED_CASE(3, 2) KOOP_FIXED_CASE(3, 3) KOOP_FIXED_CASE(3, 4)
+      KOOP_FIXED_CASE(4, 1) KOOP_FIXED_CASE(4, 2) KOOP_FIXED_CASE(4, 3) KOOP_FIXED_CASE(4, 4)
+#undef KOOP_FIXED_CASE
+      default: break;
+    }
+  }
   if (rows < L) {  // not one vector of rows: Eigen's coefficient-based product
     if (add)
       Map(y, rows, n).noalias() += CMap(x, rows, cols).lazyProduct(CMap(b, cols, n));
