@@ -197,8 +197,41 @@ inline bool all_finite(const double* p, Index n) {
 
 /// Y := Y (L L^T)^-1 for the m x m lower-triangular L and an n x m Y, in place: cholesky_solve's substitutions on
 /// the transpose x = Y^T, column operations of length n that vectorise.
+namespace detail {
+/// solve_columns with m fixed: a row of x^T at a time through every substitution, the same operations per entry
+/// as the column form (rows are independent, so the row loop vectorises).
+template <int M>
+inline void solve_rows(CMap l, Map xt) {
+  const Index n = xt.rows(), ld = xt.outerStride();
+  double* x = xt.data();
+  double lv[M][M];
+  for (int i = 0; i < M; ++i)
+    for (int p = 0; p <= i; ++p) lv[i][p] = l(i, p);
+  for (Index r = 0; r < n; ++r) {
+    double z[M];
+    for (int i = 0; i < M; ++i) z[i] = x[i * ld + r];
+    for (int i = 0; i < M; ++i) {  // L z = x
+      for (int p = 0; p < i; ++p) z[i] -= lv[i][p] * z[p];
+      z[i] /= lv[i][i];
+    }
+    for (int i = M - 1; i >= 0; --i) {  // L^T y = z
+      for (int p = i + 1; p < M; ++p) z[i] -= lv[p][i] * z[p];
+      z[i] /= lv[i][i];
+    }
+    for (int i = 0; i < M; ++i) x[i * ld + r] = z[i];
+  }
+}
+}  // namespace detail
+
 inline void solve_columns(CMap l, Map xt) {
   const Index m = l.rows();
+  switch (m) {
+    case 1: return detail::solve_rows<1>(l, xt);
+    case 2: return detail::solve_rows<2>(l, xt);
+    case 3: return detail::solve_rows<3>(l, xt);
+    case 4: return detail::solve_rows<4>(l, xt);
+    default: break;
+  }
   for (Index i = 0; i < m; ++i) {  // L z = x
     for (Index p = 0; p < i; ++p) xt.col(i) -= l(i, p) * xt.col(p);
     xt.col(i) /= l(i, i);

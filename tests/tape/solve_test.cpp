@@ -35,21 +35,27 @@ TEST_CASE("a well-conditioned SPD matrix solves exactly like a plain Cholesky so
 }
 
 TEST_CASE("singular, indefinite and badly conditioned matrices give a finite, regularised result") {
+  // 4 x 4 through Eigen's factorisation, 2 x 2 through the small-system loops (the Riccati recursion's m x m).
   Rng rng(2);
-  Md y = rng.normal_matrix<double>(4, 2);
   struct Input {
     const char* what;
     Md m;
   };
-  Md rank2 = rng.normal_matrix<double>(4, 2);
-  std::vector<Input> inputs = {
+  Md rank2 = rng.normal_matrix<double>(4, 2), rank1 = rng.normal_matrix<double>(2, 1);
+  const std::vector<Input> inputs = {
       {"singular", rank2 * rank2.transpose()},
       {"indefinite", with_eigenvalues(rng, {3.0, 1.0, -0.5, -2.0})},
       {"badly conditioned", with_eigenvalues(rng, {1.0, 0.5, 0.1, 1e-15})},
       {"zero", Md::Zero(4, 4)},
+      {"singular 2x2", rank1 * rank1.transpose()},
+      {"indefinite 2x2", with_eigenvalues(rng, {1.0, -0.5})},
+      {"badly conditioned 2x2", with_eigenvalues(rng, {1.0, 1e-15})},
+      {"zero 2x2", Md::Zero(2, 2)},
   };
   for (const Input& in : inputs) {
     CAPTURE(in.what);
+    const Index n = in.m.rows();
+    const Md y = rng.normal_matrix<double>(n, 2);
     Tape<double> t;
     Var<double> x = solve_spd(t.constant(in.m), t.constant(y));
     CHECK(x.value().allFinite());
@@ -59,7 +65,7 @@ TEST_CASE("singular, indefinite and badly conditioned matrices give a finite, re
     CHECK(t.guard_stats().last_lambda == lambda);
     CHECK(t.to_string().find("lambda=") != std::string::npos);
     // The result is exactly the solve with the recorded lambda added.
-    Md f = 0.5 * (in.m + in.m.transpose()) + lambda * Md::Identity(4, 4);
+    Md f = 0.5 * (in.m + in.m.transpose()) + lambda * Md::Identity(n, n);
     CHECK_MAT_NEAR(x.value(), Md(f.llt().solve(y)), 1e-9 * (1 + x.value().cwiseAbs().maxCoeff()));
   }
 }
