@@ -78,6 +78,54 @@ double condition(const OpBuilder<S>& t, const Eigen::Ref<const Matrix<S>>& l, do
 
 }  // namespace
 
+/// Up to this size guarded_cholesky factorises and estimates the condition in plain loops on the stack: the m x m
+/// systems of the Riccati recursion (m the number of controls) are solved once per step, where Eigen's dynamic-size
+/// LLT and the inverse for the condition estimate cost several times the arithmetic.
+constexpr Index kTinyFactor = 4;
+
+/// l := the Cholesky factor of f + lambda I (n <= kTinyFactor; lower triangular, zeros above), by
+/// the unblocked algorithm; whether it exists and the exact 1-norm condition of L L^T (as `condition` computes it
+/// at this size, `norm` being the 1-norm of f + lambda I) is at most max_condition.
+template <class S>
+bool tiny_cholesky(const MatMap<S>& f, double lambda, MatMap<S> l, double norm, double max_condition) {
+  const Index n = f.rows();
+  S a[kTinyFactor][kTinyFactor];
+  for (Index j = 0; j < n; ++j)
+    for (Index i = j; i < n; ++i) a[i][j] = f(i, j) + (i == j ? static_cast<S>(lambda) : S(0));
+  for (Index c = 0; c < n; ++c) {
+    S x = a[c][c];
+    for (Index p = 0; p < c; ++p) x -= a[c][p] * a[c][p];
+    if (!(x > S(0))) return false;  // not definite, or not finite (which the condition test would reject)
+    a[c][c] = std::sqrt(x);
+    for (Index i = c + 1; i < n; ++i) {
+      S v = a[i][c];
+      for (Index p = 0; p < c; ++p) v -= a[i][p] * a[c][p];
+      a[i][c] = v / a[c][c];
+    }
+  }
+  for (Index j = 0; j < n; ++j)
+    for (Index i = 0; i < n; ++i) l(i, j) = i >= j ? a[i][j] : S(0);
+  double inv_norm = 0;  // the 1-norm of (L L^T)^-1, one column of the identity at a time
+  for (Index j = 0; j < n; ++j) {
+    S z[kTinyFactor];
+    for (Index i = 0; i < n; ++i) {
+      S v = i == j ? S(1) : S(0);
+      for (Index p = 0; p < i; ++p) v -= a[i][p] * z[p];
+      z[i] = v / a[i][i];
+    }
+    double column = 0;
+    for (Index i = n - 1; i >= 0; --i) {
+      S v = z[i];
+      for (Index p = i + 1; p < n; ++p) v -= a[p][i] * z[p];
+      z[i] = v / a[i][i];
+      column += std::abs(static_cast<double>(z[i]));
+    }
+    inv_norm = std::max(inv_norm, column);
+  }
+  const double c = norm * inv_norm;
+  return std::isfinite(c) && c <= max_condition;
+}
+
 template <class S>
 double guarded_cholesky(const OpBuilder<S>& t, ConstMatMap<S> m, MatMap<S> l) {
   if (!begin_guarded_factorisation(t, m)) {
@@ -88,6 +136,10 @@ double guarded_cholesky(const OpBuilder<S>& t, ConstMatMap<S> m, MatMap<S> l) {
   MatMap<S> f(t.scratch(n * n), n, n);
   f = S(0.5) * (m + m.transpose());
   const double f_norm = norm1(f);
+  if (n <= kTinyFactor)
+    return regularise_until_accepted(t, f_norm, [&](double lambda) {
+      return tiny_cholesky<S>(f, lambda, l, f_norm + lambda, t.guard().max_condition);
+    });
   return regularise_until_accepted(t, f_norm, [&](double lambda) {
     l = f;
     l.diagonal().array() += static_cast<S>(lambda);

@@ -64,9 +64,12 @@ TEST_CASE("singular, indefinite and badly conditioned matrices give a finite, re
     CHECK(t.guard_stats().regularized == 1);
     CHECK(t.guard_stats().last_lambda == lambda);
     CHECK(t.to_string().find("lambda=") != std::string::npos);
-    // The result is exactly the solve with the recorded lambda added.
+    // The result is the solve with the recorded lambda added: its residual is that of a backward-stable solve
+    // (these systems keep a condition near guard().max_condition, so the solution itself depends on rounding).
     Md f = 0.5 * (in.m + in.m.transpose()) + lambda * Md::Identity(n, n);
-    CHECK_MAT_NEAR(x.value(), Md(f.llt().solve(y)), 1e-9 * (1 + x.value().cwiseAbs().maxCoeff()));
+    const double residual = (f * x.value() - y).cwiseAbs().maxCoeff();
+    CHECK(residual <= 1e-12 * (f.cwiseAbs().maxCoeff() * x.value().cwiseAbs().maxCoeff() + 1.0));
+    if (lambda >= 1e-3) CHECK_MAT_NEAR(x.value(), Md(f.llt().solve(y)), 1e-9 * (1 + x.value().cwiseAbs().maxCoeff()));
   }
 }
 
