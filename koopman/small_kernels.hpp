@@ -88,9 +88,9 @@ inline Index lower_start(Index c) { return c / 4 * 4 / simd::kLanes<double> * si
 /// Y = X B (or Y += X B with `add`) for any X (rows x cols) and B (cols x n), all with contiguous columns, Y not
 /// aliasing either: four columns of Y at a time with their sums in registers over one pass through X. Meant for
 /// short columns (up to ~128 rows, where one pass holds a few vectors of rows); no packing. Below one vector of
-/// rows, Eigen's coefficient-based product (unrolled at compile-time sizes for 4 rows). With `lower`, only the rows from the vector that holds the diagonal
-/// down are formed in each group of four columns (lower_start; a square Y's lower triangle and a few entries above
-/// it); the rest of Y is left as it was.
+/// rows, Eigen's coefficient-based product (unrolled at compile-time sizes for 4 rows). With `lower`, only the rows
+/// from the vector that holds the diagonal down need be formed in each group of four columns (lower_start; a square
+/// Y's lower triangle and a few entries above it): the rest of Y is left as it was, or (at 4 rows) formed too.
 inline void product(const double* x, Index rows, Index cols, const double* b, Index n, double* y,
                     bool lower = false, bool add = false) {
   constexpr Index L = simd::kLanes<double>;
@@ -128,7 +128,9 @@ inline void product(const double* x, Index rows, Index cols, const double* b, In
 }
 
 /// Y += X B for contiguous k x k X and B and Y: product with `add`.
-inline void add_product(const double* x, const double* b, Index k, double* y) { product(x, k, k, b, k, y, false, true); }
+inline void add_product(const double* x, const double* b, Index k, double* y) {
+  product(x, k, k, b, k, y, false, true);
+}
 
 /// Y = add + (P - G C) for k x n add, P and Y (contiguous columns; n 0 means k), G k x m (columns ldg apart; 0
 /// means k) and C m x n (contiguous): y(:, c) = add(:, c) + (p(:, c) - sum_j G(:, j) C(j, c)), the order the

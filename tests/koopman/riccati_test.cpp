@@ -281,7 +281,7 @@ TEST_CASE("the one-node solver equals the recursion composed of tape ops: values
   }
 }
 
-TEST_CASE("the one-node solver equals the composed recursion where its kernels change path, and for a non-symmetric Q") {
+TEST_CASE("the one-node solver equals the composed recursion where its kernels change path, and for a full Q") {
   // Below, at and above one SIMD vector of rows, ragged edges, m within and beyond the sums S B keeps in
   // registers (4); a full non-symmetric Q (the recursion reads Q as given).
   Rng rng(8);
