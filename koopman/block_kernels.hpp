@@ -17,6 +17,8 @@ using Map = MatMap<double>;
 using CMap = ConstMatMap<double>;
 /// Any column-major double matrix or map, without a copy.
 using In = const Eigen::Ref<const Matrix<double>>&;
+/// Any writable column-major double matrix or map (at any address), without a copy.
+using Out = Eigen::Ref<Matrix<double>>;
 
 /// A block-diagonal k x k matrix as its compact 2 x k form and its number of 2 x 2 blocks.
 struct BlockMatrix {
@@ -79,7 +81,7 @@ inline void right_mul_t(const BlockMatrix& a, In x, Map y) { right_mul_any(a, tr
 /// Y at a time, their sums kept in registers over one pass through X (no dot products to reduce, no stores until a
 /// row chunk is done). Longer columns would be read a few lines at a time that way, so there Y(r, :) = X(:, r)^T B
 /// (X's symmetry), one streamed column of X per row of Y.
-inline void symmetric_times(In x, In b, Map y) {
+inline void symmetric_times(In x, In b, Out y) {
   const Index ldx = x.outerStride(), ldb = b.outerStride(), ldy = y.outerStride();
   if (x.rows() > 128) {
     for (Index r = 0; r < x.rows(); ++r)
@@ -134,7 +136,7 @@ void apply_rows_impl(const RowForm& f, const double* __restrict x, double* __res
   const double* __restrict be = f.beta;
   const Index p2 = 2 * f.pairs, k = f.k;
   constexpr int fixed = M == kAnyM ? 0 : M;
-  double c[fixed > 0 ? fixed : 1] = {};
+  [[maybe_unused]] double c[fixed > 0 ? fixed : 1] = {};
   for (int j = 0; j < fixed; ++j) c[j] = coef[j];
   Index i = 0;
 #if KOOP_HAVE_VECTOR_TYPES
@@ -372,8 +374,8 @@ inline void mirror_lower(Map a, const double* b = nullptr, Index m = 0, double* 
     default: detail::mirror_lower_times<4>(a, b, ld, y, ld); break;
   }
   if (b && m > fused)
-    symmetric_times(ConstMatMap<double>(a.data(), ld, ld), ConstMatMap<double>(b + fused * ld, ld, m - fused),
-                    Map(y + fused * ld, ld, m - fused));
+    symmetric_times(ConstMatMap<double>(a.data(), ld, ld), small::UCMap(b + fused * ld, ld, m - fused),
+                    small::UMap(y + fused * ld, ld, m - fused));
 }
 #if defined(__GNUC__) && !defined(__clang__)
 #pragma GCC diagnostic pop
@@ -393,7 +395,7 @@ inline void pattern_outer(const BlockMatrix& a, In x, In y, double scale, Map g)
 /// two columns of X and of Y for 16 to 128 rows; fewer rows (as for m x k inputs with small m), or columns long
 /// enough that four streams at once cost more than they save, take the plain dot products.
 inline void pattern_dot(const BlockMatrix& a, In x, In y, double scale, Map g) {
-  const Index rows = x.rows();
+  [[maybe_unused]] const Index rows = x.rows();
   Index c = 0;
 #if KOOP_HAVE_VECTOR_TYPES
   if (rows >= 16 && rows <= 128) {

@@ -12,6 +12,16 @@ namespace koop::koopman::small {
 
 using Map = MatMap<double>;
 using CMap = ConstMatMap<double>;
+/// Views at any address (inside an aligned array, at an offset).
+using UMap = Eigen::Map<Matrix<double>>;
+using UCMap = Eigen::Map<const Matrix<double>>;
+
+/// Doubles per vector of rows in the kernels below: the target's SIMD width, or 1 without vector types.
+#if KOOP_HAVE_VECTOR_TYPES
+inline constexpr Index kRowLanes = simd::kLanes<double>;
+#else
+inline constexpr Index kRowLanes = 1;
+#endif
 
 /// The distance in doubles between the k x k matrices S_t and S_{t+1} of a recorded recursion: whole cache lines,
 /// and for matrices of a page or more, half a page off a multiple of the page, so that a step's stores into S_t and
@@ -83,7 +93,7 @@ void fixed_product(const double* x, const double* b, double* y, bool add) {
 
 /// The first row product(..., lower = true) forms in column c: the start of the vector of rows that holds the
 /// diagonal of c's group of four columns.
-inline Index lower_start(Index c) { return c / 4 * 4 / simd::kLanes<double> * simd::kLanes<double>; }
+inline Index lower_start(Index c) { return c / 4 * 4 / kRowLanes * kRowLanes; }
 
 /// Y = X B (or Y += X B with `add`) for any X (rows x cols) and B (cols x n), all with contiguous columns, Y not
 /// aliasing either: four columns of Y at a time with their sums in registers over one pass through X. Meant for
@@ -93,7 +103,7 @@ inline Index lower_start(Index c) { return c / 4 * 4 / simd::kLanes<double> * si
 /// Y's lower triangle and a few entries above it): the rest of Y is left as it was, or (at 4 rows) formed too.
 inline void product(const double* x, Index rows, Index cols, const double* b, Index n, double* y,
                     bool lower = false, bool add = false) {
-  constexpr Index L = simd::kLanes<double>;
+  constexpr Index L = kRowLanes;
   if (rows == 4 && cols <= 4 && n <= 4) {  // the paper's k 4: sizes fixed at compile time
     switch (cols * 8 + n) {
 #define KOOP_FIXED_CASE(C, N) \
@@ -108,9 +118,9 @@ inline void product(const double* x, Index rows, Index cols, const double* b, In
   }
   if (rows < L) {  // not one vector of rows: Eigen's coefficient-based product
     if (add)
-      Map(y, rows, n).noalias() += CMap(x, rows, cols).lazyProduct(CMap(b, cols, n));
+      UMap(y, rows, n).noalias() += UCMap(x, rows, cols).lazyProduct(UCMap(b, cols, n));
     else
-      Map(y, rows, n).noalias() = CMap(x, rows, cols).lazyProduct(CMap(b, cols, n));
+      UMap(y, rows, n).noalias() = UCMap(x, rows, cols).lazyProduct(UCMap(b, cols, n));
     return;
   }
   for (Index j0 = 0; j0 < n; j0 += 4) {

@@ -92,10 +92,12 @@ bool tiny_cholesky(const MatMap<S>& f, double lambda, MatMap<S> l, double norm, 
   S a[kTinyFactor][kTinyFactor];
   for (Index j = 0; j < n; ++j)
     for (Index i = j; i < n; ++i) a[i][j] = f(i, j) + (i == j ? static_cast<S>(lambda) : S(0));
-  for (Index c = 0; c < n; ++c) {
+  bool definite = true;
+  for (Index c = 0; c < n && definite; ++c) {
     S x = a[c][c];
     for (Index p = 0; p < c; ++p) x -= a[c][p] * a[c][p];
-    if (!(x > S(0))) return false;  // not definite, or not finite (which the condition test would reject)
+    definite = x > S(0);  // false if not definite, or not finite (which the condition test would reject)
+    if (!definite) break;
     a[c][c] = std::sqrt(x);
     for (Index i = c + 1; i < n; ++i) {
       S v = a[i][c];
@@ -103,8 +105,10 @@ bool tiny_cholesky(const MatMap<S>& f, double lambda, MatMap<S> l, double norm, 
       a[i][c] = v / a[c][c];
     }
   }
+  // l holds this attempt's factor, or as much of it as was formed (as Eigen's LLT leaves it), never an older one
   for (Index j = 0; j < n; ++j)
     for (Index i = 0; i < n; ++i) l(i, j) = i >= j ? a[i][j] : S(0);
+  if (!definite) return false;
   double inv_norm = 0;  // the 1-norm of (L L^T)^-1, one column of the identity at a time
   for (Index j = 0; j < n; ++j) {
     S z[kTinyFactor];
