@@ -88,16 +88,9 @@ inline void symmetric_times(In x, In b, Out y) {
       for (Index j = 0; j < b.cols(); ++j) y(r, j) = x.col(r).dot(b.col(j));
     return;
   }
-  for (Index j0 = 0; j0 < b.cols(); j0 += 4) {
-    const double* bj = b.data() + j0 * ldb;
-    double* yj = y.data() + j0 * ldy;
-    switch (std::min<Index>(4, b.cols() - j0)) {
-      case 1: small::detail::right_product_columns<1>(x.data(), ldx, x.rows(), x.cols(), bj, ldb, yj, ldy); break;
-      case 2: small::detail::right_product_columns<2>(x.data(), ldx, x.rows(), x.cols(), bj, ldb, yj, ldy); break;
-      case 3: small::detail::right_product_columns<3>(x.data(), ldx, x.rows(), x.cols(), bj, ldb, yj, ldy); break;
-      default: small::detail::right_product_columns<4>(x.data(), ldx, x.rows(), x.cols(), bj, ldb, yj, ldy); break;
-    }
-  }
+  for (Index j0 = 0; j0 < b.cols(); j0 += 4)
+    small::product_columns(x.data(), ldx, x.rows(), x.cols(), b.data() + j0 * ldb, ldb,
+                           std::min<Index>(4, b.cols() - j0), y.data() + j0 * ldy, ldy);
 }
 
 /// Per-row coefficients of a row operation y = A x or y = A^T x: y[r] = alpha[r] x[r] + beta[r] x[r ^ 1] inside the

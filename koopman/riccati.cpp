@@ -79,7 +79,7 @@ class DoubleCarver {
     return p;
   }
   /// n rounded up to whole cache lines of doubles.
-  static Index round(Index n) { return (n + 7) / 8 * 8; }
+  static Index round(Index n) { return small::lines(n); }
 
  private:
   double* next_;
@@ -317,9 +317,8 @@ void riccati_backward(const Recursion& rec, Var<S> y, Tape<double>& inner_tape, 
     }
     // [K k] = sym(M)^-1 [B^T S A, B^T s], M = B^T S B + R
     if (rec.need_m[s] || rec.need_y[s]) {
-      gt = x_bar.transpose();  // g = M^-1 x_bar, solved on the columns of the transpose
-      small::solve_columns(rec.L(s), gt);
-      g = gt.transpose();
+      g = x_bar;
+      small::solve_transposed(rec.L(s), g, gt);
       if (rec.need_m[s]) {
         dm.noalias() = g.lazyProduct(x.transpose());
         for (Index i = 0; i < dm.rows(); ++i) {  // dm := -sym(dm) in place (a temporary would allocate)

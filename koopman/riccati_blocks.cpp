@@ -12,11 +12,11 @@
 #include "tape/guarded.hpp"
 #include "tape/op_builder.hpp"
 
-// The forward pass is RiccatiSolver's with A's products replaced by block kernels: B^T S A = (B^T S) A, and
-// A^T S A = A^T (S A) one block column of S at a time, together with sym(Q) and (B^T S A)^T K, for the lower
-// triangle only, then mirrored (the sum is symmetric in exact arithmetic, and sym(A^T Q A) = A^T sym(Q) A covers
-// a non-symmetric S_T = Q). The backward pass is RiccatiSolver's adjoint with A-bar kept on A's pattern only. Where the dense
-// node forms a_bar += S^T (A P + B Y) and at_bar += P (S A)^T (P the symmetrised S-bar, Y the adjoint of B^T S A),
+// The forward pass is RiccatiSolver's with A's products replaced by block kernels: (B^T S A)^T = A^T (S B) as row
+// operations, and A^T S A = A^T (S A) one block column of S at a time, together with sym(Q) and (B^T S A)^T K,
+// for the lower triangle only, then mirrored with S B for the next step (the sum is symmetric in exact
+// arithmetic, and sym(A^T Q A) = A^T sym(Q) A covers a non-symmetric S_T = Q). The backward pass is
+// RiccatiSolver's adjoint with A-bar kept on A's pattern only. Where the dense node forms a_bar += S^T (A P + B Y) and at_bar += P (S A)^T (P the symmetrised S-bar, Y the adjoint of B^T S A),
 // this node forms
 //   S-bar_{t+1} += A P A^T + B (bts_bar + Y A^T),   A-bar += pattern(s s-bar^T + (S + S^T) A P + (B^T S)^T Y),
 // the last as dot products of length k per pattern entry (a 2 x 2 block's four in one pass at 16 to 128 rows).
@@ -30,7 +30,9 @@ using blocks::BlockMatrix;
 using blocks::CMap;
 using blocks::Map;
 using small::all_finite;
+using small::lines;
 using small::solve_columns;
+using small::solve_transposed;
 using small::transpose_tall;
 
 /// n doubles of the caller's arena, 64-byte aligned.
@@ -40,8 +42,6 @@ double* doubles(const OpBuilder<S>& t, Index n) {
   return static_cast<double*>(static_cast<void*>(t.scratch(n * Index(sizeof(double) / sizeof(S)))));
 }
 
-/// n rounded up to whole cache lines of doubles, so that per-step arrays start on a cache line.
-Index lines(Index n) { return (n + 7) / 8 * 8; }
 
 /// What one call recorded for the backward pass.
 struct BlockRecursion {
@@ -67,13 +67,6 @@ struct BlockRecursion {
 };
 
 Map writable(CMap c) { return Map(const_cast<double*>(c.data()), c.rows(), c.cols()); }
-
-/// x := (L L^T)^-1 x for an m x n x, through xt (n x m scratch).
-void solve_transposed(CMap l, Map x, Map xt) {
-  xt = x.transpose();
-  solve_columns(l, xt);
-  x = xt.transpose();
-}
 
 void check_shapes(Index k, Index br, Index bc, Index qr, Index qc, Index rr, Index rc, Index gr, Index gc,
                   int horizon) {

@@ -23,12 +23,15 @@ inline constexpr Index kRowLanes = simd::kLanes<double>;
 inline constexpr Index kRowLanes = 1;
 #endif
 
+/// n doubles rounded up to whole 64-byte cache lines, so that arrays laid end to end each start on a line.
+inline Index lines(Index n) { return (n + 7) / 8 * 8; }
+
 /// The distance in doubles between the k x k matrices S_t and S_{t+1} of a recorded recursion: whole cache lines,
 /// and for matrices of a page or more, half a page off a multiple of the page, so that a step's stores into S_t and
 /// loads from S_{t+1} at the same (row, column) never share their low 12 address bits (which would stall the loads
 /// behind the stores).
 inline Index history_stride(Index k) {
-  const Index n = (k * k + 7) / 8 * 8;
+  const Index n = lines(k * k);
   if (n * Index(sizeof(double)) < 4096) return n;
   const Index page = 4096 / Index(sizeof(double)), rest = n % page;
   return n + (page / 2 - rest + page) % page;
@@ -91,6 +94,19 @@ void fixed_product(const double* x, const double* b, double* y, bool add) {
 }
 }  // namespace detail
 
+/// Y = X B (or Y += X B) for up to four columns of B (n <= 4), with any leading dimensions: their sums in
+/// registers over one pass through X. Always inlined: called out of line, the products run 10 % slower.
+[[gnu::always_inline]] inline void product_columns(const double* x, Index ldx, Index rows, Index cols,
+                                                   const double* b, Index ldb, Index n, double* y, Index ldy,
+                                                   bool add = false) {
+  switch (n) {
+    case 1: return detail::right_product_columns<1>(x, ldx, rows, cols, b, ldb, y, ldy, add);
+    case 2: return detail::right_product_columns<2>(x, ldx, rows, cols, b, ldb, y, ldy, add);
+    case 3: return detail::right_product_columns<3>(x, ldx, rows, cols, b, ldb, y, ldy, add);
+    default: return detail::right_product_columns<4>(x, ldx, rows, cols, b, ldb, y, ldy, add);
+  }
+}
+
 /// The first row product(..., lower = true) forms in column c: the start of the vector of rows that holds the
 /// diagonal of c's group of four columns.
 inline Index lower_start(Index c) { return c / 4 * 4 / kRowLanes * kRowLanes; }
@@ -125,15 +141,8 @@ inline void product(const double* x, Index rows, Index cols, const double* b, In
   }
   for (Index j0 = 0; j0 < n; j0 += 4) {
     const Index r0 = lower ? std::min(lower_start(j0), rows) : 0;
-    const double* xr = x + r0;
-    const double* bj = b + j0 * cols;
-    double* yj = y + j0 * rows + r0;
-    switch (std::min<Index>(4, n - j0)) {
-      case 1: detail::right_product_columns<1>(xr, rows, rows - r0, cols, bj, cols, yj, rows, add); break;
-      case 2: detail::right_product_columns<2>(xr, rows, rows - r0, cols, bj, cols, yj, rows, add); break;
-      case 3: detail::right_product_columns<3>(xr, rows, rows - r0, cols, bj, cols, yj, rows, add); break;
-      default: detail::right_product_columns<4>(xr, rows, rows - r0, cols, bj, cols, yj, rows, add); break;
-    }
+    product_columns(x + r0, rows, rows - r0, cols, b + j0 * cols, cols, std::min<Index>(4, n - j0),
+                    y + j0 * rows + r0, rows, add);
   }
 }
 
@@ -252,6 +261,13 @@ inline void solve_columns(CMap l, Map xt) {
     for (Index p = i + 1; p < m; ++p) xt.col(i) -= l(p, i) * xt.col(p);
     xt.col(i) /= l(i, i);
   }
+}
+
+/// x := (L L^T)^-1 x for an m x n x, through xt (n x m scratch): solve_columns on the transpose.
+inline void solve_transposed(CMap l, Map x, Map xt) {
+  xt = x.transpose();
+  solve_columns(l, xt);
+  x = xt.transpose();
 }
 
 }  // namespace koop::koopman::small
