@@ -180,6 +180,7 @@ RiccatiTerms<S> RiccatiSolver<S>::operator()(Var<S> a, Var<S> b, Var<S> q, Var<S
   Map qsym(inner.scratch(k * k), k, k), sa_first(inner.scratch(k * k), k, k), v1(inner.scratch(k), k, 1);
 
   blocks::symmetrize(Q, qsym);
+  const bool q_diagonal = small::is_diagonal(Q.data(), k);
 
   rec.need_s_mat[T] = rec.need_q;
   rec.need_s_vec[T] = rec.need_qg;
@@ -190,11 +191,17 @@ RiccatiTerms<S> RiccatiSolver<S>::operator()(Var<S> a, Var<S> b, Var<S> q, Var<S
     Map l = writable(rec.L(s)), x = writable(rec.X(s));
     // The products of riccati()'s graph, each in the form that reads memory in order: B^T S = (S^T B)^T,
     // (B^T S A)^T = A^T (S^T B), M = (S^T B)^T B + R; S^T = S below T, where S_{t+1} is exactly symmetric.
-    if (s + 1 == T)  // S_T = Q as given; below T, sb = S_{t+1} B came with S_{t+1} from its mirror
+    const bool diagonal_q = s + 1 == T && q_diagonal;
+    if (diagonal_q)  // S_T = Q diagonal (the policy's diag(exp(log q))): its products scale rows
+      small::diagonal_times(Snext.data(), bv.data(), k, m, sb.data());
+    else if (s + 1 == T)  // S_T = Q as given; below T, sb = S_{t+1} B came with S_{t+1} from its mirror
       for (Index c = 0; c < k; ++c)
         for (Index j = 0; j < m; ++j) sb(c, j) = bv.col(j).dot(Snext.col(c));
     small::transpose_tall(sb.data(), k, k, bts.data(), m);
-    small::product(Snext.data(), k, k, av.data(), k, sa.data());
+    if (diagonal_q)
+      small::diagonal_times(Snext.data(), av.data(), k, k, sa.data());
+    else
+      small::product(Snext.data(), k, k, av.data(), k, sa.data());
     small::product(atv.data(), k, k, sb.data(), m, btsa_t.data());
     small::transpose_tall(btsa_t.data(), k, k, btsa.data(), m);
     for (Index j = 0; j < m; ++j) {
@@ -212,8 +219,9 @@ RiccatiTerms<S> RiccatiSolver<S>::operator()(Var<S> a, Var<S> b, Var<S> q, Var<S
     // next step); at T - 1 through A^T sym(Q) A = sym(A^T Q A), for a Q that may not be symmetric.
     // s_s = (A^T s - K^T v) + Qg, in the order riccati() adds them.
     Map out = writable(rec.S(s));
-    if (s + 1 == T) small::product(qsym.data(), k, k, av.data(), k, sa_first.data());
-    small::product(atv.data(), k, k, (s + 1 == T ? sa_first : sa).data(), k, out.data(), true);
+    // A diagonal Q is symmetric: sym(Q) A = Q A.
+    if (s + 1 == T && !diagonal_q) small::product(qsym.data(), k, k, av.data(), k, sa_first.data());
+    small::product(atv.data(), k, k, (s + 1 == T && !diagonal_q ? sa_first : sa).data(), k, out.data(), true);
     small::add_minus_product(qsym.data(), out.data(), btsa_t.data(), x.data(), k, m, out.data(), 0, 0, true);
     blocks::mirror_lower(out, bv.data(), m, sb.data());
     small::product(atv.data(), k, k, snext.data(), 1, v1.data());

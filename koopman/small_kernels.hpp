@@ -216,6 +216,20 @@ inline bool all_finite(const double* p, Index n) {
   return zero == 0;
 }
 
+/// Whether the k x k matrix at a (leading dimension k) is diagonal: every entry off the diagonal exactly zero.
+inline bool is_diagonal(const double* a, Index k) {
+  for (Index c = 0; c < k; ++c)
+    for (Index r = 0; r < k; ++r)
+      if (r != c && a[c * k + r] != 0) return false;
+  return true;
+}
+
+/// Y = D X for the diagonal of the k x k matrix d (leading dimension k) and a k x n X: each row scaled.
+inline void diagonal_times(const double* d, const double* x, Index k, Index n, double* y) {
+  for (Index c = 0; c < n; ++c)
+    for (Index r = 0; r < k; ++r) y[c * k + r] = d[r * (k + 1)] * x[c * k + r];
+}
+
 /// Y := Y (L L^T)^-1 for the m x m lower-triangular L and an n x m Y, in place: cholesky_solve's substitutions on
 /// the transpose x = Y^T, column operations of length n that vectorise.
 namespace detail {

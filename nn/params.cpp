@@ -27,13 +27,29 @@ void load_params(const Archive& a, const ParamList<S>& params, const std::string
   }
 }
 
+namespace {
+/// The sum of squares of n values in double, in 32 interleaved partial sums: one sum in order would be a chain
+/// of dependent adds (a few cycles per value); the partial sums vectorise, and their fixed order makes the
+/// result the same on every target.
+template <class S>
+double sum_of_squares(const S* x, Index n) {
+  constexpr Index kParts = 32;
+  double part[kParts] = {};
+  Index i = 0;
+  for (; i + kParts <= n; i += kParts)
+    for (Index l = 0; l < kParts; ++l) part[l] += static_cast<double>(x[i + l]) * static_cast<double>(x[i + l]);
+  for (Index l = 0; i < n; ++i, ++l) part[l] += static_cast<double>(x[i]) * static_cast<double>(x[i]);
+  double total = 0;
+  for (double p : part) total += p;
+  return total;
+}
+}  // namespace
+
 template <class S>
 GradNorm clip_grad_norm(const ParamList<S>& params, double max_norm) {
   double total = 0;
-  for (const Param<S>* p : params) {
-    if (!p->requires_grad) continue;
-    total += p->grad.template cast<double>().squaredNorm();
-  }
+  for (const Param<S>* p : params)
+    if (p->requires_grad) total += sum_of_squares(p->grad.data(), p->grad.size());
   return clip_grad_norm(params, max_norm, std::sqrt(total));
 }
 
