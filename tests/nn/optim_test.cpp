@@ -4,6 +4,7 @@
 #include <limits>
 
 #include "approx.hpp"
+#include "core/rng.hpp"
 #include "nn/optim.hpp"
 #include "nn/params.hpp"
 
@@ -121,6 +122,24 @@ TEST_CASE("global-norm clipping scales all gradients together and reports non-fi
   CHECK_FALSE(bad.finite);
   CHECK_FALSE(bad.clipped);
   CHECK(a.grad(0, 0) == doctest::Approx(0.6).epsilon(1e-5));  // untouched
+}
+
+TEST_CASE("the gradient norm of float parameters of any size is their norm in double") {
+  // Sizes below, at and past the norm's partial sums (32), with ragged tails; values spanning 12 orders.
+  Rng rng(5);
+  for (Index n : {1, 31, 32, 33, 100, 1057}) {
+    CAPTURE(n);
+    Param<float> a("a", Matrix<float>::Zero(1, n)), b("b", Matrix<float>::Zero(n, 3));
+    a.grad = rng.normal_matrix<float>(1, n);
+    b.grad = rng.normal_matrix<float>(n, 3) * 1e6f;
+    b.grad(0, 0) = 1e-6f;
+    double expected = 0;
+    for (const Param<float>* p : {&a, &b})
+      for (Index i = 0; i < p->grad.size(); ++i) expected += double(p->grad.data()[i]) * double(p->grad.data()[i]);
+    const GradNorm g = clip_grad_norm<float>({&a, &b}, 0.0);
+    CHECK(g.norm == doctest::Approx(std::sqrt(expected)).epsilon(1e-12));
+    CHECK_FALSE(g.clipped);
+  }
 }
 
 TEST_CASE("a linear schedule goes from start to end and stays there") {
