@@ -67,6 +67,15 @@ inline S sum(const Vec<S>& v) {
   return t[0];
 }
 
+/// Whether every lane of the comparison result m is false (zero).
+inline bool all_zero(const VecOf<double>::mask& m) {
+  long long t[kLanes<double>];
+  std::memcpy(&t, &m, sizeof m);
+  long long any = 0;
+  for (long long lane : t) any |= lane;
+  return any == 0;
+}
+
 /// v with each pair of neighbouring lanes swapped (lane 2i with lane 2i + 1).
 inline Vec<double> swap_pairs(const Vec<double>& v) {
 #if defined(__clang__)

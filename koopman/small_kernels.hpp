@@ -217,17 +217,32 @@ inline bool all_finite(const double* p, Index n) {
 }
 
 /// Whether the k x k matrix at a (leading dimension k) is diagonal: every entry off the diagonal exactly zero.
+/// Between two neighbouring diagonal entries, at c (k + 1) and (c + 1)(k + 1), lie exactly k entries off the
+/// diagonal, in one contiguous run: k - 1 runs, each scanned a vector at a time.
 inline bool is_diagonal(const double* a, Index k) {
-  for (Index c = 0; c < k; ++c)
-    for (Index r = 0; r < k; ++r)
-      if (r != c && a[c * k + r] != 0) return false;
+  for (Index c = 0; c + 1 < k; ++c) {
+    const double* run = a + c * (k + 1) + 1;
+    Index r = 0;
+#if KOOP_HAVE_VECTOR_TYPES
+    using V = simd::Vec<double>;
+    constexpr Index L = simd::kLanes<double>;
+    const V zero = {};
+    simd::VecOf<double>::mask nonzero = {};
+    for (; r + L <= k; r += L) nonzero |= simd::load(run + r) != zero;  // NaN counts as nonzero
+    if (!simd::all_zero(nonzero)) return false;
+#endif
+    for (; r < k; ++r)
+      if (run[r] != 0) return false;
+  }
   return true;
 }
 
-/// Y = D X for the diagonal of the k x k matrix d (leading dimension k) and a k x n X: each row scaled.
-inline void diagonal_times(const double* d, const double* x, Index k, Index n, double* y) {
+/// Y = D X for the diagonal of the k x k matrix d (leading dimension k) and a k x n X: each row scaled (the
+/// diagonal gathered into `diag`, k doubles of scratch, so that the scaling vectorises).
+inline void diagonal_times(const double* d, const double* x, Index k, Index n, double* y, double* diag) {
+  for (Index r = 0; r < k; ++r) diag[r] = d[r * (k + 1)];
   for (Index c = 0; c < n; ++c)
-    for (Index r = 0; r < k; ++r) y[c * k + r] = d[r * (k + 1)] * x[c * k + r];
+    for (Index r = 0; r < k; ++r) y[c * k + r] = diag[r] * x[c * k + r];
 }
 
 /// Y := Y (L L^T)^-1 for the m x m lower-triangular L and an n x m Y, in place: cholesky_solve's substitutions on

@@ -303,6 +303,28 @@ TEST_CASE("the one-node solver equals the composed recursion where its kernels c
   }
 }
 
+TEST_CASE("a Q off the diagonal in a single entry is not taken for a diagonal one") {
+  // The node scales rows for a diagonal S_T = Q; one nonzero entry anywhere off the diagonal (at either end of the
+  // runs between diagonal entries, inside a vector of them and in a ragged tail) must take the general products.
+  Rng rng(12);
+  for (Index k : {5, 9, 16}) {
+    const Index m = 2;
+    for (const auto& [row, col] : {std::pair<Index, Index>{1, 0}, {0, 1}, {k - 1, k - 2}, {k - 2, k - 1},
+                                   {k - 1, 0}, {0, k - 1}, {k / 2 + 1, k / 2 - 1}}) {
+      CAPTURE(k);
+      CAPTURE(row);
+      CAPTURE(col);
+      Lqr p = random_lqr(rng, k, m, true);
+      p.q(row, col) = 0.3;
+      Param<double> a("a", p.a), b("b", p.b), q("q", p.q), r("r", p.r), qg("qg", Md(p.q * p.g));
+      Param<double>* const params[5] = {&a, &b, &q, &r, &qg};
+      const Md seeds[4] = {rng.normal_matrix<double>(m, k), rng.normal_matrix<double>(m, 1),
+                           rng.normal_matrix<double>(k, k), rng.normal_matrix<double>(k, 1)};
+      check_same(run_riccati(false, params, 0, 3, seeds), run_riccati(true, params, 0, 3, seeds));
+    }
+  }
+}
+
 TEST_CASE("the one-node solver equals the composed recursion when any subset of A, B, Q, R, Qg is constant") {
   // The node skips the adjoints of inputs that need none; every subset must give the same values, gradients of
   // the others and guard events as the composed ops.
