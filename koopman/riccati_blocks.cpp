@@ -303,13 +303,13 @@ void block_riccati_backward(const BlockRecursion& rec, Var<S> y, Tape<double>& i
       g = x_bar;
       solve_transposed(rec.L(s), g, gt);
       if (rec.need_m[s]) {
-        dm.noalias() = g * x.transpose();
+        dm.noalias() = g.lazyProduct(x.transpose());
         for (Index j = 0; j < m; ++j)  // dm := -sym(dm), in place
           for (Index i = 0; i <= j; ++i) dm(i, j) = dm(j, i) = -0.5 * (dm(i, j) + dm(j, i));
         guard_adjoint<double>(inner, dm);
         if (rec.need_r) r_bar += dm;
-        bts_bar.noalias() += dm * B.transpose();
-        b_bar.noalias() += bts.transpose() * dm;
+        bts_bar.noalias() += dm.lazyProduct(B.transpose());
+        b_bar.noalias() += bts.transpose().lazyProduct(dm);
       }
       if (rec.need_y[s]) {
         guard_adjoint<double>(inner, g);
@@ -336,7 +336,7 @@ void block_riccati_backward(const BlockRecursion& rec, Var<S> y, Tape<double>& i
       blocks::right_mul_any(A, true, w, nbar, B.data(), k, bts_bar.data(), m);
     } else {
       nbar.setZero();
-      nbar.noalias() += B * bts_bar;
+      nbar.noalias() += B.lazyProduct(bts_bar);
     }
     std::swap(s_mat_bar, next_s_mat_bar);
     s_vec_bar = next_s_vec_bar;
