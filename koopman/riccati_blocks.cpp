@@ -303,13 +303,13 @@ void block_riccati_backward(const BlockRecursion& rec, Var<S> y, Tape<double>& i
       g = x_bar;
       solve_transposed(rec.L(s), g, gt);
       if (rec.need_m[s]) {
-        dm.noalias() = g.lazyProduct(x.transpose());
+        dm.noalias() = g * x.transpose();
         for (Index j = 0; j < m; ++j)  // dm := -sym(dm), in place
           for (Index i = 0; i <= j; ++i) dm(i, j) = dm(j, i) = -0.5 * (dm(i, j) + dm(j, i));
         guard_adjoint<double>(inner, dm);
         if (rec.need_r) r_bar += dm;
-        bts_bar.noalias() += dm.lazyProduct(B.transpose());
-        b_bar.noalias() += bts.transpose().lazyProduct(dm);
+        small::add_times_transposed(dm.data(), m, B.data(), k, bts_bar.data());
+        small::add_transposed_times(bts.data(), m, k, dm.data(), b_bar.data());
       }
       if (rec.need_y[s]) {
         guard_adjoint<double>(inner, g);

@@ -151,6 +151,26 @@ inline void add_product(const double* x, const double* b, Index k, double* y) {
   product(x, k, k, b, k, y, false, true);
 }
 
+/// Y += D B^T for the m x m D and k x m B (Y m x k; all contiguous): m-term dot products, no packing.
+inline void add_times_transposed(const double* d, Index m, const double* b, Index k, double* y) {
+  for (Index c = 0; c < k; ++c)
+    for (Index i = 0; i < m; ++i) {
+      double sum = 0;
+      for (Index j = 0; j < m; ++j) sum += d[j * m + i] * b[j * k + c];
+      y[c * m + i] += sum;
+    }
+}
+
+/// Y += X^T D for the m x k X and m x m D (Y k x m; all contiguous): m-term dot products, no packing.
+inline void add_transposed_times(const double* x, Index m, Index k, const double* d, double* y) {
+  for (Index j = 0; j < m; ++j)
+    for (Index c = 0; c < k; ++c) {
+      double sum = 0;
+      for (Index i = 0; i < m; ++i) sum += x[c * m + i] * d[j * m + i];
+      y[j * k + c] += sum;
+    }
+}
+
 /// Y = add + (P - G C) for k x n add, P and Y (contiguous columns; n 0 means k), G k x m (columns ldg apart; 0
 /// means k) and C m x n (contiguous): y(:, c) = add(:, c) + (p(:, c) - sum_j G(:, j) C(j, c)), the order the
 /// composed recursion adds in. Y may be P (in place); nothing else may alias. With `lower`, each column from the
