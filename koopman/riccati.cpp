@@ -178,6 +178,7 @@ RiccatiTerms<S> RiccatiSolver<S>::operator()(Var<S> a, Var<S> b, Var<S> q, Var<S
   R = t.val(r).template cast<double>();
   Map sb(inner.scratch(k * m), k, m), btsa_t(inner.scratch(k * m), k, m), xt(inner.scratch((k + 1) * m), k + 1, m);
   Map qsym(inner.scratch(k * k), k, k), sa_first(inner.scratch(k * k), k, k), v1(inner.scratch(k), k, 1);
+  double* q_diagonal_entries = inner.scratch(k);
 
   blocks::symmetrize(Q, qsym);
   const bool q_diagonal = small::is_diagonal(Q.data(), k);
@@ -193,13 +194,13 @@ RiccatiTerms<S> RiccatiSolver<S>::operator()(Var<S> a, Var<S> b, Var<S> q, Var<S
     // (B^T S A)^T = A^T (S^T B), M = (S^T B)^T B + R; S^T = S below T, where S_{t+1} is exactly symmetric.
     const bool diagonal_q = s + 1 == T && q_diagonal;
     if (diagonal_q)  // S_T = Q diagonal (the policy's diag(exp(log q))): its products scale rows
-      small::diagonal_times(Snext.data(), bv.data(), k, m, sb.data(), v1.data());
+      small::diagonal_times(Snext.data(), bv.data(), k, m, sb.data(), q_diagonal_entries);
     else if (s + 1 == T)  // S_T = Q as given; below T, sb = S_{t+1} B came with S_{t+1} from its mirror
       for (Index c = 0; c < k; ++c)
         for (Index j = 0; j < m; ++j) sb(c, j) = bv.col(j).dot(Snext.col(c));
     small::transpose_tall(sb.data(), k, k, bts.data(), m);
     if (diagonal_q)
-      small::diagonal_times(Snext.data(), av.data(), k, k, sa.data(), v1.data());
+      small::diagonal_times(Snext.data(), av.data(), k, k, sa.data(), q_diagonal_entries);
     else
       small::product(Snext.data(), k, k, av.data(), k, sa.data());
     small::product(atv.data(), k, k, sb.data(), m, btsa_t.data());

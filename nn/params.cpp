@@ -29,8 +29,8 @@ void load_params(const Archive& a, const ParamList<S>& params, const std::string
 
 namespace {
 /// The sum of squares of n values in double, in 32 interleaved partial sums: one sum in order would be a chain
-/// of dependent adds (a few cycles per value); the partial sums vectorise, and their fixed order makes the
-/// result the same on every target.
+/// of dependent adds (a few cycles per value); the partial sums vectorise, in an order that does not depend on
+/// the vector width.
 template <class S>
 double sum_of_squares(const S* x, Index n) {
   constexpr Index kParts = 32;
