@@ -5,9 +5,11 @@
 
 #include "core/abi_config.hpp"
 #include "core/error.hpp"
+#include "core/memory.hpp"
 #include "tools/koop/commands.hpp"
 
 int main(int argc, char** argv) {
+  koop::keep_freed_memory();
   CLI::App app{"koop: learn Koopman policies (a matrix autodiff tape, Koopman-LQR, PPO, environments)", "koop"};
   app.require_subcommand(1, 1);
   app.set_version_flag("--version", "koop " KOOP_VERSION);
