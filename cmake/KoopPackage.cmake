@@ -14,7 +14,9 @@ install(FILES ${PROJECT_BINARY_DIR}/package/koopConfig.cmake ${PROJECT_BINARY_DI
 
 # pkg-config: the libraries are static, so their own dependencies are listed in Libs.
 # The prefix is found from the file's own place, so the package works wherever --prefix puts it.
-string(REPLACE ";" " " KOOP_PC_CFLAGS "${KOOP_ABI_FLAGS}")
+list(TRANSFORM KOOP_EIGEN_DEFINITIONS PREPEND -D OUTPUT_VARIABLE koop_pc_definitions)
+string(REPLACE ";" " " KOOP_PC_CFLAGS "${KOOP_ABI_FLAGS};${koop_pc_definitions}")
+string(STRIP "${KOOP_PC_CFLAGS}" KOOP_PC_CFLAGS)
 string(REGEX REPLACE "[^/]+" ".." KOOP_PC_UP "${CMAKE_INSTALL_LIBDIR}/pkgconfig")
 get_filename_component(KOOP_PC_BULLET_DIR "${KOOP_BulletDynamics_F64}" DIRECTORY)
 configure_file(${PROJECT_SOURCE_DIR}/cmake/koop.pc.in ${PROJECT_BINARY_DIR}/package/koop.pc @ONLY)

@@ -16,6 +16,13 @@ if(KOOP_NATIVE)
   set(KOOP_ABI_FLAGS -march=native)
 endif()
 
+# Eigen takes a product's packing blocks from the stack up to EIGEN_STACK_ALLOCATION_LIMIT bytes and from the heap
+# above (128 KB by default, less than a batch of 256 through a 256-unit layer needs). At 1 MB the products of SAC's
+# locomotion settings stay on the stack, so its updates allocate nothing there either. The setting travels with
+# koop::core and koop.pc like the ABI flags, so that every translation unit of a program instantiates Eigen's
+# products alike.
+set(KOOP_EIGEN_DEFINITIONS EIGEN_STACK_ALLOCATION_LIMIT=1048576)
+
 # koop_target(<target>): koop's warnings on a target of ours.
 function(koop_target target)
   target_compile_options(${target} PRIVATE -Wall -Wextra -Wpedantic)
