@@ -192,7 +192,8 @@ RiccatiTerms<S> RiccatiSolver<S>::operator()(Var<S> a, Var<S> b, Var<S> q, Var<S
     Map l = writable(rec.L(s)), x = writable(rec.X(s));
     // The products of riccati()'s graph, each in the form that reads memory in order: B^T S = (S^T B)^T,
     // (B^T S A)^T = A^T (S^T B), M = (S^T B)^T B + R; S^T = S below T, where S_{t+1} is exactly symmetric.
-    const bool diagonal_q = s + 1 == T && q_diagonal;
+    // At T - 1 a diagonal Q (the policy's diag(exp(log q))) scales rows; a full one takes sym(Q) A of its own.
+    const bool diagonal_q = s + 1 == T && q_diagonal, full_q = s + 1 == T && !q_diagonal;
     if (diagonal_q)  // S_T = Q diagonal (the policy's diag(exp(log q))): its products scale rows
       small::diagonal_times(Snext.data(), bv.data(), k, m, sb.data(), q_diagonal_entries);
     else if (s + 1 == T)  // S_T = Q as given; below T, sb = S_{t+1} B came with S_{t+1} from its mirror
@@ -221,8 +222,8 @@ RiccatiTerms<S> RiccatiSolver<S>::operator()(Var<S> a, Var<S> b, Var<S> q, Var<S
     // s_s = (A^T s - K^T v) + Qg, in the order riccati() adds them.
     Map out = writable(rec.S(s));
     // A diagonal Q is symmetric: sym(Q) A = Q A.
-    if (s + 1 == T && !diagonal_q) small::product(qsym.data(), k, k, av.data(), k, sa_first.data());
-    small::product(atv.data(), k, k, (s + 1 == T && !diagonal_q ? sa_first : sa).data(), k, out.data(), true);
+    if (full_q) small::product(qsym.data(), k, k, av.data(), k, sa_first.data());
+    small::product(atv.data(), k, k, (full_q ? sa_first : sa).data(), k, out.data(), true);
     small::add_minus_product(qsym.data(), out.data(), btsa_t.data(), x.data(), k, m, out.data(), 0, 0, true);
     blocks::mirror_lower(out, bv.data(), m, sb.data());
     small::product(atv.data(), k, k, snext.data(), 1, v1.data());

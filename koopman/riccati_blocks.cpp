@@ -16,8 +16,8 @@
 // operations, and A^T S A = A^T (S A) one block column of S at a time, together with sym(Q) and (B^T S A)^T K,
 // for the lower triangle only, then mirrored with S B for the next step (the sum is symmetric in exact
 // arithmetic, and sym(A^T Q A) = A^T sym(Q) A covers a non-symmetric S_T = Q). The backward pass is
-// RiccatiSolver's adjoint with A-bar kept on A's pattern only. Where the dense node forms a_bar += S^T (A P + B Y) and at_bar += P (S A)^T (P the symmetrised S-bar, Y the adjoint of B^T S A),
-// this node forms
+// RiccatiSolver's adjoint with A-bar kept on A's pattern only. Where the dense node forms a_bar += S^T (A P + B Y)
+// and at_bar += P (S A)^T (P the symmetrised S-bar, Y the adjoint of B^T S A), this node forms
 //   S-bar_{t+1} += A P A^T + B (bts_bar + Y A^T),   A-bar += pattern(s s-bar^T + (S + S^T) A P + (B^T S)^T Y),
 // the last as dot products of length k per pattern entry (a 2 x 2 block's four in one pass at 16 to 128 rows).
 // S_t is exactly symmetric for t < T, so S + S^T = 2 S there; S_T = Q is taken as given.
@@ -41,7 +41,6 @@ double* doubles(const OpBuilder<S>& t, Index n) {
   static_assert(sizeof(double) % sizeof(S) == 0);
   return static_cast<double*>(static_cast<void*>(t.scratch(n * Index(sizeof(double) / sizeof(S)))));
 }
-
 
 /// What one call recorded for the backward pass.
 struct BlockRecursion {
@@ -336,7 +335,7 @@ void block_riccati_backward(const BlockRecursion& rec, Var<S> y, Tape<double>& i
       blocks::right_mul_any(A, true, w, nbar, B.data(), k, bts_bar.data(), m);
     } else {
       nbar.setZero();
-      nbar.noalias() += B.lazyProduct(bts_bar);
+      nbar.noalias() += B * bts_bar;
     }
     std::swap(s_mat_bar, next_s_mat_bar);
     s_vec_bar = next_s_vec_bar;
