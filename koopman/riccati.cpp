@@ -5,6 +5,8 @@
 #include <fmt/format.h>
 
 #include "koopman/block_kernels.hpp"
+#include "koopman/riccati_fixed.hpp"
+#include "koopman/riccati_record.hpp"
 #include "koopman/small_kernels.hpp"
 #include "tape/guarded.hpp"
 #include "tape/op_builder.hpp"
@@ -62,60 +64,7 @@ RiccatiTerms<S> riccati(Var<S> a, Var<S> b, Var<S> q, Var<S> r, Var<S> qg, int h
 
 namespace {
 
-/// Bump-carves 64-byte-aligned double arrays out of one arena allocation of the caller's tape.
-template <class S>
-class DoubleCarver {
- public:
-  DoubleCarver(const OpBuilder<S>& t, Index doubles) {
-    static_assert(sizeof(double) % sizeof(S) == 0);
-    next_ = static_cast<double*>(static_cast<void*>(t.scratch(doubles * Index(sizeof(double) / sizeof(S)))));
-    end_ = next_ + doubles;
-  }
-  /// n doubles, 64-byte aligned; throws koop::Error past the reserved size (a miscounted reservation).
-  double* take(Index n) {
-    double* p = next_;
-    next_ += round(n);
-    if (next_ > end_) throw Error("riccati: internal scratch reservation too small");
-    return p;
-  }
-  /// n rounded up to whole cache lines of doubles.
-  static Index round(Index n) { return small::lines(n); }
-
- private:
-  double* next_;
-  double* end_;
-};
-
-using Map = MatMap<double>;
-using CMap = ConstMatMap<double>;
-
-/// What one call recorded: sizes, which inputs need gradients, and every intermediate the adjoint reads.
-struct Recursion {
-  Index k = 0, m = 0;
-  int horizon = 0;
-  bool need_a = false, need_b = false, need_q = false, need_r = false, need_qg = false;
-  double *a = nullptr, *b = nullptr;
-  double *s_mat = nullptr, *s_vec = nullptr;  // S_t and s_t for t = 0..T (k x k and k x 1 each); S_T = Q, s_T = Qg
-  double *sa = nullptr, *bts = nullptr, *btsa = nullptr, *v = nullptr, *l = nullptr, *x = nullptr;  // per step
-  std::uint8_t* need_s_mat = nullptr;  // per t = 0..T: whether S_t needs a gradient
-  std::uint8_t* need_s_vec = nullptr;
-  std::uint8_t* need_m = nullptr;  // per step: whether M = B^T S B + R needs a gradient
-  std::uint8_t* need_y = nullptr;  // per step: whether Y = [B^T S A, B^T s] needs a gradient
-
-  // Step t reads S_{t+1}, s_{t+1} and writes S_t, s_t; every array starts on a cache line.
-  static Index round(Index n) { return DoubleCarver<double>::round(n); }
-  CMap S(int t) const { return CMap(s_mat + t * small::history_stride(k), k, k); }
-  CMap s(int t) const { return CMap(s_vec + t * round(k), k, 1); }
-  CMap SA(int t) const { return CMap(sa + t * round(k * k), k, k); }
-  CMap BtS(int t) const { return CMap(bts + t * round(m * k), m, k); }
-  CMap BtSA(int t) const { return CMap(btsa + t * round(m * k), m, k); }
-  CMap V(int t) const { return CMap(v + t * round(m), m, 1); }
-  CMap L(int t) const { return CMap(l + t * round(m * m), m, m); }
-  CMap X(int t) const { return CMap(x + t * round(m * (k + 1)), m, k + 1); }
-};
-
-/// A writable view of a recorded array, for the forward pass that fills it.
-Map writable(CMap c) { return Map(const_cast<double*>(c.data()), c.rows(), c.cols()); }
+using namespace riccati_detail;
 
 template <class S>
 void riccati_backward(const Recursion& rec, Var<S> y, Tape<double>& inner_tape, const OpBuilder<S>& t);
@@ -181,12 +130,12 @@ RiccatiTerms<S> RiccatiSolver<S>::operator()(Var<S> a, Var<S> b, Var<S> q, Var<S
   double* q_diagonal_entries = inner.scratch(k);
 
   blocks::symmetrize(Q, qsym);
-  const bool q_diagonal = small::is_diagonal(Q.data(), k);
-
   rec.need_s_mat[T] = rec.need_q;
   rec.need_s_vec[T] = rec.need_qg;
+  const bool fixed = with_fixed_size(k, m, [&]<int K, int M>() { fixed_forward<K, M>(rec, inner, readonly(qsym), readonly(R)); });
+  const bool q_diagonal = !fixed && small::is_diagonal(Q.data(), k);
   GuardStats& ist = inner.guard_stats();
-  for (int s = T - 1; s >= 0; --s) {
+  for (int s = fixed ? -1 : T - 1; s >= 0; --s) {
     const CMap Snext = rec.S(s + 1), snext = rec.s(s + 1);
     Map sa = writable(rec.SA(s)), bts = writable(rec.BtS(s)), btsa = writable(rec.BtSA(s)), v = writable(rec.V(s));
     Map l = writable(rec.L(s)), x = writable(rec.X(s));
@@ -228,15 +177,7 @@ RiccatiTerms<S> RiccatiSolver<S>::operator()(Var<S> a, Var<S> b, Var<S> q, Var<S
     blocks::mirror_lower(out, bv.data(), m, sb.data());
     small::product(atv.data(), k, k, snext.data(), 1, v1.data());
     small::add_minus_product(QG.data(), v1.data(), xt.data(), v.data(), k, m, writable(rec.s(s)).data(), k + 1, 1);
-    // Which nodes of riccati()'s graph would need gradients (only the guard counters depend on it).
-    const bool ns = rec.need_s_mat[s + 1], nv = rec.need_s_vec[s + 1];
-    const bool n_sa = ns || rec.need_a, n_bts = rec.need_b || ns, n_btsa = rec.need_b || n_sa,
-               n_v = rec.need_b || nv;
-    rec.need_m[s] = n_bts || rec.need_b || rec.need_r;
-    rec.need_y[s] = n_btsa || n_v;
-    const bool n_x = rec.need_m[s] || rec.need_y[s];
-    rec.need_s_mat[s] = rec.need_q || rec.need_a || n_sa || n_btsa || n_x;
-    rec.need_s_vec[s] = rec.need_a || nv || n_x || n_v || rec.need_qg;
+    record_needs(rec, s);
   }
 
   GuardStats& st = t.guard_stats();
@@ -260,24 +201,24 @@ RiccatiTerms<S> RiccatiSolver<S>::operator()(Var<S> a, Var<S> b, Var<S> q, Var<S
 
 namespace {
 
+/// The adjoint of every step for any k and m (see fixed_backward for the arguments): temporaries from t's arena.
 template <class S>
-void riccati_backward(const Recursion& rec, Var<S> y, Tape<double>& inner_tape, const OpBuilder<S>& t) {
-  OpBuilder<double> inner(inner_tape);
+void general_backward(const Recursion& rec, const OpBuilder<double>& inner, const OpBuilder<S>& t, CMap x_bar_seed,
+                      CMap s_mat_bar_seed, CMap s_vec_bar_seed, Map a_bar, Map b_bar, Map q_bar, Map r_bar,
+                      Map qg_bar) {
   const Index k = rec.k, m = rec.m;
   const int T = rec.horizon;
-  const GuardStats before = inner.guard_stats();
   using C = DoubleCarver<S>;
-  C carve(t, 9 * C::round(k * k) + 4 * C::round(k * m) + 3 * C::round(2 * k * m) + 3 * C::round(m * (k + 1)) +
-                 2 * C::round(m * m) + 3 * C::round(k) + C::round(m));  // what mat() takes below
+  C carve(t, 7 * C::round(k * k) + 3 * C::round(k * m) + 3 * C::round(2 * k * m) + 3 * C::round(m * (k + 1)) +
+                 C::round(m * m) + 2 * C::round(k) + C::round(m));  // what mat() takes below
   auto mat = [&](Index r, Index c) {
     Map x(carve.take(r * c), r, c);
     x.setZero();
     return x;
   };
-  // Adjoints of the inputs (A reached directly and through A^T, the latter kept transposed so that its products
-  // read memory in order; B likewise), and of the running S, s.
-  Map a_bar = mat(k, k), at_bar_t = mat(k, k), b_bar = mat(k, m), bt_bar_t = mat(k, m), q_bar = mat(k, k),
-      r_bar = mat(m, m), qg_bar = mat(k, 1);
+  // Adjoints of A reached through A^T and of B through B^T, kept transposed so that their products read memory in
+  // order, and of the running S, s.
+  Map at_bar_t = mat(k, k), bt_bar_t = mat(k, m);
   Map s_mat_bar = mat(k, k), s_vec_bar = mat(k, 1), next_s_mat_bar = mat(k, k), next_s_vec_bar = mat(k, 1);
   Map p_bar = mat(k, k), sa_bar = mat(k, k), bts_bar = mat(m, k), btsa_bar = mat(m, k), v_bar = mat(m, 1);
   Map x_bar = mat(m, k + 1), g = mat(m, k + 1), dm = mat(m, m);
@@ -286,13 +227,9 @@ void riccati_backward(const Recursion& rec, Var<S> y, Tape<double>& inner_tape, 
   const CMap A(rec.a, k, k), B(rec.b, k, m);
   at = A.transpose();
   q_t = rec.S(T).transpose();  // S_T = Q as given, which need not be symmetric
-
-  {
-    const MatMap<S> seed = t.adj(y);
-    x_bar = seed.topRows(m).template cast<double>();
-    s_mat_bar = seed.block(m, 0, k, k).template cast<double>();
-    s_vec_bar = seed.block(m, k, k, 1).template cast<double>();
-  }
+  x_bar = x_bar_seed;
+  s_mat_bar = s_mat_bar_seed;
+  s_vec_bar = s_vec_bar_seed;
   for (int s = 0; s < T; ++s) {
     const CMap Snext = rec.S(s + 1), snext = rec.s(s + 1), sa = rec.SA(s), bts = rec.BtS(s), btsa = rec.BtSA(s),
                v = rec.V(s), x = rec.X(s);
@@ -367,6 +304,32 @@ void riccati_backward(const Recursion& rec, Var<S> y, Tape<double>& inner_tape, 
   if (rec.need_qg) qg_bar += s_vec_bar;
   a_bar += at_bar_t;
   b_bar += bt_bar_t;
+}
+
+template <class S>
+void riccati_backward(const Recursion& rec, Var<S> y, Tape<double>& inner_tape, const OpBuilder<S>& t) {
+  OpBuilder<double> inner(inner_tape);
+  const Index k = rec.k, m = rec.m;
+  const GuardStats before = inner.guard_stats();
+  using C = DoubleCarver<S>;
+  C carve(t, 3 * C::round(k * k) + C::round(k * m) + C::round(m * (k + 1)) + C::round(m * m) + 2 * C::round(k));
+  auto mat = [&](Index r, Index c) {
+    Map x(carve.take(r * c), r, c);
+    x.setZero();
+    return x;
+  };
+  Map a_bar = mat(k, k), b_bar = mat(k, m), q_bar = mat(k, k), r_bar = mat(m, m), qg_bar = mat(k, 1);
+  Map x_bar = mat(m, k + 1), s_mat_bar = mat(k, k), s_vec_bar = mat(k, 1);
+  {
+    const MatMap<S> seed = t.adj(y);
+    x_bar = seed.topRows(m).template cast<double>();
+    s_mat_bar = seed.block(m, 0, k, k).template cast<double>();
+    s_vec_bar = seed.block(m, k, k, 1).template cast<double>();
+  }
+  if (!with_fixed_size(k, m, [&]<int K, int M>() {
+        fixed_backward<K, M>(rec, inner, readonly(x_bar), readonly(s_mat_bar), readonly(s_vec_bar), a_bar, b_bar, q_bar, r_bar, qg_bar);
+      }))
+    general_backward(rec, inner, t, readonly(x_bar), readonly(s_mat_bar), readonly(s_vec_bar), a_bar, b_bar, q_bar, r_bar, qg_bar);
 
   GuardStats& st = t.guard_stats();
   st.clipped += inner.guard_stats().clipped - before.clipped;

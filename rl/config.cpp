@@ -411,7 +411,10 @@ Raw parse_text_value(const std::string& text) {
   auto [dp, dec] = std::from_chars(v.data(), v.data() + v.size(), d);
   if (dec == std::errc() && dp == v.data() + v.size() && !v.empty()) return Raw::number(d);
   std::string list = v;
-  if (!list.empty() && list.front() == '[' && list.back() == ']') list = list.substr(1, list.size() - 2);
+  if (!list.empty() && list.front() == '[' && list.back() == ']') {
+    list = trim(list.substr(1, list.size() - 2));
+    if (list.empty()) return Raw::ints();  // [] as in TOML: no hidden layers
+  }
   if (!list.empty() && list.find_first_not_of("0123456789, -") == std::string::npos) {
     Raw r = Raw::ints();
     std::stringstream ss(list);

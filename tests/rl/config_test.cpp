@@ -77,6 +77,12 @@ TEST_CASE("--set overrides parse values by the key's type") {
   CHECK(c.policy.critic_hidden == std::vector<Index>{64, 32});
   CHECK(c.policy.kind == PolicyKind::Mlp);
   CHECK(c.env_options.at("hardcore") == "true");
+  // [] is no hidden layers, as in a TOML file: a linear decoder
+  apply_override(c, "koopman.decoder_hidden=[ ]");
+  CHECK(c.policy.koopman.decoder_hidden.empty());
+  TrainConfig from_file;
+  apply_toml(from_file, "[koopman]\ndecoder_hidden = []\n", "my.toml");
+  CHECK(from_file.policy.koopman.decoder_hidden.empty());
   CHECK_THROWS_WITH_AS(apply_override(c, "ppo.bogus=1"), doctest::Contains("unknown key 'ppo.bogus'"), Error);
   CHECK_THROWS_WITH_AS(apply_override(c, "ppo.num_envs=many"), doctest::Contains("must be an integer"), Error);
   CHECK_THROWS_AS(apply_override(c, "novalue"), Error);

@@ -1,0 +1,81 @@
+#pragma once
+// What RiccatiSolver's forward pass records for its adjoint (internal to riccati.cpp and riccati_fixed.hpp): the
+// sizes, which inputs need gradients, and every intermediate of each step, in arrays carved from the caller's tape.
+
+#include <cstdint>
+
+#include "koopman/small_kernels.hpp"
+#include "tape/op_builder.hpp"
+
+namespace koop::koopman::riccati_detail {
+
+/// Bump-carves 64-byte-aligned double arrays out of one arena allocation of the caller's tape.
+template <class S>
+class DoubleCarver {
+ public:
+  DoubleCarver(const OpBuilder<S>& t, Index doubles) {
+    static_assert(sizeof(double) % sizeof(S) == 0);
+    next_ = static_cast<double*>(static_cast<void*>(t.scratch(doubles * Index(sizeof(double) / sizeof(S)))));
+    end_ = next_ + doubles;
+  }
+  /// n doubles, 64-byte aligned; throws koop::Error past the reserved size (a miscounted reservation).
+  double* take(Index n) {
+    double* p = next_;
+    next_ += round(n);
+    if (next_ > end_) throw Error("riccati: internal scratch reservation too small");
+    return p;
+  }
+  /// n rounded up to whole cache lines of doubles.
+  static Index round(Index n) { return small::lines(n); }
+
+ private:
+  double* next_;
+  double* end_;
+};
+
+using Map = MatMap<double>;
+using CMap = ConstMatMap<double>;
+
+/// What one call recorded: sizes, which inputs need gradients, and every intermediate the adjoint reads.
+struct Recursion {
+  Index k = 0, m = 0;
+  int horizon = 0;
+  bool need_a = false, need_b = false, need_q = false, need_r = false, need_qg = false;
+  double *a = nullptr, *b = nullptr;
+  double *s_mat = nullptr, *s_vec = nullptr;  // S_t and s_t for t = 0..T (k x k and k x 1 each); S_T = Q, s_T = Qg
+  double *sa = nullptr, *bts = nullptr, *btsa = nullptr, *v = nullptr, *l = nullptr, *x = nullptr;  // per step
+  std::uint8_t* need_s_mat = nullptr;  // per t = 0..T: whether S_t needs a gradient
+  std::uint8_t* need_s_vec = nullptr;
+  std::uint8_t* need_m = nullptr;  // per step: whether M = B^T S B + R needs a gradient
+  std::uint8_t* need_y = nullptr;  // per step: whether Y = [B^T S A, B^T s] needs a gradient
+
+  // Step t reads S_{t+1}, s_{t+1} and writes S_t, s_t; every array starts on a cache line.
+  static Index round(Index n) { return DoubleCarver<double>::round(n); }
+  CMap S(int t) const { return CMap(s_mat + t * small::history_stride(k), k, k); }
+  CMap s(int t) const { return CMap(s_vec + t * round(k), k, 1); }
+  CMap SA(int t) const { return CMap(sa + t * round(k * k), k, k); }
+  CMap BtS(int t) const { return CMap(bts + t * round(m * k), m, k); }
+  CMap BtSA(int t) const { return CMap(btsa + t * round(m * k), m, k); }
+  CMap V(int t) const { return CMap(v + t * round(m), m, 1); }
+  CMap L(int t) const { return CMap(l + t * round(m * m), m, m); }
+  CMap X(int t) const { return CMap(x + t * round(m * (k + 1)), m, k + 1); }
+};
+
+/// A writable view of a recorded array, for the forward pass that fills it.
+inline Map writable(CMap c) { return Map(const_cast<double*>(c.data()), c.rows(), c.cols()); }
+/// A read-only view of a writable array.
+inline CMap readonly(Map c) { return CMap(c.data(), c.rows(), c.cols()); }
+
+/// Which nodes of riccati()'s graph would need gradients at step s, from those of step s + 1 (only the guard
+/// counters depend on it): fills need_m, need_y at s and need_s_mat, need_s_vec at s.
+inline void record_needs(Recursion& rec, int s) {
+  const bool ns = rec.need_s_mat[s + 1], nv = rec.need_s_vec[s + 1];
+  const bool n_sa = ns || rec.need_a, n_bts = rec.need_b || ns, n_btsa = rec.need_b || n_sa, n_v = rec.need_b || nv;
+  rec.need_m[s] = n_bts || rec.need_b || rec.need_r;
+  rec.need_y[s] = n_btsa || n_v;
+  const bool n_x = rec.need_m[s] || rec.need_y[s];
+  rec.need_s_mat[s] = rec.need_q || rec.need_a || n_sa || n_btsa || n_x;
+  rec.need_s_vec[s] = rec.need_a || nv || n_x || n_v || rec.need_qg;
+}
+
+}  // namespace koop::koopman::riccati_detail
