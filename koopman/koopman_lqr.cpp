@@ -12,6 +12,7 @@
 #include <fmt/format.h>
 
 #include "koopman/block_diagonal.hpp"
+#include "koopman/fit_mse.hpp"
 
 namespace koop::koopman {
 
@@ -303,12 +304,11 @@ Var<S> KoopmanLqr<S>::fit_loss(Tape<S>& t, const Transitions<S>& batch, const Ko
     bv = t.param(b);
   }
   Var<S> z = f && f->x.is(batch.x) ? f->phi : encode(t, batch.x);
-  Var<S> pred = matmul(z, transpose(av)) + matmul(batch.u, transpose(bv));
   if (mask.valid() && (mask.rows() != batch.x.rows() || mask.cols() != 1))
     throw Error(fmt::format("{}: the fit mask is {}x{}, the batch has {} rows", name_, mask.rows(), mask.cols(),
                             batch.x.rows()));
   Var<S> z_next = f && f->phi_next.valid() && f->x_next.is(batch.x_next) ? f->phi_next : encode(t, batch.x_next);
-  return element_mse(z_next - pred, mask);
+  return linear_fit_mse(z, z_next, batch.u, av, bv, mask);
 }
 
 template <class S>

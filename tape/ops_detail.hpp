@@ -69,6 +69,34 @@ void add_reduced(const OpBuilder<S>& t, Var<S> x, const E& e) {
     t.adj(x)(0, 0) += e.sum();
 }
 
+/// Whether P Q (P r x c, Q c x n) runs faster coefficient by coefficient than through Eigen's GEMM, whose packing and
+/// blocking cost more than the arithmetic when a dimension is a few entries: a short inner dimension (a network's
+/// 3 inputs, a latent of 4, one output's adjoint), a few result rows over a long inner one (X^T dY for 3 or 4
+/// inputs), or a few result columns of a small product. Measured against Eigen's at 64 to 4096 rows (1.2-4x); a
+/// single row keeps GEMM's matrix-vector path.
+inline bool coefficient_product(Index r, Index c, Index n) {
+  if (r < 2) return false;
+  return c <= 4 || (r <= 4 && c >= 8) || (n <= 3 && r * c <= 4096);
+}
+
+/// y = a b, by coefficient_product()'s choice of product.
+template <class Y, class A, class B>
+void assign_product(Y&& y, const A& a, const B& b) {
+  if (coefficient_product(a.rows(), a.cols(), b.cols()))
+    y.noalias() = a.lazyProduct(b);
+  else
+    y.noalias() = a * b;
+}
+
+/// Adds a b to x's adjoint, by coefficient_product()'s choice of product.
+template <class S, class A, class B>
+void add_product_adj(const OpBuilder<S>& t, Var<S> x, const A& a, const B& b) {
+  if (coefficient_product(a.rows(), a.cols(), b.cols()))
+    t.add_adj(x, a.lazyProduct(b));
+  else
+    t.add_adj(x, a * b);
+}
+
 /// A constant array expression with the shape of x.
 template <class S, class X>
 auto filled_like(const X& x, S v) {

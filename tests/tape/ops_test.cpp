@@ -38,6 +38,38 @@ TEST_CASE_TEMPLATE("linear algebra ops match Eigen", S, float, double) {
   CHECK_MAT_NEAR(diag_part(SQ).value(), M(sq.diagonal()), 0);
 }
 
+TEST_CASE_TEMPLATE("matmul and affine match Eigen on both sides of the coefficient-product switch", S, float,
+                   double) {
+  // Narrow products (a dimension of a few entries) take the coefficient-based product, forward and backward; the
+  // others Eigen's GEMM. Values and both adjoints against plain Eigen, at shapes on each side of every rule.
+  using M = Matrix<S>;
+  Rng rng(2);
+  struct Case {
+    Index n, in, out;
+  };
+  for (const Case& c : {Case{64, 3, 16}, Case{64, 16, 16}, Case{64, 16, 1}, Case{128, 32, 4}, Case{64, 4, 32},
+                        Case{64, 32, 3}, Case{1, 3, 16}, Case{1, 32, 4}, Case{2, 8, 8}, Case{300, 20, 3},
+                        Case{5, 200, 2}}) {
+    CAPTURE(c.n);
+    CAPTURE(c.in);
+    CAPTURE(c.out);
+    const M x = rng.normal_matrix<S>(c.n, c.in), w = rng.normal_matrix<S>(c.in, c.out);
+    const M bias = rng.normal_matrix<S>(1, c.out), seed = rng.normal_matrix<S>(c.n, c.out);
+    for (bool with_bias : {false, true}) {
+      Param<S> px("x", x), pw("w", w), pb("b", bias);
+      Tape<S> t;
+      Var<S> y = with_bias ? affine(t.param(px), t.param(pw), t.param(pb)) : matmul(t.param(px), t.param(pw));
+      M expected = x * w;
+      if (with_bias) expected.rowwise() += bias.row(0);
+      const S scale = static_cast<S>(1 + c.in);  // sums of `in` products
+      CHECK_MAT_NEAR(y.value(), expected, tol<S>() * scale);
+      t.backward(sum(y * t.constant(seed)));
+      CHECK_MAT_NEAR(px.grad, M(seed * w.transpose()), tol<S>() * static_cast<S>(1 + c.out));
+      CHECK_MAT_NEAR(pw.grad, M(x.transpose() * seed), tol<S>() * static_cast<S>(1 + c.n));
+    }
+  }
+}
+
 TEST_CASE_TEMPLATE("binary ops broadcast rows, columns and scalars", S, float, double) {
   using M = Matrix<S>;
   Rng rng(2);
