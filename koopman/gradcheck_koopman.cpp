@@ -6,6 +6,7 @@
 #include <fmt/format.h>
 
 #include "koopman/block_diagonal.hpp"
+#include "koopman/fit_mse.hpp"
 #include "koopman/koopman_lqr.hpp"
 #include "koopman/residual.hpp"
 #include "koopman/riccati_blocks.hpp"
@@ -133,6 +134,23 @@ void register_koopman_cases(GradcheckRegistry& r) {
   r.add(block_riccati_case("koopman.block_riccati[guarded solve]", 5, true));
   r.add(op_case("koopman.rotation_blocks", {normal_input(1, 4), uniform_input(1, 2, -3, 3)},
                 [](Tape<double>&, const std::vector<Var<double>>& x) { return rotation_blocks(x[0], x[1]); },
+                "koopman"));
+  // The fit loss node alone: a narrow latent (coefficient-based products), a wide one (Eigen's), and a mask.
+  auto fit_mse = [](Tape<double>&, const std::vector<Var<double>>& x) {
+    return linear_fit_mse(x[0], x[1], x[2], x[3], x[4]);
+  };
+  r.add(op_case("koopman.linear_fit_mse[k=4]",
+                {normal_input(6, 4), normal_input(6, 4), normal_input(6, 2), normal_input(4, 4), normal_input(4, 2)},
+                fit_mse, "koopman"));
+  r.add(op_case("koopman.linear_fit_mse[k=18]",
+                {normal_input(5, 18), normal_input(5, 18), normal_input(5, 17), normal_input(18, 18),
+                 normal_input(18, 17)},
+                fit_mse, "koopman"));
+  r.add(op_case("koopman.linear_fit_mse[mask]",
+                {normal_input(5, 3), normal_input(5, 3), normal_input(5, 1), normal_input(3, 3), normal_input(3, 1)},
+                [](Tape<double>& t, const std::vector<Var<double>>& x) {
+                  return linear_fit_mse(x[0], x[1], x[2], x[3], x[4], t.constant(Md{{1}, {0}, {1}, {0.5}, {1}}));
+                },
                 "koopman"));
   r.add(op_case("koopman.block_diagonal", {normal_input(2, 5)},
                 [](Tape<double>&, const std::vector<Var<double>>& x) { return block_diagonal(x[0], 2); }, "koopman"));
