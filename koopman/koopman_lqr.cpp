@@ -279,14 +279,6 @@ void check_batch(const std::string& name, const Transitions<S>& b, Index n, Inde
                             b.x.cols(), b.u.rows(), b.u.cols(), b.x_next.rows(), b.x_next.cols(), n, m));
 }
 
-/// The mean of d's squared elements over every row and column (the paper's MSE), or over the rows whose
-/// `mask` entry is 1 when a mask is given.
-template <class S>
-Var<S> element_mse(Var<S> d, Var<S> mask = {}) {
-  if (!mask.valid()) return mean(square(d));
-  const S rows = std::max(S(1), mask.value().sum());
-  return sum(square(d) * mask) / (rows * static_cast<S>(d.cols()));
-}
 }  // namespace
 
 template <class S>
@@ -314,7 +306,7 @@ Var<S> KoopmanLqr<S>::fit_loss(Tape<S>& t, const Transitions<S>& batch, const Ko
 template <class S>
 Var<S> KoopmanLqr<S>::recons_loss(Tape<S>& t, Var<S> x, const KoopmanForward<S>* f) {
   Var<S> z = f && f->x.is(x) ? f->phi : encode(t, x);
-  return element_mse(decode(t, z) - x);
+  return mse(decode(t, z), x);
 }
 
 template <class S>
@@ -339,7 +331,7 @@ Var<S> KoopmanLqr<S>::multi_step_fit_loss(Tape<S>& t, const std::vector<Var<S>>&
     if (us[h].cols() != def_.action_dim || us[h].rows() != xs[0].rows())
       throw Error(fmt::format("{}: action batch {} is {}x{}", name_, h, us[h].rows(), us[h].cols()));
     z = matmul(z, at) + matmul(us[h], bt);
-    Var<S> term = element_mse(encode(t, xs[h + 1]) - z);
+    Var<S> term = mse(encode(t, xs[h + 1]), z);
     total = h == 0 ? term : total + term;
   }
   return total / static_cast<S>(us.size());

@@ -1,6 +1,6 @@
 #pragma once
 // RiccatiSolver's steps with k and m fixed at compile time (internal to riccati.cpp): for the small latents the
-// policies ship with (k 4 and 8, m up to 4) every matrix of a step is a fixed-size Eigen value held in registers,
+// policies ship with (with_fixed_size() lists them) every matrix of a step is a fixed-size Eigen value held in registers,
 // where the general path's loops and views over runtime sizes cost several times the arithmetic. The same
 // operations as the general path, in the same order where it fixes one (the sums riccati() adds, the lower
 // triangle of S_t mirrored, the guarded solves and adjoint guards), and the same record for the adjoint, so either
@@ -188,22 +188,15 @@ void fixed_backward(const Recursion& rec, const OpBuilder<double>& inner, CMap x
   F::template view<KV>(qg_out) = qg_bar;
 }
 
-/// Calls `f.template operator()<K, M>()` for the sizes with a fixed-size path (k 4 or 8, m 1 to 4) and returns
-/// true, or returns false for any other size.
+/// Calls `f.template operator()<K, M>()` for the sizes with a fixed-size path and returns true, or returns false for
+/// any other size. Each size costs seconds of compile time, so only those the shipped policies use: k 4 with m 1
+/// (the pendulums and cart-poles) and 2, and k 8 with m 4 (the walker).
 template <class Fn>
 bool with_fixed_size(Index k, Index m, Fn&& f) {
-  if (m < 1 || m > 4 || (k != 4 && k != 8)) return false;
-  switch (k * 8 + m) {
-    case 4 * 8 + 1: f.template operator()<4, 1>(); break;
-    case 4 * 8 + 2: f.template operator()<4, 2>(); break;
-    case 4 * 8 + 3: f.template operator()<4, 3>(); break;
-    case 4 * 8 + 4: f.template operator()<4, 4>(); break;
-    case 8 * 8 + 1: f.template operator()<8, 1>(); break;
-    case 8 * 8 + 2: f.template operator()<8, 2>(); break;
-    case 8 * 8 + 3: f.template operator()<8, 3>(); break;
-    default: f.template operator()<8, 4>(); break;
-  }
-  return true;
+  if (k == 4 && m == 1) return f.template operator()<4, 1>(), true;
+  if (k == 4 && m == 2) return f.template operator()<4, 2>(), true;
+  if (k == 8 && m == 4) return f.template operator()<8, 4>(), true;
+  return false;
 }
 
 }  // namespace koop::koopman::riccati_detail

@@ -303,32 +303,31 @@ TEST_CASE("the one-node solver equals the composed recursion where its kernels c
   }
 }
 
-TEST_CASE("the fixed-size steps (k 4 and 8, m 1 to 4) equal the composed recursion") {
-  // The node runs these sizes on fixed-size matrices of their own: every one of them, with a full non-symmetric Q,
-  // with every solve regularised, and with some inputs constant.
+TEST_CASE("the fixed-size steps (k 4 with m 1 and 2, k 8 with m 4) equal the composed recursion") {
+  // The node runs these sizes on fixed-size matrices of their own (and two neighbours on the general path): each
+  // with a full non-symmetric Q, with every solve regularised, and with some inputs constant.
   Rng rng(13);
   int trial = 0;
-  for (Index k : {4, 8})
-    for (Index m = 1; m <= 4; ++m)
-      for (int variant = 0; variant < 4; ++variant, ++trial) {
-        CAPTURE(k);
-        CAPTURE(m);
-        CAPTURE(variant);
-        Lqr p = random_lqr(rng, k, m, true);
-        if (variant == 1) p.q += rng.normal_matrix<double>(k, k, 0.1);
-        if (variant == 2) {
-          p.b.col(0).setZero();
-          p.r(0, 0) = m == 1 ? 0.0 : 1e-14;  // one control: M = 0, not definite; more: ill-conditioned
-        }
-        const unsigned constant = variant == 3 ? 1u + static_cast<unsigned>(trial % 30) : 0u;
-        Param<double> a("a", p.a), b("b", p.b), q("q", p.q), r("r", p.r), qg("qg", Md(p.q * p.g));
-        Param<double>* const params[5] = {&a, &b, &q, &r, &qg};
-        const Md seeds[4] = {rng.normal_matrix<double>(m, k), rng.normal_matrix<double>(m, 1),
-                             rng.normal_matrix<double>(k, k), rng.normal_matrix<double>(k, 1)};
-        const int horizon = 1 + variant * 2;
-        const RiccatiSide fused = run_riccati(true, params, constant, horizon, seeds);
-        check_same(run_riccati(false, params, constant, horizon, seeds), fused);
-        if (variant == 2) CHECK(fused.stats.regularized > 0);
+  for (const auto& [k, m] : {std::pair<Index, Index>{4, 1}, {4, 2}, {8, 4}, {4, 3}, {8, 1}})  // the last two: general
+    for (int variant = 0; variant < 4; ++variant, ++trial) {
+      CAPTURE(k);
+      CAPTURE(m);
+      CAPTURE(variant);
+      Lqr p = random_lqr(rng, k, m, true);
+      if (variant == 1) p.q += rng.normal_matrix<double>(k, k, 0.1);
+      if (variant == 2) {
+        p.b.col(0).setZero();
+        p.r(0, 0) = m == 1 ? 0.0 : 1e-14;  // one control: M = 0, not definite; more: ill-conditioned
+      }
+      const unsigned constant = variant == 3 ? 1u + static_cast<unsigned>(trial % 30) : 0u;
+      Param<double> a("a", p.a), b("b", p.b), q("q", p.q), r("r", p.r), qg("qg", Md(p.q * p.g));
+      Param<double>* const params[5] = {&a, &b, &q, &r, &qg};
+      const Md seeds[4] = {rng.normal_matrix<double>(m, k), rng.normal_matrix<double>(m, 1),
+                           rng.normal_matrix<double>(k, k), rng.normal_matrix<double>(k, 1)};
+      const int horizon = 1 + variant * 2;
+      const RiccatiSide fused = run_riccati(true, params, constant, horizon, seeds);
+      check_same(run_riccati(false, params, constant, horizon, seeds), fused);
+      if (variant == 2) CHECK(fused.stats.regularized > 0);
       }
 }
 
