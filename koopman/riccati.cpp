@@ -132,7 +132,8 @@ RiccatiTerms<S> RiccatiSolver<S>::operator()(Var<S> a, Var<S> b, Var<S> q, Var<S
   blocks::symmetrize(Q, qsym);
   rec.need_s_mat[T] = rec.need_q;
   rec.need_s_vec[T] = rec.need_qg;
-  const bool fixed = with_fixed_size(k, m, [&]<int K, int M>() { fixed_forward<K, M>(rec, inner, readonly(qsym), readonly(R)); });
+  const bool fixed =
+      with_fixed_size(k, m, [&]<int K, int M>() { fixed_forward<K, M>(rec, inner, readonly(qsym), readonly(R)); });
   const bool q_diagonal = !fixed && small::is_diagonal(Q.data(), k);
   GuardStats& ist = inner.guard_stats();
   for (int s = fixed ? -1 : T - 1; s >= 0; --s) {
@@ -326,10 +327,11 @@ void riccati_backward(const Recursion& rec, Var<S> y, Tape<double>& inner_tape, 
     s_mat_bar = seed.block(m, 0, k, k).template cast<double>();
     s_vec_bar = seed.block(m, k, k, 1).template cast<double>();
   }
+  const CMap x_seed = readonly(x_bar), s_mat_seed = readonly(s_mat_bar), s_vec_seed = readonly(s_vec_bar);
   if (!with_fixed_size(k, m, [&]<int K, int M>() {
-        fixed_backward<K, M>(rec, inner, readonly(x_bar), readonly(s_mat_bar), readonly(s_vec_bar), a_bar, b_bar, q_bar, r_bar, qg_bar);
+        fixed_backward<K, M>(rec, inner, x_seed, s_mat_seed, s_vec_seed, a_bar, b_bar, q_bar, r_bar, qg_bar);
       }))
-    general_backward(rec, inner, t, readonly(x_bar), readonly(s_mat_bar), readonly(s_vec_bar), a_bar, b_bar, q_bar, r_bar, qg_bar);
+    general_backward(rec, inner, t, x_seed, s_mat_seed, s_vec_seed, a_bar, b_bar, q_bar, r_bar, qg_bar);
 
   GuardStats& st = t.guard_stats();
   st.clipped += inner.guard_stats().clipped - before.clipped;

@@ -17,6 +17,7 @@
 #include <limits>
 #include <map>
 #include <optional>
+#include <cmath>
 #include <regex>
 #include <sstream>
 
@@ -105,6 +106,23 @@ void train_case(benchmark::State& state, Index batch) {
   }
 }
 
+/// The dense Riccati node alone on a float tape (A, B, Q, R, Qg as parameters), forward or forward + backward of
+/// sum(K0): the policies' k 4, m 1 (pendulums) and k 8, m 4 (walker) run its fixed-size path.
+void riccati_node_case(benchmark::State& state, Index k, Index m, bool backward) {
+  Rng rng(14);
+  Param<float> a("a", Mf(rng.normal_matrix<float>(k, k) * (0.5f / std::sqrt(static_cast<float>(k))))),
+      b("b", rng.normal_matrix<float>(k, m)), q("q", Mf::Identity(k, k)), r("r", Mf::Identity(m, m)),
+      qg("qg", rng.normal_matrix<float>(k, 1));
+  koopman::RiccatiSolver<float> solver;
+  Tape<float> t;
+  for (auto _ : state) {
+    koopman::RiccatiTerms<float> o = solver(t.param(a), t.param(b), t.param(q), t.param(r), t.param(qg), 5);
+    if (backward) t.backward(sum(o.K0));
+    benchmark::DoNotOptimize(o.K0.value().data());
+    t.reset();
+  }
+}
+
 struct Case {
   std::string name;
   double goal;             ///< the ratio torch/koop to reach
@@ -131,6 +149,14 @@ std::vector<Case> register_all() {
   cases.push_back({"l2_read_256KB", 0, "", 0});  // no PyTorch twin
   for (Index batch : {64, 4096})
     reg(fmt::format("train_b{}", batch), batch == 64 ? 20 : 2, [batch](benchmark::State& s) { train_case(s, batch); });
+  for (const auto& [k, m] : {std::pair<Index, Index>{4, 1}, {8, 4}})
+    for (bool backward : {false, true}) {
+      const std::string name = fmt::format("riccati_k{}_m{}_T5_{}", k, m, backward ? "fwdbwd" : "fwd");
+      benchmark::RegisterBenchmark(("koopman/" + name).c_str(), [k, m, backward](benchmark::State& s) {
+        riccati_node_case(s, k, m, backward);
+      })->Unit(benchmark::kMicrosecond);
+      cases.push_back({name, 0, "", 0});  // no PyTorch twin: the torch side composes its recursion in the policy
+    }
   for (GridCase& g : riccati_grid()) {
     benchmark::RegisterBenchmark(("koopman/" + g.name).c_str(), g.run)->Unit(benchmark::kMicrosecond);
     cases.push_back({g.name, 0, g.torch_name, g.flops});
