@@ -5,27 +5,9 @@
 #include <fmt/format.h>
 
 #include "tape/op_builder.hpp"
+#include "tape/products.hpp"
 
 namespace koop::koopman {
-
-namespace {
-
-/// Y = X W, Y += X W or Y -= X W (sign 0, 1, -1): the coefficient-based product when every size but X's rows is
-/// a few latent or control dimensions (no packing), else Eigen's.
-template <class Y, class X, class W>
-void product(Y&& y, const X& x, const W& w, int sign = 0) {
-  if (x.cols() <= 16 && w.cols() <= 16) {
-    if (sign == 0) y.noalias() = x.lazyProduct(w);
-    if (sign > 0) y.noalias() += x.lazyProduct(w);
-    if (sign < 0) y.noalias() -= x.lazyProduct(w);
-  } else {
-    if (sign == 0) y.noalias() = x * w;
-    if (sign > 0) y.noalias() += x * w;
-    if (sign < 0) y.noalias() -= x * w;
-  }
-}
-
-}  // namespace
 
 template <class S>
 Var<S> linear_fit_mse(Var<S> z, Var<S> z_next, Var<S> u, Var<S> a, Var<S> b, Var<S> mask) {
@@ -45,8 +27,8 @@ Var<S> linear_fit_mse(Var<S> z, Var<S> z_next, Var<S> u, Var<S> a, Var<S> b, Var
   }
   // d = z' - (z A^T + u B^T), kept for the backward pass.
   MatMap<S> d(t.scratch(n * k), n, k);
-  product(d, t.val(z), t.val(a).transpose());
-  product(d, t.val(u), t.val(b).transpose(), 1);
+  product_into(d, t.val(z), t.val(a).transpose());
+  product_into(d, t.val(u), t.val(b).transpose(), Accumulate::Add);
   d = t.val(z_next) - d;
   S rows = static_cast<S>(n), sum_sq = 0;
   if (masked) {
@@ -68,10 +50,10 @@ Var<S> linear_fit_mse(Var<S> z, Var<S> z_next, Var<S> u, Var<S> a, Var<S> b, Var
     g = (S(2) * scale * t.adj(y)(0, 0)) * residual;
     if (mask.valid()) g.array().colwise() *= t.val(mask).col(0).array();
     if (t.needs(z_next)) t.adj(z_next) += g;
-    if (t.needs(z)) product(t.adj(z), g, t.val(a), -1);
-    if (t.needs(u)) product(t.adj(u), g, t.val(b), -1);
-    if (t.needs(a)) t.adj(a).noalias() -= g.transpose() * t.val(z);
-    if (t.needs(b)) t.adj(b).noalias() -= g.transpose() * t.val(u);
+    if (t.needs(z)) product_into(t.adj(z), g, t.val(a), Accumulate::Subtract);
+    if (t.needs(u)) product_into(t.adj(u), g, t.val(b), Accumulate::Subtract);
+    if (t.needs(a)) product_into(t.adj(a), g.transpose(), t.val(z), Accumulate::Subtract);
+    if (t.needs(b)) product_into(t.adj(b), g.transpose(), t.val(u), Accumulate::Subtract);
   });
 }
 

@@ -15,7 +15,7 @@ Var<S> matmul(Var<S> a, Var<S> b) {
     throw Error(fmt::format("matmul: shapes {}x{} and {}x{} do not match (inner {} vs {})", sa.rows, sa.cols, sb.rows,
                             sb.cols, sa.cols, sb.rows));
   Var<S> y = t.make("matmul", sa.rows, sb.cols, {a, b});
-  detail::assign_product(t.out(y), t.val(a), t.val(b));
+  product_into(t.out(y), t.val(a), t.val(b));
   return t.rule(y, [a, b, y](OpBuilder<S>& t) {
     if (t.needs(a)) detail::add_product_adj(t, a, t.adj(y), t.val(b).transpose());
     if (t.needs(b)) detail::add_product_adj(t, b, t.val(a).transpose(), t.adj(y));
@@ -31,7 +31,7 @@ Var<S> affine(Var<S> x, Var<S> w, Var<S> b) {
                             sw.rows, sw.cols, sb.rows, sb.cols));
   Var<S> y = t.make("affine", sx.rows, sw.cols, {x, w, b});
   MatMap<S> out = t.out(y);
-  detail::assign_product(out, t.val(x), t.val(w));
+  product_into(out, t.val(x), t.val(w));
   out.rowwise() += t.val(b).row(0);
   return t.rule(y, [x, w, b, y](OpBuilder<S>& t) {
     if (t.needs(x)) detail::add_product_adj(t, x, t.adj(y), t.val(w).transpose());
