@@ -49,7 +49,8 @@ TEST_CASE_TEMPLATE("matmul and affine match Eigen on both sides of the coefficie
   };
   for (const Case& c : {Case{64, 3, 16}, Case{64, 16, 16}, Case{64, 16, 1}, Case{128, 32, 4}, Case{64, 4, 32},
                         Case{64, 32, 3}, Case{1, 3, 16}, Case{1, 32, 4}, Case{2, 8, 8}, Case{300, 20, 3},
-                        Case{5, 200, 2}, Case{20, 2, 16}, Case{8, 4, 32}, Case{64, 32, 1}}) {
+                        Case{5, 200, 2}, Case{20, 2, 16}, Case{8, 4, 32}, Case{64, 32, 1},
+                        Case{256, 8, 8}, Case{2048, 8, 8}, Case{200, 6, 64}}) {
     CAPTURE(c.n);
     CAPTURE(c.in);
     CAPTURE(c.out);
