@@ -1,9 +1,10 @@
 #pragma once
 // RiccatiSolver's steps with k and m fixed at compile time (internal to riccati.cpp): for the small latents the
-// policies ship with (with_fixed_size() lists them) every matrix of a step is a fixed-size Eigen value held in
-// registers, where the general path's loops and views over runtime sizes cost several times the arithmetic. The
-// same operations as the general path, in the same order where it fixes one (the sums riccati() adds, the lower
-// triangle of S_t mirrored, the guarded solves and adjoint guards), and the same record for the adjoint.
+// policies ship with (with_fixed_size() lists them) every matrix of a step is a fixed-size Eigen value (unrolled
+// products, no loops over runtime sizes), where the general path's loops and views cost several times the
+// arithmetic. The same operations as the general path, in the same order where it fixes one (the sums riccati()
+// adds, the lower triangle of S_t mirrored, the guarded solves and adjoint guards), and the same record for the
+// adjoint.
 
 #include "koopman/riccati_record.hpp"
 #include "tape/guarded.hpp"

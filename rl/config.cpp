@@ -413,7 +413,7 @@ Raw parse_text_value(const std::string& text) {
   std::string list = v;
   if (!list.empty() && list.front() == '[' && list.back() == ']') {
     list = trim(list.substr(1, list.size() - 2));
-    if (list.empty()) return Raw::ints();  // [] as in TOML: no hidden layers
+    if (list.empty()) return Raw::ints();  // [] is an empty list, as in TOML (a width list: no hidden layers)
   }
   if (!list.empty() && list.find_first_not_of("0123456789, -") == std::string::npos) {
     Raw r = Raw::ints();

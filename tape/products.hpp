@@ -12,12 +12,12 @@ namespace koop {
 /// blocking cost more than the arithmetic when a dimension is a few entries: a short inner dimension (a network's
 /// 3 inputs, a latent of 4, one output's adjoint), a latent of 8 times a k x k or k x m matrix, a few result rows
 /// over a long inner dimension (X^T dY for up to 8 inputs), or a few result columns of a small product. Measured
-/// against Eigen's at 1 to 4096 rows (1.2-4x where chosen). A transposed P (`p_transposed`, as in X^T dY) is read
-/// across its storage, so coefficient by coefficient only pays for a few rows of it over a long inner dimension; a
-/// single row, and outer products of fewer rows than a vector holds, keep GEMM's paths.
-inline bool coefficient_product(Index r, Index c, Index n, bool p_transposed) {
+/// against Eigen's at 1 to 4096 rows (1.2-4x where chosen). A row-major P (`p_row_major`: a transposed matrix, as
+/// in X^T dY) is read across its storage, so coefficient by coefficient only pays for a few rows of it over a long
+/// inner dimension; a single row, and outer products of fewer rows than a vector holds, keep GEMM's paths.
+inline bool coefficient_product(Index r, Index c, Index n, bool p_row_major) {
   if (r < 2) return false;
-  if (p_transposed) return (r <= 4 && c >= 8) || (r <= 8 && c >= 128) || (n <= 3 && c >= 32 && r * c <= 4096);
+  if (p_row_major) return (r <= 4 && c >= 8) || (r <= 8 && c >= 128) || (n <= 3 && c >= 32 && r * c <= 4096);
   return (c <= 4 && r >= 16) || (c <= 8 && n <= 8 && r >= 16 && r <= 1024) || (n <= 3 && r * c <= 4096);
 }
 

@@ -304,8 +304,8 @@ TEST_CASE("the one-node solver equals the composed recursion where its kernels c
 }
 
 TEST_CASE("the fixed-size steps (k 4 with m 1 and 2, k 8 with m 4) equal the composed recursion") {
-  // The node runs these sizes on fixed-size matrices of their own (and two neighbours on the general path): each
-  // with a full non-symmetric Q, with every solve regularised, and with some inputs constant.
+  // The node runs these sizes on fixed-size matrices of their own (and two neighbours on the general path); per
+  // size, variant 0 a diagonal Q, 1 a full non-symmetric Q, 2 every solve regularised, 3 some inputs constant.
   Rng rng(13);
   int trial = 0;
   for (const auto& [k, m] : {std::pair<Index, Index>{4, 1}, {4, 2}, {8, 4}, {4, 3}, {8, 1}})  // the last two: general
@@ -328,7 +328,7 @@ TEST_CASE("the fixed-size steps (k 4 with m 1 and 2, k 8 with m 4) equal the com
       const RiccatiSide fused = run_riccati(true, params, constant, horizon, seeds);
       check_same(run_riccati(false, params, constant, horizon, seeds), fused);
       if (variant == 2) CHECK(fused.stats.regularized > 0);
-      }
+    }
 }
 
 TEST_CASE("a Q off the diagonal in a single entry is not taken for a diagonal one") {
