@@ -66,6 +66,65 @@ namespace {
 
 using namespace riccati_detail;
 
+/// The forward steps T - 1 .. 0 for any k and m (see fixed_forward for the arguments): temporaries from inner's
+/// arena.
+void general_forward(Recursion& rec, const OpBuilder<double>& inner, CMap qsym, CMap R) {
+  const Index k = rec.k, m = rec.m;
+  const int T = rec.horizon;
+  const CMap av(rec.a, k, k), bv(rec.b, k, m), Q = rec.S(T), QG = rec.s(T);
+  Map atv(inner.scratch(k * k), k, k), M(inner.scratch(m * m), m, m);
+  atv = av.transpose();
+  Map sb(inner.scratch(k * m), k, m), btsa_t(inner.scratch(k * m), k, m), xt(inner.scratch((k + 1) * m), k + 1, m);
+  Map sa_first(inner.scratch(k * k), k, k), v1(inner.scratch(k), k, 1);
+  double* q_diagonal_entries = inner.scratch(k);
+  const bool q_diagonal = small::is_diagonal(Q.data(), k);
+  GuardStats& ist = inner.guard_stats();
+  for (int s = T - 1; s >= 0; --s) {
+    const CMap Snext = rec.S(s + 1), snext = rec.s(s + 1);
+    Map sa = writable(rec.SA(s)), bts = writable(rec.BtS(s)), btsa = writable(rec.BtSA(s)), v = writable(rec.V(s));
+    Map l = writable(rec.L(s)), x = writable(rec.X(s));
+    // The products of riccati()'s graph, each in the form that reads memory in order: B^T S = (S^T B)^T,
+    // (B^T S A)^T = A^T (S^T B), M = (S^T B)^T B + R; S^T = S below T, where S_{t+1} is exactly symmetric.
+    // At T - 1 a diagonal Q (the policy's diag(exp(log q))) scales rows; a full one takes sym(Q) A of its own.
+    const bool diagonal_q = s + 1 == T && q_diagonal, full_q = s + 1 == T && !q_diagonal;
+    if (diagonal_q)  // S_T = Q diagonal (the policy's diag(exp(log q))): its products scale rows
+      small::diagonal_times(Snext.data(), bv.data(), k, m, sb.data(), q_diagonal_entries);
+    else if (s + 1 == T)  // S_T = Q as given; below T, sb = S_{t+1} B came with S_{t+1} from its mirror
+      for (Index c = 0; c < k; ++c)
+        for (Index j = 0; j < m; ++j) sb(c, j) = bv.col(j).dot(Snext.col(c));
+    small::transpose_tall(sb.data(), k, k, bts.data(), m);
+    if (diagonal_q)
+      small::diagonal_times(Snext.data(), av.data(), k, k, sa.data(), q_diagonal_entries);
+    else
+      small::product(Snext.data(), k, k, av.data(), k, sa.data());
+    small::product(atv.data(), k, k, sb.data(), m, btsa_t.data());
+    small::transpose_tall(btsa_t.data(), k, k, btsa.data(), m);
+    for (Index j = 0; j < m; ++j) {
+      v(j) = bv.col(j).dot(snext.col(0));
+      for (Index i = 0; i < m; ++i) M(i, j) = sb.col(i).dot(bv.col(j)) + R(i, j);
+    }
+    guarded_cholesky<double>(inner, CMap(M.data(), m, m), l);
+    xt.topRows(k) = btsa_t;  // [K k]^T = M^-1 [B^T S A, v]^T, solved on the columns of the transpose
+    xt.row(k) = v.transpose();
+    small::solve_columns(CMap(l.data(), m, m), xt);
+    small::transpose_tall(xt.data(), k + 1, k + 1, x.data(), m);
+    if (small::all_finite(M.data(), m * m) && !small::all_finite(x.data(), x.size())) ++ist.non_finite;
+    // S_s = sym(Q + (A^T SA - (B^T S A)^T K)) = sym(Q) + sym(A^T SA - (B^T S A)^T K): the second term is symmetric
+    // in exact arithmetic, so only its lower triangle is formed, then mirrored (the mirror also forms S_s B for the
+    // next step); at T - 1 through A^T sym(Q) A = sym(A^T Q A), for a Q that may not be symmetric.
+    // s_s = (A^T s - K^T v) + Qg, in the order riccati() adds them.
+    Map out = writable(rec.S(s));
+    // A diagonal Q is symmetric: sym(Q) A = Q A.
+    if (full_q) small::product(qsym.data(), k, k, av.data(), k, sa_first.data());
+    small::product(atv.data(), k, k, (full_q ? sa_first : sa).data(), k, out.data(), true);
+    small::add_minus_product(qsym.data(), out.data(), btsa_t.data(), x.data(), k, m, out.data(), 0, 0, true);
+    blocks::mirror_lower(out, bv.data(), m, sb.data());
+    small::product(atv.data(), k, k, snext.data(), 1, v1.data());
+    small::add_minus_product(QG.data(), v1.data(), xt.data(), v.data(), k, m, writable(rec.s(s)).data(), k + 1, 1);
+    record_needs(rec, s);
+  }
+}
+
 template <class S>
 void riccati_backward(const Recursion& rec, Var<S> y, Tape<double>& inner_tape, const OpBuilder<S>& t);
 
@@ -116,70 +175,18 @@ RiccatiTerms<S> RiccatiSolver<S>::operator()(Var<S> a, Var<S> b, Var<S> q, Var<S
   rec.need_m = flags();
   rec.need_y = flags();
 
-  Map av(rec.a, k, k), bv(rec.b, k, m), atv(inner.scratch(k * k), k, k);
+  Map av(rec.a, k, k), bv(rec.b, k, m);
   av = t.val(a).template cast<double>();
   bv = t.val(b).template cast<double>();
-  atv = av.transpose();
   writable(rec.S(T)) = t.val(q).template cast<double>();
   writable(rec.s(T)) = t.val(qg).template cast<double>();
-  const CMap Q = rec.S(T), QG = rec.s(T);
-  Map R(inner.scratch(m * m), m, m), M(inner.scratch(m * m), m, m);
+  Map R(inner.scratch(m * m), m, m), qsym(inner.scratch(k * k), k, k);
   R = t.val(r).template cast<double>();
-  Map sb(inner.scratch(k * m), k, m), btsa_t(inner.scratch(k * m), k, m), xt(inner.scratch((k + 1) * m), k + 1, m);
-  Map qsym(inner.scratch(k * k), k, k), sa_first(inner.scratch(k * k), k, k), v1(inner.scratch(k), k, 1);
-  double* q_diagonal_entries = inner.scratch(k);
-
-  blocks::symmetrize(Q, qsym);
+  blocks::symmetrize(rec.S(T), qsym);
   rec.need_s_mat[T] = rec.need_q;
   rec.need_s_vec[T] = rec.need_qg;
-  const bool fixed =
-      with_fixed_size(k, m, [&]<int K, int M>() { fixed_forward<K, M>(rec, inner, readonly(qsym), readonly(R)); });
-  const bool q_diagonal = !fixed && small::is_diagonal(Q.data(), k);
-  GuardStats& ist = inner.guard_stats();
-  for (int s = fixed ? -1 : T - 1; s >= 0; --s) {
-    const CMap Snext = rec.S(s + 1), snext = rec.s(s + 1);
-    Map sa = writable(rec.SA(s)), bts = writable(rec.BtS(s)), btsa = writable(rec.BtSA(s)), v = writable(rec.V(s));
-    Map l = writable(rec.L(s)), x = writable(rec.X(s));
-    // The products of riccati()'s graph, each in the form that reads memory in order: B^T S = (S^T B)^T,
-    // (B^T S A)^T = A^T (S^T B), M = (S^T B)^T B + R; S^T = S below T, where S_{t+1} is exactly symmetric.
-    // At T - 1 a diagonal Q (the policy's diag(exp(log q))) scales rows; a full one takes sym(Q) A of its own.
-    const bool diagonal_q = s + 1 == T && q_diagonal, full_q = s + 1 == T && !q_diagonal;
-    if (diagonal_q)  // S_T = Q diagonal (the policy's diag(exp(log q))): its products scale rows
-      small::diagonal_times(Snext.data(), bv.data(), k, m, sb.data(), q_diagonal_entries);
-    else if (s + 1 == T)  // S_T = Q as given; below T, sb = S_{t+1} B came with S_{t+1} from its mirror
-      for (Index c = 0; c < k; ++c)
-        for (Index j = 0; j < m; ++j) sb(c, j) = bv.col(j).dot(Snext.col(c));
-    small::transpose_tall(sb.data(), k, k, bts.data(), m);
-    if (diagonal_q)
-      small::diagonal_times(Snext.data(), av.data(), k, k, sa.data(), q_diagonal_entries);
-    else
-      small::product(Snext.data(), k, k, av.data(), k, sa.data());
-    small::product(atv.data(), k, k, sb.data(), m, btsa_t.data());
-    small::transpose_tall(btsa_t.data(), k, k, btsa.data(), m);
-    for (Index j = 0; j < m; ++j) {
-      v(j) = bv.col(j).dot(snext.col(0));
-      for (Index i = 0; i < m; ++i) M(i, j) = sb.col(i).dot(bv.col(j)) + R(i, j);
-    }
-    guarded_cholesky<double>(inner, CMap(M.data(), m, m), l);
-    xt.topRows(k) = btsa_t;  // [K k]^T = M^-1 [B^T S A, v]^T, solved on the columns of the transpose
-    xt.row(k) = v.transpose();
-    small::solve_columns(CMap(l.data(), m, m), xt);
-    small::transpose_tall(xt.data(), k + 1, k + 1, x.data(), m);
-    if (small::all_finite(M.data(), m * m) && !small::all_finite(x.data(), x.size())) ++ist.non_finite;
-    // S_s = sym(Q + (A^T SA - (B^T S A)^T K)) = sym(Q) + sym(A^T SA - (B^T S A)^T K): the second term is symmetric
-    // in exact arithmetic, so only its lower triangle is formed, then mirrored (the mirror also forms S_s B for the
-    // next step); at T - 1 through A^T sym(Q) A = sym(A^T Q A), for a Q that may not be symmetric.
-    // s_s = (A^T s - K^T v) + Qg, in the order riccati() adds them.
-    Map out = writable(rec.S(s));
-    // A diagonal Q is symmetric: sym(Q) A = Q A.
-    if (full_q) small::product(qsym.data(), k, k, av.data(), k, sa_first.data());
-    small::product(atv.data(), k, k, (full_q ? sa_first : sa).data(), k, out.data(), true);
-    small::add_minus_product(qsym.data(), out.data(), btsa_t.data(), x.data(), k, m, out.data(), 0, 0, true);
-    blocks::mirror_lower(out, bv.data(), m, sb.data());
-    small::product(atv.data(), k, k, snext.data(), 1, v1.data());
-    small::add_minus_product(QG.data(), v1.data(), xt.data(), v.data(), k, m, writable(rec.s(s)).data(), k + 1, 1);
-    record_needs(rec, s);
-  }
+  if (!with_fixed_size(k, m, [&]<int K, int M>() { fixed_forward<K, M>(rec, inner, readonly(qsym), readonly(R)); }))
+    general_forward(rec, inner, readonly(qsym), readonly(R));
 
   GuardStats& st = t.guard_stats();
   const GuardStats& now = inner.guard_stats();
@@ -202,16 +209,16 @@ RiccatiTerms<S> RiccatiSolver<S>::operator()(Var<S> a, Var<S> b, Var<S> q, Var<S
 
 namespace {
 
-/// The adjoint of every step for any k and m (see fixed_backward for the arguments): temporaries from t's arena.
+/// The adjoint of every step for any k and m (see fixed_backward for the arguments; here the seeds are the running
+/// adjoints of K, S and s, updated in place): temporaries from t's arena.
 template <class S>
-void general_backward(const Recursion& rec, const OpBuilder<double>& inner, const OpBuilder<S>& t, CMap x_bar_seed,
-                      CMap s_mat_bar_seed, CMap s_vec_bar_seed, Map a_bar, Map b_bar, Map q_bar, Map r_bar,
-                      Map qg_bar) {
+void general_backward(const Recursion& rec, const OpBuilder<double>& inner, const OpBuilder<S>& t, Map x_bar,
+                      Map s_mat_bar, Map s_vec_bar, Map a_bar, Map b_bar, Map q_bar, Map r_bar, Map qg_bar) {
   const Index k = rec.k, m = rec.m;
   const int T = rec.horizon;
   using C = DoubleCarver<S>;
-  C carve(t, 7 * C::round(k * k) + 3 * C::round(k * m) + 3 * C::round(2 * k * m) + 3 * C::round(m * (k + 1)) +
-                 C::round(m * m) + 2 * C::round(k) + C::round(m));  // what mat() takes below
+  C carve(t, 6 * C::round(k * k) + 3 * C::round(k * m) + 3 * C::round(2 * k * m) + 2 * C::round(m * (k + 1)) +
+                 C::round(m * m) + C::round(k) + C::round(m));  // what mat() takes below
   auto mat = [&](Index r, Index c) {
     Map x(carve.take(r * c), r, c);
     x.setZero();
@@ -220,17 +227,14 @@ void general_backward(const Recursion& rec, const OpBuilder<double>& inner, cons
   // Adjoints of A reached through A^T and of B through B^T, kept transposed so that their products read memory in
   // order, and of the running S, s.
   Map at_bar_t = mat(k, k), bt_bar_t = mat(k, m);
-  Map s_mat_bar = mat(k, k), s_vec_bar = mat(k, 1), next_s_mat_bar = mat(k, k), next_s_vec_bar = mat(k, 1);
+  Map next_s_mat_bar = mat(k, k), next_s_vec_bar = mat(k, 1);
   Map p_bar = mat(k, k), sa_bar = mat(k, k), bts_bar = mat(m, k), btsa_bar = mat(m, k), v_bar = mat(m, 1);
-  Map x_bar = mat(m, k + 1), g = mat(m, k + 1), dm = mat(m, m);
+  Map g = mat(m, k + 1), dm = mat(m, m);
   Map at = mat(k, k), q_t = mat(k, k), kt_and_btsa_t = mat(k, 2 * m), p_times = mat(k, 2 * m),
       bar_t = mat(k, 2 * m), gt = mat(k + 1, m);
   const CMap A(rec.a, k, k), B(rec.b, k, m);
   at = A.transpose();
   q_t = rec.S(T).transpose();  // S_T = Q as given, which need not be symmetric
-  x_bar = x_bar_seed;
-  s_mat_bar = s_mat_bar_seed;
-  s_vec_bar = s_vec_bar_seed;
   for (int s = 0; s < T; ++s) {
     const CMap Snext = rec.S(s + 1), snext = rec.s(s + 1), sa = rec.SA(s), bts = rec.BtS(s), btsa = rec.BtSA(s),
                v = rec.V(s), x = rec.X(s);
@@ -314,12 +318,10 @@ void riccati_backward(const Recursion& rec, Var<S> y, Tape<double>& inner_tape, 
   const GuardStats before = inner.guard_stats();
   using C = DoubleCarver<S>;
   C carve(t, 3 * C::round(k * k) + C::round(k * m) + C::round(m * (k + 1)) + C::round(m * m) + 2 * C::round(k));
-  auto mat = [&](Index r, Index c) {
-    Map x(carve.take(r * c), r, c);
-    x.setZero();
-    return x;
-  };
+  auto mat = [&](Index r, Index c) { return Map(carve.take(r * c), r, c); };
   Map a_bar = mat(k, k), b_bar = mat(k, m), q_bar = mat(k, k), r_bar = mat(m, m), qg_bar = mat(k, 1);
+  for (Map* g : {&a_bar, &b_bar, &q_bar, &r_bar, &qg_bar}) g->setZero();
+  // The seeds: the adjoints of [K0 k0], S0 and s0.
   Map x_bar = mat(m, k + 1), s_mat_bar = mat(k, k), s_vec_bar = mat(k, 1);
   {
     const MatMap<S> seed = t.adj(y);
@@ -327,11 +329,11 @@ void riccati_backward(const Recursion& rec, Var<S> y, Tape<double>& inner_tape, 
     s_mat_bar = seed.block(m, 0, k, k).template cast<double>();
     s_vec_bar = seed.block(m, k, k, 1).template cast<double>();
   }
-  const CMap x_seed = readonly(x_bar), s_mat_seed = readonly(s_mat_bar), s_vec_seed = readonly(s_vec_bar);
   if (!with_fixed_size(k, m, [&]<int K, int M>() {
-        fixed_backward<K, M>(rec, inner, x_seed, s_mat_seed, s_vec_seed, a_bar, b_bar, q_bar, r_bar, qg_bar);
+        fixed_backward<K, M>(rec, inner, readonly(x_bar), readonly(s_mat_bar), readonly(s_vec_bar), a_bar, b_bar,
+                             q_bar, r_bar, qg_bar);
       }))
-    general_backward(rec, inner, t, x_seed, s_mat_seed, s_vec_seed, a_bar, b_bar, q_bar, r_bar, qg_bar);
+    general_backward(rec, inner, t, x_bar, s_mat_bar, s_vec_bar, a_bar, b_bar, q_bar, r_bar, qg_bar);
 
   GuardStats& st = t.guard_stats();
   st.clipped += inner.guard_stats().clipped - before.clipped;
