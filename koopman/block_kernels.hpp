@@ -182,81 +182,107 @@ inline void apply_rows(const RowForm& f, const double* __restrict x, double* __r
 }
 
 namespace detail {
-template <int M>
-void block_column_pair_impl(const RowForm& f, const double* __restrict s0, const double* __restrict s1,
-                            const double* a, const double* __restrict add0, const double* __restrict add1,
-                            const double* __restrict g, Index g_stride, const double* __restrict coef0,
-                            const double* __restrict coef1, Index m, double* __restrict y0, double* __restrict y1) {
-  const double* __restrict al = f.alpha;
-  const double* __restrict be = f.beta;
-  const double a00 = a[0], a10 = a[1], a01 = a[2], a11 = a[3];
-  const Index p2 = 2 * f.pairs, k = f.k, mm = M == kAnyM ? m : M;
-  // rest_w = add_w - sum_j coef_w[j] g(:, j), a chain of its own beside the row operation
-  auto rest = [&](const double* add, const double* coef, Index r) {
-    double v = add[r];
-    for (Index j = 0; j < mm; ++j) v -= coef[j] * g[j * g_stride + r];
+/// lower_update with M of g's columns fixed at compile time (kAnyM: m at run time) and add given or not.
+template <int M, bool Add>
+void lower_update_impl(const BlockMatrix& a, const RowForm& at, const double* __restrict s,
+                       const double* __restrict add, const double* __restrict diag, const double* __restrict g,
+                       const double* __restrict coef, Index m, double* __restrict y) {
+  const double* __restrict al = at.alpha;
+  const double* __restrict be = at.beta;
+  const Index k = a.k, p2 = 2 * a.pairs, mm = M == kAnyM ? m : M;
+  // add(r, col) - sum_j coef(j, col) g(r, j), for the rows the vector loop leaves
+  auto rest = [&](Index col, Index r) {
+    double v = Add ? add[col * k + r] : 0.0;
+    for (Index j = 0; j < mm; ++j) v -= coef[col * m + j] * g[j * k + r];
     return v;
   };
-  Index i = 0;
-#if KOOP_HAVE_VECTOR_TYPES
-  using V = simd::Vec<double>;
-  constexpr Index L = simd::kLanes<double>;
-  for (; i + L <= p2; i += L) {
-    const V u = simd::load(s0 + i), w = simd::load(s1 + i);
-    const V x0 = a00 * u + a10 * w, x1 = a01 * u + a11 * w;  // the block column of S A, rows i..i+L
-    const V alv = simd::load(al + i), bev = simd::load(be + i);
-    V o0 = alv * x0 + bev * simd::swap_pairs(x0), o1 = alv * x1 + bev * simd::swap_pairs(x1);
-    V r0 = simd::load(add0 + i), r1 = simd::load(add1 + i);
-    for (Index j = 0; j < mm; ++j) {
-      const V gj = simd::load(g + j * g_stride + i);
-      r0 -= coef0[j] * gj;
-      r1 -= coef1[j] * gj;
+  for (Index c = 0; c < k;) {
+    const Index r0 = c / 8 * 8;  // the row chunk that holds the diagonal; rows above it are the mirror's
+    const double* __restrict s0 = s + c * k;
+    double* __restrict y0 = y + c * k;
+    if (c >= p2) {  // a 1 x 1 block: (S A)(:, c) = a00 S(:, c), then the row operation of A^T
+      const double a00 = a.at(0, c);
+      for (Index r = r0; r < k; ++r) {
+        const double partner = r < p2 ? be[r] * s0[r ^ 1] : 0.0;
+        y0[r] = a00 * (al[r] * s0[r] + partner) + rest(c, r);
+      }
+      if (diag) y0[c] += diag[c];
+      c += 1;
+      continue;
     }
-    o0 += r0;
-    o1 += r1;
-    simd::store(y0 + i, o0);
-    simd::store(y1 + i, o1);
-  }
+    const double* __restrict s1 = s0 + k;
+    double* __restrict y1 = y0 + k;
+    const double a00 = a.at(0, c), a10 = a.at(1, c), a01 = a.at(0, c + 1), a11 = a.at(1, c + 1);
+    const double* __restrict coef0 = coef + c * m;
+    const double* __restrict coef1 = coef0 + m;
+    Index i = r0;
+#if KOOP_HAVE_VECTOR_TYPES
+    using V = simd::Vec<double>;
+    constexpr Index L = simd::kLanes<double>;
+    for (; i + L <= p2; i += L) {
+      const V u = simd::load(s0 + i), w = simd::load(s1 + i);
+      const V x0 = a00 * u + a10 * w, x1 = a01 * u + a11 * w;  // the block column of S A, rows i..i+L
+      const V alv = simd::load(al + i), bev = simd::load(be + i);
+      V o0 = alv * x0, o1 = alv * x1;
+      if constexpr (Add) {
+        o0 += simd::load(add + c * k + i);
+        o1 += simd::load(add + (c + 1) * k + i);
+      }
+      o0 += bev * simd::swap_pairs(x0);
+      o1 += bev * simd::swap_pairs(x1);
+      for (Index j = 0; j < mm; ++j) {
+        const V gj = simd::load(g + j * k + i);
+        o0 -= coef0[j] * gj;
+        o1 -= coef1[j] * gj;
+      }
+      simd::store(y0 + i, o0);
+      simd::store(y1 + i, o1);
+    }
 #endif
-  for (; i < p2; i += 2) {
-    const double u0 = s0[i], w0 = s1[i], u1 = s0[i + 1], w1 = s1[i + 1];
-    const double x00 = a00 * u0 + a10 * w0, x01 = a00 * u1 + a10 * w1;  // (S A)(i.., c), rows i and i + 1
-    const double x10 = a01 * u0 + a11 * w0, x11 = a01 * u1 + a11 * w1;  // (S A)(i.., c + 1)
-    y0[i] = al[i] * x00 + be[i] * x01 + rest(add0, coef0, i);
-    y0[i + 1] = al[i + 1] * x01 + be[i + 1] * x00 + rest(add0, coef0, i + 1);
-    y1[i] = al[i] * x10 + be[i] * x11 + rest(add1, coef1, i);
-    y1[i + 1] = al[i + 1] * x11 + be[i + 1] * x10 + rest(add1, coef1, i + 1);
+    for (; i < p2; i += 2) {
+      const double u0 = s0[i], w0 = s1[i], u1 = s0[i + 1], w1 = s1[i + 1];
+      const double x00 = a00 * u0 + a10 * w0, x01 = a00 * u1 + a10 * w1;  // (S A)(i.., c), rows i and i + 1
+      const double x10 = a01 * u0 + a11 * w0, x11 = a01 * u1 + a11 * w1;  // (S A)(i.., c + 1)
+      y0[i] = al[i] * x00 + be[i] * x01 + rest(c, i);
+      y0[i + 1] = al[i + 1] * x01 + be[i + 1] * x00 + rest(c, i + 1);
+      y1[i] = al[i] * x10 + be[i] * x11 + rest(c + 1, i);
+      y1[i + 1] = al[i + 1] * x11 + be[i + 1] * x10 + rest(c + 1, i + 1);
+    }
+    for (Index r = p2; r < k; ++r) {
+      y0[r] = al[r] * (a00 * s0[r] + a10 * s1[r]) + rest(c, r);
+      y1[r] = al[r] * (a01 * s0[r] + a11 * s1[r]) + rest(c + 1, r);
+    }
+    if (diag) {
+      y0[c] += diag[c];
+      y1[c + 1] += diag[c + 1];
+    }
+    c += 2;
   }
-  for (Index r = p2; r < k; ++r) {
-    y0[r] = al[r] * (a00 * s0[r] + a10 * s1[r]) + rest(add0, coef0, r);
-    y1[r] = al[r] * (a01 * s0[r] + a11 * s1[r]) + rest(add1, coef1, r);
+}
+
+template <bool Add>
+void lower_update_any_m(const BlockMatrix& a, const RowForm& at, const double* s, const double* add,
+                        const double* diag, const double* g, const double* coef, Index m, double* y) {
+  switch (m) {
+    case 0: return lower_update_impl<0, Add>(a, at, s, add, diag, g, coef, m, y);
+    case 1: return lower_update_impl<1, Add>(a, at, s, add, diag, g, coef, m, y);
+    case 2: return lower_update_impl<2, Add>(a, at, s, add, diag, g, coef, m, y);
+    case 3: return lower_update_impl<3, Add>(a, at, s, add, diag, g, coef, m, y);
+    case 4: return lower_update_impl<4, Add>(a, at, s, add, diag, g, coef, m, y);
+    default: return lower_update_impl<kAnyM, Add>(a, at, s, add, diag, g, coef, m, y);
   }
 }
 }  // namespace detail
 
-/// The two columns c, c + 1 of Y = A^T (S A) + add - G coef for A's 2 x 2 block at c, over the rows of the row
-/// form f of A^T (from_row of some even row; the pointers start at that row): s0, s1 columns c, c + 1 of S, a the
-/// block's compact coefficients (a00, a10, a01, a11), add0, add1 and y0, y1 columns c, c + 1 of add and Y, G k x m
-/// (columns g_stride apart), coef0 and coef1 the m coefficients of each column. The block column of S A is formed
-/// a vector of rows at a time and used at once: one pass, nothing stored but Y.
-inline void block_column_pair(const RowForm& f, const double* __restrict s0, const double* __restrict s1,
-                              const double* a, const double* __restrict add0, const double* __restrict add1,
-                              const double* __restrict g, Index g_stride, const double* __restrict coef0,
-                              const double* __restrict coef1, Index m, double* __restrict y0,
-                              double* __restrict y1) {
-  switch (m) {
-#define KOOP_PAIR_CASE(M) \
-  case M: return detail::block_column_pair_impl<M>(f, s0, s1, a, add0, add1, g, g_stride, coef0, coef1, m, y0, y1);
-    KOOP_PAIR_CASE(0)
-    KOOP_PAIR_CASE(1)
-    KOOP_PAIR_CASE(2)
-    KOOP_PAIR_CASE(3)
-    KOOP_PAIR_CASE(4)
-#undef KOOP_PAIR_CASE
-    default:
-      return detail::block_column_pair_impl<detail::kAnyM>(f, s0, s1, a, add0, add1, g, g_stride, coef0, coef1, m,
-                                                           y0, y1);
-  }
+/// The lower triangle of Y = A^T S A + add - G coef (with every row of the 8-row chunk that holds the diagonal, so
+/// that mirror_diagonal_chunks can make them symmetric), for A block-diagonal with row form `at` of A^T, S k x k
+/// (column c of S A is formed from columns c, c + 1 of S a vector of rows at a time and used at once; S's upper
+/// triangle is read only inside the diagonal chunks), add k x k or null (zero), diag k entries added to Y's diagonal
+/// or null, G k x m, coef m x k (column c at coef + c m), Y k x k; all with contiguous columns. One call per step.
+inline void lower_update(const BlockMatrix& a, const RowForm& at, const double* s, const double* add,
+                         const double* diag, const double* g, const double* coef, Index m, double* y) {
+  if (add) return detail::lower_update_any_m<true>(a, at, s, add, diag, g, coef, m, y);
+  return detail::lower_update_any_m<false>(a, at, s, add, diag, g, coef, m, y);
 }
 
 // Eigen's packet types carry vector attributes that GCC drops (harmlessly) when they name a template argument.
@@ -369,6 +395,107 @@ inline void mirror_lower(Map a, const double* b = nullptr, Index m = 0, double* 
   if (b && m > fused)
     symmetric_times(ConstMatMap<double>(a.data(), ld, ld), small::UCMap(b + fused * ld, ld, m - fused),
                     small::UMap(y + fused * ld, ld, m - fused));
+}
+
+/// Mirrors the lower triangle of each 8 x 8 diagonal chunk of a (square, contiguous columns) onto its upper: the
+/// part of the upper triangle that lower_update reads of S. Where a packet holds 8 doubles, a whole chunk is one
+/// tile transposed in registers, each column's upper lanes blended in from the transpose.
+inline void mirror_diagonal_chunks(Map a) {
+  using P = Eigen::internal::packet_traits<double>::type;
+  constexpr Index n = Eigen::internal::unpacket_traits<P>::size;
+  const Index k = a.rows();
+  double* d = a.data();
+  Index c0 = 0;
+  if constexpr (n == 8) {
+    for (; c0 + 8 <= k; c0 += 8) {
+      Eigen::internal::PacketBlock<P, n> columns, rows;
+      for (Index c = 0; c < n; ++c)
+        columns.packet[c] = rows.packet[c] = Eigen::internal::ploadu<P>(d + (c0 + c) * k + c0);
+      Eigen::internal::ptranspose(rows);
+      for (Index c = 1; c < n; ++c) {
+        Eigen::internal::Selector<n> above;  // the rows above the diagonal
+        for (Index r = 0; r < n; ++r) above.select[r] = r < c;
+        Eigen::internal::pstoreu(d + (c0 + c) * k + c0,
+                                 Eigen::internal::pblend(above, rows.packet[c], columns.packet[c]));
+      }
+    }
+  }
+  for (; c0 < k; c0 += 8)
+    for (Index c = c0 + 1; c < std::min(c0 + 8, k); ++c)
+      for (Index r = c0; r < c; ++r) d[c * k + r] = d[r * k + c];
+}
+
+namespace detail {
+/// lower_symmetric_times for M (1 or 2) columns of b.
+template <int M>
+void lower_symmetric_columns(const double* a, Index k, const double* b, double* y) {
+  using P = Eigen::internal::packet_traits<double>::type;
+  using Eigen::internal::padd;
+  using Eigen::internal::ploadu;
+  using Eigen::internal::pmadd;
+  using Eigen::internal::pset1;
+  using Eigen::internal::pstoreu;
+  constexpr Index n = Eigen::internal::unpacket_traits<P>::size;
+  using Tile = Eigen::internal::PacketBlock<P, n>;
+  const Index kn = k / n * n;
+  for (Index j = 0; j < M; ++j) std::fill(y + j * k, y + (j + 1) * k, 0.0);
+  // acc[0] + acc[1] += sum_c tile[c] b(col0 + c, j), as two chains so that the multiply-adds overlap
+  auto add_tile = [&](const Tile& tile, Index col0, Index j, P* acc) {
+    for (Index c = 0; c < n; ++c) acc[c % 2] = pmadd(tile.packet[c], pset1<P>(b[j * k + col0 + c]), acc[c % 2]);
+  };
+  for (Index jb = 0; jb < kn; jb += n) {
+    Tile tile;  // the diagonal tile (inside a mirrored chunk), then each tile below it, column by column
+    for (Index c = 0; c < n; ++c) tile.packet[c] = ploadu<P>(a + (jb + c) * k + jb);
+    for (Index j = 0; j < M; ++j) {  // y(jb.., j) += the diagonal tile's share
+      P up[2] = {ploadu<P>(y + j * k + jb), pset1<P>(0.0)};
+      add_tile(tile, jb, j, up);
+      pstoreu(y + j * k + jb, padd(up[0], up[1]));
+    }
+    // Lane l of above[j].packet[c]: the sum over the tiles below of a(ib + l, jb + c) b(ib + l, j). Nothing else
+    // stays in registers over the loop, so that the tile, these and a few temporaries fit without spills.
+    Tile above[M];
+    for (Index j = 0; j < M; ++j)
+      for (Index c = 0; c < n; ++c) above[j].packet[c] = pset1<P>(0.0);
+    for (Index ib = jb + n; ib < kn; ib += n) {
+      for (Index c = 0; c < n; ++c) tile.packet[c] = ploadu<P>(a + (jb + c) * k + ib);
+      for (Index j = 0; j < M; ++j) {
+        P low = ploadu<P>(y + j * k + ib);  // y(ib.., j) += a(ib.., jb..) b(jb.., j)
+        for (Index c = 0; c < n; ++c) low = pmadd(tile.packet[c], pset1<P>(b[j * k + jb + c]), low);
+        pstoreu(y + j * k + ib, low);
+        const P bj = ploadu<P>(b + j * k + ib);  // and y(jb.., j) += a(ib.., jb..)^T b(ib.., j), lane by lane
+        for (Index c = 0; c < n; ++c) above[j].packet[c] = pmadd(tile.packet[c], bj, above[j].packet[c]);
+      }
+    }
+    for (Index j = 0; j < M; ++j) {  // lane c of the sum of the transposed partial sums: y(jb + c, j)'s share
+      Eigen::internal::ptranspose(above[j]);
+      P total = ploadu<P>(y + j * k + jb);
+      for (Index c = 0; c < n; ++c) total = padd(total, above[j].packet[c]);
+      pstoreu(y + j * k + jb, total);
+    }
+  }
+  // Rows kn.. (fewer than n): left of kn from the lower triangle, in the corner (inside a mirrored chunk) in full.
+  for (Index r = kn; r < k; ++r)
+    for (Index j = 0; j < M; ++j) {
+      const double* bj = b + j * k;
+      double* yj = y + j * k;
+      double sum = 0;
+      for (Index c = 0; c < kn; ++c) {
+        sum += a[c * k + r] * bj[c];
+        yj[c] += a[c * k + r] * bj[r];
+      }
+      for (Index c = kn; c < k; ++c) sum += a[c * k + r] * bj[c];
+      yj[r] += sum;
+    }
+}
+}  // namespace detail
+
+/// Y = S B for a symmetric k x k S known by its lower triangle and its mirrored 8 x 8 diagonal chunks (nothing else
+/// above the diagonal is read), B k x m, Y k x m (all with contiguous columns; Y aliases neither): each tile below
+/// the diagonal is read once for both of its products, without a transpose.
+inline void lower_symmetric_times(const double* s, Index k, const double* b, Index m, double* y) {
+  Index j = 0;
+  for (; j + 2 <= m; j += 2) detail::lower_symmetric_columns<2>(s, k, b + j * k, y + j * k);
+  if (j < m) detail::lower_symmetric_columns<1>(s, k, b + j * k, y + j * k);
 }
 #if defined(__GNUC__) && !defined(__clang__)
 #pragma GCC diagnostic pop

@@ -14,8 +14,10 @@
 
 // The forward pass is RiccatiSolver's with A's products replaced by block kernels: (B^T S A)^T = A^T (S B) as row
 // operations, and A^T S A = A^T (S A) one block column of S at a time, together with sym(Q) and (B^T S A)^T K,
-// for the lower triangle only, then mirrored with S B for the next step (the sum is symmetric in exact
-// arithmetic, and sym(A^T Q A) = A^T sym(Q) A covers a non-symmetric S_T = Q). The backward pass is
+// for the lower triangle only (the sum is symmetric in exact arithmetic, and sym(A^T Q A) = A^T sym(Q) A covers a
+// non-symmetric S_T = Q; a diagonal Q adds its diagonal only). S_t stays lower, with its 8 x 8 diagonal chunks
+// mirrored (all the next step reads above the diagonal), and S_t B comes from the lower triangle; the backward pass
+// mirrors each S_t whole before it reads it, and the output S_0 is mirrored at the end. The backward pass is
 // RiccatiSolver's adjoint with A-bar kept on A's pattern only. Where the dense node forms a_bar += S^T (A P + B Y)
 // and at_bar += P (S A)^T (P the symmetrised S-bar, Y the adjoint of B^T S A), this node forms
 //   S-bar_{t+1} += A P A^T + B (bts_bar + Y A^T),   A-bar += pattern(s s-bar^T + (S + S^T) A P + (B^T S)^T Y),
@@ -136,10 +138,13 @@ RiccatiTerms<S> BlockRiccatiSolver<S>::operator()(Var<S> blocks, Index pairs, Va
   const CMap Q = rec.S(T), QG = rec.s(T);
   Map R(inner.scratch(m * m), m, m), M(inner.scratch(m * m), m, m);
   R = t.val(r).template cast<double>();
-  Map qsym(inner.scratch(k * k), k, k), sa(inner.scratch(k), k, 1), btsa_t(inner.scratch(k * m), k, m);
+  Map qsym(inner.scratch(k * k), k, k), q_entries(inner.scratch(k), k, 1), btsa_t(inner.scratch(k * m), k, m);
   Map sb(inner.scratch(k * m), k, m);
   Map xt(inner.scratch((k + 1) * m), k + 1, m);
-  blocks::symmetrize(Q, qsym);  // sym(Q + X) = sym(Q) + sym(X), and A^T sym(Q) A = sym(A^T Q A)
+  // The policy's Q is diag(exp(log q)): then each step adds k entries of it, not k x k, and sym(Q) = Q.
+  const bool q_diagonal = small::is_diagonal(Q.data(), k);
+  for (Index c = 0; c < k; ++c) q_entries(c) = Q(c, c);
+  if (!q_diagonal) blocks::symmetrize(Q, qsym);  // sym(Q + X) = sym(Q) + sym(X), and A^T sym(Q) A = sym(A^T Q A)
 
   rec.need_s_mat[T] = rec.need_q;
   rec.need_s_vec[T] = rec.need_qg;
@@ -149,6 +154,8 @@ RiccatiTerms<S> BlockRiccatiSolver<S>::operator()(Var<S> blocks, Index pairs, Va
     Map bts = writable(rec.BtS(s)), btsa = writable(rec.BtSA(s)), v = writable(rec.V(s));
     Map l = writable(rec.L(s)), x = writable(rec.X(s));
     if (s + 1 < T) {  // sb = S_{t+1} B came with S_{t+1} (below); B^T S = sb^T, S_{t+1} being exactly symmetric
+    } else if (q_diagonal) {  // S_T = Q diagonal: B^T Q = (Q B)^T, rows of B scaled
+      for (Index j = 0; j < m; ++j) sb.col(j) = q_entries.cwiseProduct(bv.col(j));
     } else {  // S_T = Q as given
       for (Index c = 0; c < k; ++c)
         for (Index j = 0; j < m; ++j) sb(c, j) = bv.col(j).dot(Snext.col(c));
@@ -168,30 +175,16 @@ RiccatiTerms<S> BlockRiccatiSolver<S>::operator()(Var<S> blocks, Index pairs, Va
     if (all_finite(M.data(), m * m) && !all_finite(x.data(), x.size())) ++ist.non_finite;
     const CMap gain(x.data(), m, k);
     // S_s = sym(Q) + sym(A^T S A - (B^T S A)^T K), s_s = (A^T s - K^T B^T s) + Qg. The second term is symmetric
-    // in exact arithmetic, so only its lower triangle is formed (from the row chunk that holds the diagonal) and
-    // then mirrored: one pass over a block column of S at a time, S A, then A^T (S A), sym(Q) and (B^T S A)^T K.
-    const CMap Ssym = s + 1 < T ? Snext : CMap(qsym.data(), k, k);
+    // in exact arithmetic, so only its lower triangle is formed (from the row chunk that holds the diagonal): one
+    // pass over a block column of S at a time, S A, then A^T (S A), sym(Q) and (B^T S A)^T K.
+    const CMap Ssym = s + 1 < T || q_diagonal ? Snext : CMap(qsym.data(), k, k);
     Map out = writable(rec.S(s));
-    for (Index c = 0; c < k;) {
-      const Index r0 = c / 8 * 8;
-      const double* s0 = Ssym.col(c).data();
-      const blocks::RowForm rows = AT.from_row(r0);
-      if (c < 2 * rec.pairs) {  // one pass: (S A)(r0.., c..c+1) in registers, then A^T (S A) + sym(Q) - (B^T S A)^T K
-        const double a[4] = {A.at(0, c), A.at(1, c), A.at(0, c + 1), A.at(1, c + 1)};
-        blocks::block_column_pair(rows, s0 + r0, s0 + k + r0, a, qsym.col(c).data() + r0,
-                                  qsym.col(c + 1).data() + r0, btsa_t.data() + r0, k, gain.data() + c * m,
-                                  gain.data() + (c + 1) * m, m, out.col(c).data() + r0, out.col(c + 1).data() + r0);
-        c += 2;
-      } else {  // a 1 x 1 block: (S A)(r0.., c), then the same row operation
-        const double a00 = A.at(0, c);
-        double* sa0 = sa.data();
-        for (Index r = r0; r < k; ++r) sa0[r] = a00 * s0[r];
-        blocks::apply_rows(rows, sa0 + r0, out.col(c).data() + r0, qsym.col(c).data() + r0, btsa_t.data() + r0, k,
-                           gain.data() + c * m, m);
-        c += 1;
-      }
-    }
-    blocks::mirror_lower(out, bv.data(), m, sb.data());  // and sb = S_t B for the next step
+    blocks::lower_update(A, AT, Ssym.data(), q_diagonal ? nullptr : qsym.data(),
+                         q_diagonal ? q_entries.data() : nullptr, btsa_t.data(), gain.data(), m, out.data());
+    // S_t is left lower (with the diagonal chunks the next step reads) until the output or the backward pass needs
+    // it whole: a full mirror every step costs a third of the step. sb = S_t B for the next step from the lower.
+    blocks::mirror_diagonal_chunks(out);
+    blocks::lower_symmetric_times(out.data(), k, bv.data(), m, sb.data());
     blocks::apply_rows(AT, snext.data(), writable(rec.s(s)).data(), QG.data(), xt.data(), k + 1, v.data(), m);
     // Which nodes of riccati()'s graph on the dense A would need gradients (only the guard counters depend on it).
     const bool ns = rec.need_s_mat[s + 1], nv = rec.need_s_vec[s + 1];
@@ -212,6 +205,7 @@ RiccatiTerms<S> BlockRiccatiSolver<S>::operator()(Var<S> blocks, Index pairs, Va
   st.max_lambda = std::max(st.max_lambda, now.max_lambda);
   if (now.regularized > before.regularized) st.last_lambda = now.last_lambda;
 
+  blocks::mirror_lower(writable(rec.S(0)));  // the output S_0 whole
   Var<S> y = t.make("block_riccati", m + k, k + 1, {blocks, b, q, r, qg});
   MatMap<S> out = t.out(y);
   out.topRows(m) = rec.X(0).template cast<S>();
@@ -261,6 +255,7 @@ void block_riccati_backward(const BlockRecursion& rec, Var<S> y, Tape<double>& i
     const Map sbar(s_mat_bar, k, k);
     Map nbar(next_s_mat_bar, k, k);
     const bool symmetric_next = s + 1 < T;  // S_{t+1} is exactly symmetric below T; S_T = Q is taken as given
+    if (symmetric_next) blocks::mirror_lower(writable(Snext));  // the forward pass left it lower
     if (s > 0) x_bar.setZero();
     next_s_vec_bar.setZero();
     bts_bar.setZero();

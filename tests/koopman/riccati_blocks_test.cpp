@@ -119,8 +119,8 @@ TEST_CASE("the block node equals the dense node with a non-symmetric Q and with 
 }
 
 TEST_CASE("the block node equals the dense node at the sizes where its kernels change path") {
-  // Whole SIMD tiles and ragged edges (k % 8), all 2x2 blocks or a tail of 1x1 blocks, m within and beyond the
-  // sums S B keeps in registers (4), and above 128 rows.
+  // Whole SIMD tiles and ragged edges (k % 8), all 2x2 blocks or a tail of 1x1 blocks, m odd and even (S B two
+  // columns at a time) and beyond 4, above 128 rows; each with a full, a diagonal and an almost diagonal Q.
   Rng rng(24);
   struct Size {
     Index k, pairs, m;
@@ -129,7 +129,13 @@ TEST_CASE("the block node equals the dense node at the sizes where its kernels c
                         Size{65, 30, 6}, Size{131, 65, 2}}) {
     CAPTURE(z.k);
     CAPTURE(z.m);
-    compare(random_problem(rng, z.k, z.pairs, z.m), 0, 4, rng);
+    Problem p = random_problem(rng, z.k, z.pairs, z.m);
+    compare(p, 0, 4, rng);
+    // The policy's diagonal Q (only its diagonal added per step), and one entry off it (the full path again).
+    p.q = Md(p.q.diagonal().asDiagonal());
+    compare(p, 0, 4, rng);
+    p.q(z.k - 1, z.k / 2) = 0.3;
+    compare(p, 0, 4, rng);
   }
 }
 
