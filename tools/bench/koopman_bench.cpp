@@ -149,7 +149,7 @@ std::vector<Case> register_all() {
   cases.push_back({"l2_read_256KB", 0, "", 0});  // no PyTorch twin
   for (Index batch : {64, 4096})
     reg(fmt::format("train_b{}", batch), batch == 64 ? 20 : 2, [batch](benchmark::State& s) { train_case(s, batch); });
-  for (const auto& [k, m] : {std::pair<Index, Index>{4, 1}, {8, 4}})
+  for (const auto& [k, m] : {std::pair<Index, Index>{4, 1}, {8, 4}, {16, 2}})
     for (bool backward : {false, true}) {
       const std::string name = fmt::format("riccati_k{}_m{}_T5_{}", k, m, backward ? "fwdbwd" : "fwd");
       benchmark::RegisterBenchmark(("koopman/" + name).c_str(), [k, m, backward](benchmark::State& s) {
