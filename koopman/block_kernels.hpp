@@ -290,6 +290,23 @@ inline void lower_update(const BlockMatrix& a, const RowForm& at, const double* 
 #pragma GCC diagnostic push
 #pragma GCC diagnostic ignored "-Wignored-attributes"
 #endif
+
+namespace detail {
+using Eigen::internal::padd;
+using Eigen::internal::ploadu;
+using Eigen::internal::pmadd;
+using Eigen::internal::pset1;
+using Eigen::internal::pstoreu;
+/// The target's packet of doubles, how many it holds, and a square tile of them (a column per packet).
+using Packet = Eigen::internal::packet_traits<double>::type;
+inline constexpr Index kPacket = Eigen::internal::unpacket_traits<Packet>::size;
+using PacketTile = Eigen::internal::PacketBlock<Packet, kPacket>;
+
+/// acc[0] + acc[1] += sum_c tile[c] b[c] (b: kPacket doubles), as two chains so that the multiply-adds overlap.
+inline void add_tile_times(const PacketTile& tile, const double* b, Packet* acc) {
+  for (Index c = 0; c < kPacket; ++c) acc[c % 2] = pmadd(tile.packet[c], pset1<Packet>(b[c]), acc[c % 2]);
+}
+}  // namespace detail
 /// out = (in + in^T) / 2 for a square matrix (out must not alias in; both with contiguous columns), in tiles of one
 /// SIMD packet square transposed in registers; out is exactly symmetric.
 inline void symmetrize(In in, Map out) {
@@ -325,21 +342,12 @@ namespace detail {
 /// mirror_lower with M columns of b (0 to 4) fixed at compile time, so that y's sums stay in registers.
 template <int M>
 void mirror_lower_times(Map a, const double* b, Index ldb, double* y, Index ldy) {
-  using P = Eigen::internal::packet_traits<double>::type;
-  using Eigen::internal::padd;
-  using Eigen::internal::ploadu;
-  using Eigen::internal::pmadd;
-  using Eigen::internal::pset1;
-  using Eigen::internal::pstoreu;
-  constexpr Index n = Eigen::internal::unpacket_traits<P>::size;
-  using Tile = Eigen::internal::PacketBlock<P, n>;
+  using P = Packet;
+  using Tile = PacketTile;
+  constexpr Index n = kPacket;
   const Index k = a.rows(), kn = k / n * n, ld = a.outerStride();
   double* d = a.data();
   for (Index j = 0; j < M; ++j) std::fill(y + j * ldy, y + j * ldy + k, 0.0);
-  // acc[0] + acc[1] += sum_c tile[c] b(col0 + c, j), as two chains so that the multiply-adds overlap
-  auto add_tile = [&](const Tile& tile, Index col0, Index j, P* acc) {
-    for (Index c = 0; c < n; ++c) acc[c % 2] = pmadd(tile.packet[c], pset1<P>(b[j * ldb + col0 + c]), acc[c % 2]);
-  };
   for (Index jb = 0; jb < kn; jb += n) {
     for (Index c = 1; c < n; ++c)  // the diagonal tile
       for (Index r = 0; r < c; ++r) d[(jb + c) * ld + jb + r] = d[(jb + r) * ld + jb + c];
@@ -350,7 +358,7 @@ void mirror_lower_times(Map a, const double* b, Index ldb, double* y, Index ldy)
       for (Index j = 0; j < M; ++j) {
         up[j][0] = ploadu<P>(y + j * ldy + jb);
         up[j][1] = pset1<P>(0.0);
-        add_tile(diag, jb, j, up[j]);
+        add_tile_times(diag, b + j * ldb + jb, up[j]);
       }
     }
     for (Index ib = jb + n; ib < kn; ib += n) {
@@ -358,12 +366,12 @@ void mirror_lower_times(Map a, const double* b, Index ldb, double* y, Index ldy)
       for (Index c = 0; c < n; ++c) tile.packet[c] = ploadu<P>(d + (jb + c) * ld + ib);
       for (Index j = 0; j < M; ++j) {
         P low[2] = {ploadu<P>(y + j * ldy + ib), pset1<P>(0.0)};
-        add_tile(tile, jb, j, low);
+        add_tile_times(tile, b + j * ldb + jb, low);
         pstoreu(y + j * ldy + ib, padd(low[0], low[1]));
       }
       Eigen::internal::ptranspose(tile);  // now a(jb.., ib..), column by column
       for (Index c = 0; c < n; ++c) pstoreu(d + (ib + c) * ld + jb, tile.packet[c]);
-      for (Index j = 0; j < M; ++j) add_tile(tile, ib, j, up[j]);
+      for (Index j = 0; j < M; ++j) add_tile_times(tile, b + j * ldb + ib, up[j]);
     }
     for (Index j = 0; j < M; ++j) pstoreu(y + j * ldy + jb, padd(up[j][0], up[j][1]));
   }
@@ -401,22 +409,20 @@ inline void mirror_lower(Map a, const double* b = nullptr, Index m = 0, double* 
 /// part of the upper triangle that lower_update reads of S. Where a packet holds 8 doubles, a whole chunk is one
 /// tile transposed in registers, each column's upper lanes blended in from the transpose.
 inline void mirror_diagonal_chunks(Map a) {
-  using P = Eigen::internal::packet_traits<double>::type;
-  constexpr Index n = Eigen::internal::unpacket_traits<P>::size;
+  using detail::kPacket;
   const Index k = a.rows();
   double* d = a.data();
   Index c0 = 0;
-  if constexpr (n == 8) {
+  if constexpr (kPacket == 8) {
     for (; c0 + 8 <= k; c0 += 8) {
-      Eigen::internal::PacketBlock<P, n> columns, rows;
-      for (Index c = 0; c < n; ++c)
-        columns.packet[c] = rows.packet[c] = Eigen::internal::ploadu<P>(d + (c0 + c) * k + c0);
+      detail::PacketTile columns, rows;
+      for (Index c = 0; c < kPacket; ++c)
+        columns.packet[c] = rows.packet[c] = detail::ploadu<detail::Packet>(d + (c0 + c) * k + c0);
       Eigen::internal::ptranspose(rows);
-      for (Index c = 1; c < n; ++c) {
-        Eigen::internal::Selector<n> above;  // the rows above the diagonal
-        for (Index r = 0; r < n; ++r) above.select[r] = r < c;
-        Eigen::internal::pstoreu(d + (c0 + c) * k + c0,
-                                 Eigen::internal::pblend(above, rows.packet[c], columns.packet[c]));
+      for (Index c = 1; c < kPacket; ++c) {
+        Eigen::internal::Selector<kPacket> above;  // the rows above the diagonal
+        for (Index r = 0; r < kPacket; ++r) above.select[r] = r < c;
+        detail::pstoreu(d + (c0 + c) * k + c0, Eigen::internal::pblend(above, rows.packet[c], columns.packet[c]));
       }
     }
   }
@@ -429,26 +435,17 @@ namespace detail {
 /// lower_symmetric_times for M (1 or 2) columns of b.
 template <int M>
 void lower_symmetric_columns(const double* a, Index k, const double* b, double* y) {
-  using P = Eigen::internal::packet_traits<double>::type;
-  using Eigen::internal::padd;
-  using Eigen::internal::ploadu;
-  using Eigen::internal::pmadd;
-  using Eigen::internal::pset1;
-  using Eigen::internal::pstoreu;
-  constexpr Index n = Eigen::internal::unpacket_traits<P>::size;
-  using Tile = Eigen::internal::PacketBlock<P, n>;
+  using P = Packet;
+  using Tile = PacketTile;
+  constexpr Index n = kPacket;
   const Index kn = k / n * n;
   for (Index j = 0; j < M; ++j) std::fill(y + j * k, y + (j + 1) * k, 0.0);
-  // acc[0] + acc[1] += sum_c tile[c] b(col0 + c, j), as two chains so that the multiply-adds overlap
-  auto add_tile = [&](const Tile& tile, Index col0, Index j, P* acc) {
-    for (Index c = 0; c < n; ++c) acc[c % 2] = pmadd(tile.packet[c], pset1<P>(b[j * k + col0 + c]), acc[c % 2]);
-  };
   for (Index jb = 0; jb < kn; jb += n) {
     Tile tile;  // the diagonal tile (inside a mirrored chunk), then each tile below it, column by column
     for (Index c = 0; c < n; ++c) tile.packet[c] = ploadu<P>(a + (jb + c) * k + jb);
     for (Index j = 0; j < M; ++j) {  // y(jb.., j) += the diagonal tile's share
       P up[2] = {ploadu<P>(y + j * k + jb), pset1<P>(0.0)};
-      add_tile(tile, jb, j, up);
+      add_tile_times(tile, b + j * k + jb, up);
       pstoreu(y + j * k + jb, padd(up[0], up[1]));
     }
     // Lane l of above[j].packet[c]: the sum over the tiles below of a(ib + l, jb + c) b(ib + l, j). Nothing else
