@@ -2,8 +2,9 @@
 // Products with a block-diagonal A in the compact 2 x k form of block_diagonal.hpp, in double, for the block
 // Riccati node (internal). For the 2 x 2 block at columns i, i+1 the compact form holds, column by column,
 // a00 = A(i, i), a10 = A(i+1, i), a01 = A(i, i+1), a11 = A(i+1, i+1); a 1 x 1 block at i holds A(i, i) in row 0.
-// Every function but mirror_lower (in place) writes an output that must not alias its inputs; the A products cost
-// O(size of X), symmetric_times O(k^2 m). The hand-vectorised loops use the target's vector width (core/simd.hpp).
+// Every function but the mirrors (in place) writes an output that must not alias its inputs; the A products cost
+// O(size of X), symmetric_times and lower_symmetric_times O(k^2 m). The hand-vectorised loops use the target's
+// vector width (core/simd.hpp).
 
 #include <algorithm>
 
@@ -99,8 +100,6 @@ struct RowForm {
   double* alpha;  ///< k entries
   double* beta;   ///< k entries (0 on 1 x 1 blocks)
   Index k, pairs;
-  /// The rows r0.. (r0 even) as a row form of their own.
-  RowForm from_row(Index r0) const { return {alpha + r0, beta + r0, k - r0, std::max<Index>(0, pairs - r0 / 2)}; }
 };
 
 /// Fills f with the coefficients of A (transposed false) or A^T (true).
