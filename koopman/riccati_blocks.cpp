@@ -176,13 +176,16 @@ RiccatiTerms<S> BlockRiccatiSolver<S>::operator()(Var<S> blocks, Index pairs, Va
     const CMap gain(x.data(), m, k);
     // S_s = sym(Q) + sym(A^T S A - (B^T S A)^T K), s_s = (A^T s - K^T B^T s) + Qg. The second term is symmetric
     // in exact arithmetic, so only its lower triangle is formed (from the row chunk that holds the diagonal): one
-    // pass over a block column of S at a time, S A, then A^T (S A), sym(Q) and (B^T S A)^T K.
+    // pass over a block column of S at a time, S A, then A^T (S A), sym(Q) (a diagonal Q: its diagonal) and
+    // (B^T S A)^T K.
     const CMap Ssym = s + 1 < T || q_diagonal ? Snext : CMap(qsym.data(), k, k);
     Map out = writable(rec.S(s));
     blocks::lower_update(A, AT, Ssym.data(), q_diagonal ? nullptr : qsym.data(),
                          q_diagonal ? q_entries.data() : nullptr, btsa_t.data(), gain.data(), m, out.data());
     // S_t is left lower (with the diagonal chunks the next step reads) until the output or the backward pass needs
-    // it whole: a full mirror every step costs a third of the step. sb = S_t B for the next step from the lower.
+    // it whole: a full mirror every step costs a third of the step. The chunks' upper entries were formed too,
+    // equal to the mirrored ones to rounding; mirroring them keeps S_t exactly symmetric, so that every step is a
+    // function of the lower triangle alone. sb = S_t B for the next step from the lower triangle.
     blocks::mirror_diagonal_chunks(out);
     blocks::lower_symmetric_times(out.data(), k, bv.data(), m, sb.data());
     blocks::apply_rows(AT, snext.data(), writable(rec.s(s)).data(), QG.data(), xt.data(), k + 1, v.data(), m);

@@ -112,12 +112,12 @@ void fixed_product(const double* x, const double* b, double* y, bool add) {
 inline Index lower_start(Index c) { return c / 4 * 4 / kRowLanes * kRowLanes; }
 
 /// Y = X B (or Y += X B with `add`) for any X (rows x cols) and B (cols x n), all with contiguous columns, Y not
-/// aliasing either: four columns of Y at a time (eight at two vectors of rows) with their sums in registers over
-/// one pass through X. Meant for short columns (up to ~128 rows, where one pass holds a few vectors of rows); no
-/// packing. Below one vector of rows, Eigen's coefficient-based product (unrolled at compile-time sizes for 4
-/// rows). With `lower`, only the rows
-/// from the vector that holds the diagonal down need be formed in each group of four columns (lower_start; a square
-/// Y's lower triangle and a few entries above it): the rest of Y is left as it was, or (at 4 rows) formed too.
+/// aliasing either: four columns of Y at a time (eight at two 512-bit vectors of rows) with their sums in registers
+/// over one pass through X. Meant for short columns (up to ~128 rows, where one pass holds a few vectors of rows);
+/// no packing. Below one vector of rows, Eigen's coefficient-based product (unrolled at compile-time sizes for 4
+/// rows). With `lower`, only the rows from the vector that holds the diagonal down need be formed in each group of
+/// four columns (lower_start; a square Y's lower triangle and a few entries above it): the rest of Y is left as it
+/// was, or (at 4 rows) formed too.
 inline void product(const double* x, Index rows, Index cols, const double* b, Index n, double* y,
                     bool lower = false, bool add = false) {
   constexpr Index L = kRowLanes;
@@ -141,15 +141,16 @@ inline void product(const double* x, Index rows, Index cols, const double* b, In
     return;
   }
   Index j0 = 0;
-#if KOOP_HAVE_VECTOR_TYPES
+#if KOOP_HAVE_VECTOR_TYPES && KOOP_SIMD_BYTES == 64
   // Two vectors of rows (k 16 at 512 bits): eight columns at a time, so that 16 independent sums hide the
-  // multiply-add latency (four columns, 8 sums, leave the units waiting: 1.05-1.15x at k 16).
+  // multiply-add latency (four columns, 8 sums, leave the units waiting: 1.05-1.15x at k 16). Not at narrower
+  // vectors, which have half the registers to hold them.
   if (rows == 2 * L)
     for (; j0 + 8 <= n; j0 += 8) {
-      const Index r0 = lower ? std::min(lower_start(j0), rows) : 0;
+      const Index r0 = lower ? std::min(lower_start(j0), rows) : 0;  // 0, L or rows
       if (r0 == 0)
         detail::product_rows<2, 8>(x, rows, 0, cols, b + j0 * cols, cols, y + j0 * rows, rows, add);
-      else
+      else if (r0 < rows)
         detail::product_rows<1, 8>(x, rows, r0, cols, b + j0 * cols, cols, y + j0 * rows, rows, add);
     }
 #endif

@@ -283,14 +283,15 @@ TEST_CASE("the one-node solver equals the recursion composed of tape ops: values
 
 TEST_CASE("the one-node solver equals the composed recursion where its kernels change path, and for a full Q") {
   // Below, at and above one SIMD vector of rows, ragged edges, m within and beyond the sums S B keeps in
-  // registers (4); a full non-symmetric Q (the recursion reads Q as given).
+  // registers (4), k 16 with 2m = 12 columns (eight at a time, then four); a full non-symmetric Q (the recursion
+  // reads Q as given).
   Rng rng(8);
   struct Size {
     Index k, m;
     bool full_q;
   };
   for (const Size& z : {Size{3, 2, true}, Size{7, 1, false}, Size{8, 2, true}, Size{9, 3, false}, Size{16, 2, true},
-                        Size{17, 5, false}, Size{33, 2, true}, Size{64, 6, false}}) {
+                        Size{16, 6, false}, Size{17, 5, false}, Size{33, 2, true}, Size{64, 6, false}}) {
     CAPTURE(z.k);
     CAPTURE(z.m);
     Lqr p = random_lqr(rng, z.k, z.m, true);

@@ -108,7 +108,7 @@ void train_case(benchmark::State& state, Index batch) {
 
 /// The dense Riccati node alone on a float tape (A, B, Q, R, Qg as parameters), forward or forward + backward of
 /// sum(K0): the policies' k 4, m 1 (pendulums) and k 8, m 4 (walker) run its fixed-size path, k 16, m 2 (the
-/// locomotion policies' latent) its general one.
+/// locomotion policies' latent size, and the grid's m) its general one.
 void riccati_node_case(benchmark::State& state, Index k, Index m, bool backward) {
   Rng rng(14);
   Param<float> a("a", Mf(rng.normal_matrix<float>(k, k) * (0.5f / std::sqrt(static_cast<float>(k))))),
