@@ -1,14 +1,14 @@
 koop_test(koopman_tests LABEL koopman
-  SOURCES riccati_test.cpp riccati_blocks_test.cpp block_kernels_test.cpp block_dynamics_test.cpp koopman_test.cpp
-    losses_test.cpp
+  SOURCES riccati_test.cpp riccati_blocks_test.cpp block_kernels_test.cpp small_kernels_test.cpp
+    block_dynamics_test.cpp koopman_test.cpp losses_test.cpp
     gradcheck_registry_test.cpp
   LIBS koop::koopman)
 koop_test(koopman_alloc_tests LABEL "koopman;alloc"
   SOURCES alloc_test.cpp ${KOOP_TESTS_DIR}/alloc_counter.cpp
   LIBS koop::koopman)
 
-# The block node's kernels at the narrower vector widths too. A native build runs only the machine's own width
-# (512 bits here), while a default build runs SSE2's: these suites compile the header-only kernels and their test
+# The Riccati nodes' kernels at the narrower vector widths too. A native build runs only the machine's own width
+# (512 bits here), while a default build runs SSE2's: these suites compile the header-only kernels and their tests
 # for AVX2 (4 doubles a packet) and SSE2 (2), with Eigen's alignment pinned to the library's so that the layout
 # check passes, and link nothing of koop's compiled code, whose copies of the same inline functions are built for
 # the machine's width.
@@ -16,7 +16,7 @@ file(STRINGS ${PROJECT_BINARY_DIR}/generated/core/abi_config.hpp koop_align REGE
 if(KOOP_NATIVE AND koop_align MATCHES " 64$")
   foreach(width IN ITEMS avx2 sse2)
     set(name koopman_kernels_${width}_tests)
-    add_executable(${name} block_kernels_test.cpp)
+    add_executable(${name} block_kernels_test.cpp small_kernels_test.cpp)
     target_link_libraries(${name} PRIVATE koop_test_main Eigen3::Eigen fmt::fmt)
     koop_target(${name})
     foreach(folder IN ITEMS core tape koopman)
