@@ -1,6 +1,6 @@
 #pragma once
 // Helpers shared by the rule table (ops_*.cpp): shape checks, broadcasting views and the unary-op template.
-// Internal to tape/; not installed for users.
+// Internal to tape/: only its ops_*.cpp include it; installed with the folder's headers, but not part of the API.
 
 #include <fmt/format.h>
 
