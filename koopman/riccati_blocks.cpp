@@ -141,9 +141,9 @@ RiccatiTerms<S> BlockRiccatiSolver<S>::operator()(Var<S> blocks, Index pairs, Va
   Map qsym(inner.scratch(k * k), k, k), q_entries(inner.scratch(k), k, 1), btsa_t(inner.scratch(k * m), k, m);
   Map sb(inner.scratch(k * m), k, m);
   Map xt(inner.scratch((k + 1) * m), k + 1, m);
-  // The policy's Q is diag(exp(log q)): then each step adds k entries of it, not k x k, and sym(Q) = Q.
+  // The policy's Q is diag(exp(log q)): then each step adds k entries of it (q_entries, gathered at T - 1), not
+  // k x k, and sym(Q) = Q.
   const bool q_diagonal = small::is_diagonal(Q.data(), k);
-  for (Index c = 0; c < k; ++c) q_entries(c) = Q(c, c);
   if (!q_diagonal) blocks::symmetrize(Q, qsym);  // sym(Q + X) = sym(Q) + sym(X), and A^T sym(Q) A = sym(A^T Q A)
 
   rec.need_s_mat[T] = rec.need_q;
@@ -154,8 +154,8 @@ RiccatiTerms<S> BlockRiccatiSolver<S>::operator()(Var<S> blocks, Index pairs, Va
     Map bts = writable(rec.BtS(s)), btsa = writable(rec.BtSA(s)), v = writable(rec.V(s));
     Map l = writable(rec.L(s)), x = writable(rec.X(s));
     if (s + 1 < T) {  // sb = S_{t+1} B came with S_{t+1} (below); B^T S = sb^T, S_{t+1} being exactly symmetric
-    } else if (q_diagonal) {  // S_T = Q diagonal: B^T Q = (Q B)^T, rows of B scaled
-      for (Index j = 0; j < m; ++j) sb.col(j) = q_entries.cwiseProduct(bv.col(j));
+    } else if (q_diagonal) {  // S_T = Q diagonal: B^T Q = (Q B)^T, rows of B scaled; Q's diagonal to q_entries
+      small::diagonal_times(Snext.data(), bv.data(), k, m, sb.data(), q_entries.data());
     } else {  // S_T = Q as given
       for (Index c = 0; c < k; ++c)
         for (Index j = 0; j < m; ++j) sb(c, j) = bv.col(j).dot(Snext.col(c));

@@ -143,7 +143,7 @@ inline void product(const double* x, Index rows, Index cols, const double* b, In
   Index j0 = 0;
 #if KOOP_HAVE_VECTOR_TYPES && KOOP_SIMD_BYTES == 64
   // Two vectors of rows (k 16 at 512 bits): eight columns at a time, so that 16 independent sums hide the
-  // multiply-add latency (four columns, 8 sums, leave the units waiting: 1.05-1.15x at k 16). Not at narrower
+  // multiply-add latency (four columns, 8 sums, leave the units waiting: 1.06-1.16x at k 16). Not at narrower
   // vectors, which have half the registers to hold them.
   if (rows == 2 * L)
     for (; j0 + 8 <= n; j0 += 8) {

@@ -77,13 +77,12 @@ TEST_CASE("lower_update forms A^T S A + add - G coef on the lower triangle and t
   for (Index k : kSizes)
     for (Index m : {1, 2, 5})
       for (int variant = 0; variant < 2; ++variant) {  // a full add, or a diagonal one
-        const Index pairs = k / 2 - (k % 3 == 0 ? 1 : 0);
+        const Index p = std::max<Index>(0, k / 2 - (k % 3 == 0 ? 1 : 0));  // 2 x 2 blocks, some sizes with 1 x 1 too
         CAPTURE(k);
         CAPTURE(m);
         CAPTURE(variant);
         Md compact = rng.normal_matrix<double>(2, k);
-        for (Index i = 2 * std::max<Index>(pairs, 0); i < k; ++i) compact(1, i) = 0;
-        const Index p = std::max<Index>(pairs, 0);
+        for (Index i = 2 * p; i < k; ++i) compact(1, i) = 0;
         const blocks::BlockMatrix a{compact.data(), k, p};
         Md alpha(k, 1), beta(k, 1);
         const blocks::RowForm at{alpha.data(), beta.data(), k, p};
