@@ -77,7 +77,7 @@ GradcheckCase block_riccati_case(const std::string& name, int horizon, bool guar
         const auto before = t.guard_stats().regularized;
         RiccatiTerms<double> r = (*solver)(0.5 * blocks, 2, b, x[2], r_mat, x[4], horizon);
         if (guarded && t.guard_stats().regularized == before) throw Error("the block Riccati guard did not engage");
-        return concat({concat({r.K0, r.k0}, Dim::Cols), concat({r.S0, r.s0}, Dim::Cols)}, Dim::Rows);
+        return concat({concat({r.K0(), r.k0()}, Dim::Cols), concat({r.S0(), r.s0()}, Dim::Cols)}, Dim::Rows);
       },
       "koopman");
 }

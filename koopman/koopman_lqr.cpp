@@ -226,7 +226,7 @@ KoopmanForward<S> KoopmanLqr<S>::lqr(Tape<S>& t, Var<S> phi_x, Var<S> av, Var<S>
     solver.guard() = guard_;  // one guard for the training tape and the cached act() path
     f.lqr = solver(av, bv, q, r_var(t), q_goal(t, q), def_.horizon);
   }
-  f.u = transpose(f.lqr.k0) - matmul(phi_x, transpose(f.lqr.K0));
+  f.u = lqr_control(phi_x, f.lqr);
   return f;
 }
 
@@ -264,8 +264,8 @@ KoopmanForward<S> KoopmanLqr<S>::forward(Tape<S>& t, Var<S> x, const Transitions
 
 template <class S>
 Var<S> KoopmanLqr<S>::cost_to_go(const KoopmanForward<S>& f) {
-  Var<S> quadratic = sum(matmul(f.phi, f.lqr.S0) * f.phi, Dim::Cols);
-  return quadratic - S(2) * matmul(f.phi, f.lqr.s0);
+  Var<S> quadratic = sum(matmul(f.phi, f.lqr.S0()) * f.phi, Dim::Cols);
+  return quadratic - S(2) * matmul(f.phi, f.lqr.s0());
 }
 
 // ----- losses -----
@@ -562,9 +562,9 @@ void KoopmanLqr<S>::refresh() {
   Var<S> bv = cache_tape_.constant(def_.least_squares ? ls_b_ : b.value);
   Var<S> phi_dummy = cache_tape_.filled(1, def_.latent_dim, S(0));
   KoopmanForward<S> f = lqr(cache_tape_, phi_dummy, av, bv, true);
-  cache_k_ = f.lqr.K0.value();
-  cache_kff_ = f.lqr.k0.value();
-  cache_s0_ = f.lqr.S0.value();
+  cache_k_ = f.lqr.K0().value();
+  cache_kff_ = f.lqr.k0().value();
+  cache_s0_ = f.lqr.S0().value();
   std::size_t i = 0;
   for_each_cache_input([&](const Matrix<S>& m) {
     if (i < cache_inputs_.size())

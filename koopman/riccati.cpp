@@ -10,6 +10,7 @@
 #include "koopman/small_kernels.hpp"
 #include "tape/guarded.hpp"
 #include "tape/op_builder.hpp"
+#include "tape/products.hpp"
 
 namespace koop::koopman {
 
@@ -27,28 +28,65 @@ void check_shapes(Index ar, Index ac, Index br, Index bc, Index qr, Index qc, In
 }  // namespace
 
 template <class S>
+Var<S> RiccatiTerms<S>::part(int i) const {
+  Var<S>& p = parts_[i];
+  if (p.valid() || !packed_.valid()) return p;
+  const Index m = m_, k = packed_.cols() - 1;
+  switch (i) {
+    case 0: p = slice(packed_, 0, 0, m, k); break;
+    case 1: p = slice(packed_, 0, k, m, 1); break;
+    case 2: p = slice(packed_, m, 0, k, k); break;
+    default: p = slice(packed_, m, k, k, 1); break;
+  }
+  return p;
+}
+
+template <class S>
+Var<S> lqr_control(Var<S> z, const RiccatiTerms<S>& terms) {
+  const Var<S> y = terms.packed();
+  if (!y.valid()) return transpose(terms.k0()) - matmul(z, transpose(terms.K0()));
+  OpBuilder<S> t(z);
+  t.check(y, "lqr_control");
+  const Index m = terms.controls(), k = y.cols() - 1;
+  if (z.cols() != k)
+    throw Error(fmt::format("lqr_control: latents z are {}x{}, the gains K0 {}x{}", z.rows(), z.cols(), m, k));
+  Var<S> u = t.make("lqr_control", z.rows(), m, {z, y});
+  MatMap<S> out = t.out(u);
+  const auto gain = t.val(y).topLeftCorner(m, k);
+  product_into(out, t.val(z), gain.transpose());
+  out = -out;
+  out.rowwise() += t.val(y).col(k).head(m).transpose();
+  return t.rule(u, [z, y, u, m, k](OpBuilder<S>& t) {
+    const MatMap<S> u_bar = t.adj(u);
+    if (t.needs(z)) product_into(t.adj(z), u_bar, t.val(y).topLeftCorner(m, k), Accumulate::Subtract);
+    if (t.needs(y)) {
+      MatMap<S> y_bar = t.adj(y);
+      product_into(y_bar.topLeftCorner(m, k), u_bar.transpose(), t.val(z), Accumulate::Subtract);
+      y_bar.col(k).head(m) += u_bar.colwise().sum().transpose();
+    }
+  });
+}
+
+template <class S>
 RiccatiTerms<S> riccati(Var<S> a, Var<S> b, Var<S> q, Var<S> r, Var<S> qg, int horizon) {
   check_shapes(a.rows(), a.cols(), b.rows(), b.cols(), q.rows(), q.cols(), r.rows(), r.cols(), qg.rows(), qg.cols(),
                horizon);
   const Index k = a.rows(), m = b.cols();
   const Var<S> at = transpose(a), bt = transpose(b);
   Var<S> s_mat = q, s_vec = qg;
-  RiccatiTerms<S> out;
+  Var<S> gain, feedforward;
   for (int t = horizon - 1; t >= 0; --t) {
     Var<S> sa = matmul(s_mat, a);
     Var<S> bts = matmul(bt, s_mat);
     Var<S> btsa = matmul(bt, sa);
     Var<S> bts_vec = matmul(bt, s_vec);
     Var<S> gains = solve_spd(matmul(bts, b) + r, concat({btsa, bts_vec}, Dim::Cols));
-    Var<S> gain = slice(gains, 0, 0, m, k), feedforward = slice(gains, 0, k, m, 1);
+    gain = slice(gains, 0, 0, m, k);
+    feedforward = slice(gains, 0, k, m, 1);
     s_mat = symmetrize(q + (matmul(at, sa) - matmul(transpose(btsa), gain)));
     s_vec = (matmul(at, s_vec) - matmul(transpose(gain), bts_vec)) + qg;
-    out.K0 = gain;
-    out.k0 = feedforward;
   }
-  out.S0 = s_mat;
-  out.s0 = s_vec;
-  return out;
+  return {gain, feedforward, s_mat, s_vec};
 }
 
 // ----- RiccatiSolver: the same recursion as one node with a hand-written adjoint -----
@@ -204,7 +242,7 @@ RiccatiTerms<S> RiccatiSolver<S>::operator()(Var<S> a, Var<S> b, Var<S> q, Var<S
   out.block(m, k, k, 1) = rec.s(0).template cast<S>();
   Tape<double>* inner_tape = &inner_;
   t.rule(y, [rec, y, inner_tape](OpBuilder<S>& t) { riccati_backward(rec, y, *inner_tape, t); });
-  return {slice(y, 0, 0, m, k), slice(y, 0, k, m, 1), slice(y, m, 0, k, k), slice(y, m, k, k, 1)};
+  return {y, m};
 }
 
 namespace {
@@ -352,6 +390,10 @@ void riccati_backward(const Recursion& rec, Var<S> y, Tape<double>& inner_tape, 
 
 }  // namespace
 
+template class RiccatiTerms<float>;
+template class RiccatiTerms<double>;
+template Var<float> lqr_control<float>(Var<float>, const RiccatiTerms<float>&);
+template Var<double> lqr_control<double>(Var<double>, const RiccatiTerms<double>&);
 template RiccatiTerms<float> riccati<float>(Var<float>, Var<float>, Var<float>, Var<float>, Var<float>, int);
 template RiccatiTerms<double> riccati<double>(Var<double>, Var<double>, Var<double>, Var<double>, Var<double>, int);
 template class RiccatiSolver<float>;

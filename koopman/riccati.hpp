@@ -15,14 +15,38 @@
 
 namespace koop::koopman {
 
-/// The first-step gains and the cost-to-go terms of the recursion.
+/// The first-step gains and the cost-to-go terms of the recursion. The solvers record all four as one node and
+/// slice each on its first use: a slice is a node and a copy, and a policy reads only the gains (lqr_control reads
+/// them from the node itself).
 template <class S>
-struct RiccatiTerms {
-  Var<S> K0;  ///< m x k feedback
-  Var<S> k0;  ///< m x 1 feedforward
-  Var<S> S0;  ///< k x k quadratic cost-to-go
-  Var<S> s0;  ///< k x 1 linear cost-to-go
+class RiccatiTerms {
+ public:
+  RiccatiTerms() = default;
+  /// Four separate terms (riccati()).
+  RiccatiTerms(Var<S> K0, Var<S> k0, Var<S> S0, Var<S> s0) : parts_{K0, k0, S0, s0} {}
+  /// The solvers' (m + k) x (k + 1) node [K0 k0; S0 s0].
+  RiccatiTerms(Var<S> packed, Index m) : packed_(packed), m_(m) {}
+
+  Var<S> K0() const { return part(0); }  ///< m x k feedback
+  Var<S> k0() const { return part(1); }  ///< m x 1 feedforward
+  Var<S> S0() const { return part(2); }  ///< k x k quadratic cost-to-go
+  Var<S> s0() const { return part(3); }  ///< k x 1 linear cost-to-go
+  /// The solvers' node [K0 k0; S0 s0], or empty (riccati()).
+  Var<S> packed() const { return packed_; }
+  /// The number of controls m.
+  Index controls() const { return packed_.valid() ? m_ : parts_[0].rows(); }
+
+ private:
+  Var<S> part(int i) const;
+  Var<S> packed_;
+  Index m_ = 0;
+  mutable Var<S> parts_[4];  // sliced from packed_ on first use
 };
+
+/// u = k0^T - z K0^T for latents z (N x k), the control law of the first step: one node when the terms are a
+/// solver's (no slices), the composed ops otherwise.
+template <class S>
+Var<S> lqr_control(Var<S> z, const RiccatiTerms<S>& terms);
 
 /// The recursion on one tape. A k x k, B k x m, Q k x k, R m x m, qg = Q g (k x 1), horizon T >= 1.
 template <class S>

@@ -216,7 +216,7 @@ RiccatiTerms<S> BlockRiccatiSolver<S>::operator()(Var<S> blocks, Index pairs, Va
   out.block(m, k, k, 1) = rec.s(0).template cast<S>();
   Tape<double>* inner_tape = &inner_;
   t.rule(y, [rec, y, inner_tape](OpBuilder<S>& t) { block_riccati_backward(rec, y, *inner_tape, t); });
-  return {slice(y, 0, 0, m, k), slice(y, 0, k, m, 1), slice(y, m, 0, k, k), slice(y, m, k, k, 1)};
+  return {y, m};
 }
 
 namespace {

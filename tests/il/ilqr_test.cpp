@@ -19,7 +19,7 @@ Vd riccati_control(const Md& a, const Md& b, const Md& q, const Md& r, const Vd&
   Tape<double> t;
   koopman::RiccatiTerms<double> lqr = koopman::riccati<double>(t.constant(a), t.constant(b), t.constant(q),
                                                                t.constant(r), t.constant(Md(q * g)), horizon);
-  return -lqr.K0.value() * x + lqr.k0.value();
+  return -lqr.K0().value() * x + lqr.k0().value();
 }
 
 IlqrDef def_with(int horizon, int iterations) {

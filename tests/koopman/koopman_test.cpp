@@ -287,8 +287,8 @@ TEST_CASE("the matrix setters write what the recursion reads, and the getters re
                                              t.constant(policy.r_matrix()),
                                              t.constant(Md(q * policy.goal.value.transpose())), 5);
   policy.refresh();
-  CHECK_MAT_NEAR(policy.cached_gain(), lqr.K0.value(), 1e-10);
-  CHECK_MAT_NEAR(policy.cached_feedforward(), lqr.k0.value(), 1e-10);
+  CHECK_MAT_NEAR(policy.cached_gain(), lqr.K0().value(), 1e-10);
+  CHECK_MAT_NEAR(policy.cached_feedforward(), lqr.k0().value(), 1e-10);
 
   CHECK_THROWS_WITH_AS(policy.set_a(Md::Ones(3, 4)), doctest::Contains("k.set_a: the matrix is 3x4, it must be 4x4"),
                        Error);

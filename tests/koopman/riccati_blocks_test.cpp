@@ -56,9 +56,9 @@ Side run(bool structured, Param<double>* const (&params)[5], Index pairs, unsign
       structured ? block_solver(in[0], pairs, in[1], in[2], in[3], in[4], horizon)
                  : dense_solver(block_diagonal(in[0], pairs), in[1], in[2], in[3], in[4], horizon);
   Side side;
-  side.values = {out.K0.value(), out.k0.value(), out.S0.value(), out.s0.value()};
-  Var<double> loss = (sum(out.K0 * t.constant(seeds[0])) + sum(out.k0 * t.constant(seeds[1]))) +
-                     (sum(out.S0 * t.constant(seeds[2])) + sum(out.s0 * t.constant(seeds[3])));
+  side.values = {out.K0().value(), out.k0().value(), out.S0().value(), out.s0().value()};
+  Var<double> loss = (sum(out.K0() * t.constant(seeds[0])) + sum(out.k0() * t.constant(seeds[1]))) +
+                     (sum(out.S0() * t.constant(seeds[2])) + sum(out.s0() * t.constant(seeds[3])));
   if (constant != 31) t.backward(loss);
   for (Param<double>* x : params) side.grads.push_back(x->grad);
   side.stats = t.guard_stats();
@@ -173,9 +173,9 @@ TEST_CASE("guard events agree with the dense node: clipped adjoints and a NaN in
       for (int i = 0; i < 5; ++i) in[i] = t.param(*params[i]);
       RiccatiTerms<double> out = structured ? bs(in[0], 3, in[1], in[2], in[3], in[4], 5)
                                             : ds(block_diagonal(in[0], 3), in[1], in[2], in[3], in[4], 5);
-      t.backward(sum(out.K0 * t.constant(seeds[0])) + sum(out.k0 * t.constant(seeds[1])));
+      t.backward(sum(out.K0() * t.constant(seeds[0])) + sum(out.k0() * t.constant(seeds[1])));
       Side s;
-      s.values = {out.K0.value()};
+      s.values = {out.K0().value()};
       for (Param<double>* x : params) s.grads.push_back(x->grad);
       s.stats = t.guard_stats();
       return s;
@@ -220,8 +220,8 @@ TEST_CASE("gradients with respect to eigenvalue radii and angles agree through e
       RiccatiTerms<double> out =
           structured ? bs(blocks, pairs, t.param(b), t.constant(q), t.constant(r), t.constant(qg), 8)
                      : ds(block_diagonal(blocks, pairs), t.param(b), t.constant(q), t.constant(r), t.constant(qg), 8);
-      t.backward(sum(out.K0 * t.constant(seed)));
-      gains[structured] = out.K0.value();
+      t.backward(sum(out.K0() * t.constant(seed)));
+      gains[structured] = out.K0().value();
       grads[structured] = {raw.grad, angle.grad, b.grad};
     }
     CHECK_MAT_NEAR(gains[0], gains[1], 1e-12);

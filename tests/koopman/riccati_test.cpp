@@ -90,9 +90,9 @@ RiccatiSide run_riccati(bool fused, Param<double>* const (&params)[5], unsigned 
   RiccatiTerms<double> out = fused ? solver(in[0], in[1], in[2], in[3], in[4], horizon)
                                    : riccati<double>(in[0], in[1], in[2], in[3], in[4], horizon);
   RiccatiSide side;
-  side.values = {out.K0.value(), out.k0.value(), out.S0.value(), out.s0.value()};
-  Var<double> loss = add(add(sum(mul(out.K0, t.constant(seeds[0]))), sum(mul(out.k0, t.constant(seeds[1])))),
-                         add(sum(mul(out.S0, t.constant(seeds[2]))), sum(mul(out.s0, t.constant(seeds[3])))));
+  side.values = {out.K0().value(), out.k0().value(), out.S0().value(), out.s0().value()};
+  Var<double> loss = add(add(sum(mul(out.K0(), t.constant(seeds[0]))), sum(mul(out.k0(), t.constant(seeds[1])))),
+                         add(sum(mul(out.S0(), t.constant(seeds[2]))), sum(mul(out.s0(), t.constant(seeds[3])))));
   if (constant != 31) t.backward(loss);
   for (Param<double>* x : params) side.grads.push_back(x->grad);
   side.stats = t.guard_stats();
@@ -123,9 +123,9 @@ TEST_CASE("with phi the identity, the policy is the first control of the brute-f
       Md x0 = rng.normal_matrix<double>(4, 1);
       Tape<double> t;
       RiccatiTerms<double> r = solve(t, p, horizon);
-      Md u = -r.K0.value() * x0 + r.k0.value();
+      Md u = -r.K0().value() * x0 + r.k0().value();
       CHECK_MAT_NEAR(u, brute_force_first_control(p, x0, horizon), 1e-9);
-      CHECK_MAT_NEAR(r.S0.value(), Md(r.S0.value().transpose()), 0);
+      CHECK_MAT_NEAR(r.S0().value(), Md(r.S0().value().transpose()), 0);
     }
 }
 
@@ -164,7 +164,7 @@ TEST_CASE("as T grows, S0 converges to the solution of the discrete algebraic Ri
     double previous = INFINITY;
     for (int horizon : {5, 20, 80, 300}) {
       Tape<double> t;
-      const double err = (solve(t, p, horizon).S0.value() - dare).norm() / dare.norm();
+      const double err = (solve(t, p, horizon).S0().value() - dare).norm() / dare.norm();
       CHECK(err <= previous + 1e-12);
       previous = err;
     }
@@ -379,4 +379,56 @@ TEST_CASE("the one-node solver equals the composed recursion when any subset of 
     for (int i = 0; i < 5; ++i)
       if ((subset >> i) & 1) CHECK(fused.grads[static_cast<std::size_t>(i)].cwiseAbs().maxCoeff() == 0.0);
   }
+}
+
+TEST_CASE("lqr_control on a solver's node equals k0^T - z K0^T on its slices, in value and gradient") {
+  // The solvers slice their node only on demand; the control law reads the gains from the node itself.
+  Rng rng(21);
+  for (const auto& [k, m] : {std::pair<Index, Index>{4, 1}, {5, 2}, {16, 3}}) {
+    CAPTURE(k);
+    CAPTURE(m);
+    Lqr p = random_lqr(rng, k, m, true);
+    Param<double> a("a", p.a), b("b", p.b), q("q", p.q), r("r", p.r), qg("qg", Md(p.q * p.g));
+    Param<double> z("z", rng.normal_matrix<double>(7, k));
+    Param<double>* const params[6] = {&a, &b, &q, &r, &qg, &z};
+    const Md seed = rng.normal_matrix<double>(7, m);
+    std::vector<Md> values, grads[2];
+    for (int sliced = 0; sliced < 2; ++sliced) {
+      for (Param<double>* x : params) x->zero_grad();
+      Tape<double> t;
+      RiccatiSolver<double> solver;
+      RiccatiTerms<double> terms = solver(t.param(a), t.param(b), t.param(q), t.param(r), t.param(qg), 3);
+      CHECK(terms.packed().valid());
+      CHECK(terms.controls() == m);
+      const std::size_t nodes = t.size();
+      Var<double> u = sliced ? transpose(terms.k0()) - matmul(t.param(z), transpose(terms.K0()))
+                             : lqr_control(t.param(z), terms);
+      if (!sliced) CHECK(t.size() == nodes + 2);  // z and the one control node: no slices
+      values.push_back(u.value());
+      t.backward(sum(u * t.constant(seed)));
+      for (Param<double>* x : params) grads[sliced].push_back(x->grad);
+    }
+    CHECK_MAT_NEAR(values[0], values[1], 1e-12);
+    for (std::size_t i = 0; i < grads[0].size(); ++i)
+      CHECK_MAT_NEAR(grads[0][i], grads[1][i], 1e-12 * (1 + grads[1][i].cwiseAbs().maxCoeff()));
+  }
+}
+
+TEST_CASE("a solver's terms slice each part once, on first use, and lqr_control checks the latent width") {
+  Rng rng(22);
+  Lqr p = random_lqr(rng, 3, 2, false);
+  Tape<double> t;
+  RiccatiSolver<double> solver;
+  RiccatiTerms<double> terms = solver(t.constant(p.a), t.constant(p.b), t.constant(p.q), t.constant(p.r),
+                                      t.constant(Md(p.q * p.g)), 2);
+  const std::size_t nodes = t.size();
+  Var<double> s_first = terms.S0();
+  CHECK(t.size() == nodes + 1);
+  CHECK(terms.S0().is(s_first));
+  CHECK(t.size() == nodes + 1);
+  CHECK(terms.S0().rows() == 3);
+  CHECK(terms.K0().rows() == 2);
+  CHECK(terms.K0().cols() == 3);
+  CHECK_MAT_NEAR(terms.S0().value(), solve(t, p, 2).S0().value(), 1e-12);
+  CHECK_THROWS_WITH_AS(lqr_control(t.constant(Md::Ones(4, 2)), terms), doctest::Contains("lqr_control"), Error);
 }

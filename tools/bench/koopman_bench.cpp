@@ -118,8 +118,8 @@ void riccati_node_case(benchmark::State& state, Index k, Index m, bool backward)
   Tape<float> t;
   for (auto _ : state) {
     koopman::RiccatiTerms<float> o = solver(t.param(a), t.param(b), t.param(q), t.param(r), t.param(qg), 5);
-    if (backward) t.backward(sum(o.K0));
-    benchmark::DoNotOptimize(o.K0.value().data());
+    if (backward) t.backward(sum(o.K0()));
+    benchmark::DoNotOptimize(o.K0().value().data());
     t.reset();
   }
 }

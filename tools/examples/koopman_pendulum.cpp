@@ -37,7 +37,7 @@ int main(int argc, char** argv) {
   koopman::RiccatiTerms<double> expert = koopman::riccati<double>(
       t.constant(a_lin), t.constant(b_lin), t.constant(M::Identity(2, 2)), t.constant(M::Constant(1, 1, 0.1)),
       t.constant(M::Zero(2, 1)), 500);
-  const M expert_gain = expert.K0.value();
+  const M expert_gain = expert.K0().value();
   const M u_expert = -x * expert_gain.transpose();
   std::printf("LQR expert gain K = [%.3f %.3f]\n", expert_gain(0, 0), expert_gain(0, 1));
 
