@@ -83,15 +83,23 @@ double condition(const OpBuilder<S>& t, const Eigen::Ref<const Matrix<S>>& l, do
 /// LLT and the inverse for the condition estimate cost several times the arithmetic.
 constexpr Index kTinyFactor = 4;
 
-/// l := the Cholesky factor of f + lambda I (n <= kTinyFactor; lower triangular, zeros above), by
-/// the unblocked algorithm; whether it exists and the exact 1-norm condition of L L^T (as `condition` computes it
-/// at this size, `norm` being the 1-norm of f + lambda I) is at most max_condition.
+/// A symmetric matrix of at most kTinyFactor rows on the stack.
 template <class S>
-bool tiny_cholesky(const MatMap<S>& f, double lambda, MatMap<S> l, double norm, double max_condition) {
-  const Index n = f.rows();
+struct TinyMatrix {
+  Index n = 0;
+  S a[kTinyFactor][kTinyFactor];
+};
+
+/// l := the Cholesky factor of f + lambda I (lower triangular, zeros above), by the unblocked algorithm; whether
+/// it exists and the exact 1-norm condition of L L^T (as `condition` computes it at this size, `norm` being the
+/// 1-norm of f + lambda I) is at most max_condition. The condition's substitutions multiply by the reciprocals of
+/// L's diagonal: a chain of dependent divisions was most of the time of an m x m factorisation.
+template <class S>
+bool tiny_cholesky(const TinyMatrix<S>& f, double lambda, MatMap<S> l, double norm, double max_condition) {
+  const Index n = f.n;
   S a[kTinyFactor][kTinyFactor];
   for (Index j = 0; j < n; ++j)
-    for (Index i = j; i < n; ++i) a[i][j] = f(i, j) + (i == j ? static_cast<S>(lambda) : S(0));
+    for (Index i = j; i < n; ++i) a[i][j] = f.a[i][j] + (i == j ? static_cast<S>(lambda) : S(0));
   bool definite = true;
   for (Index c = 0; c < n && definite; ++c) {
     S x = a[c][c];
@@ -109,19 +117,21 @@ bool tiny_cholesky(const MatMap<S>& f, double lambda, MatMap<S> l, double norm, 
   for (Index j = 0; j < n; ++j)
     for (Index i = 0; i < n; ++i) l(i, j) = i >= j ? a[i][j] : S(0);
   if (!definite) return false;
+  S inv_diag[kTinyFactor];
+  for (Index i = 0; i < n; ++i) inv_diag[i] = S(1) / a[i][i];
   double inv_norm = 0;  // the 1-norm of (L L^T)^-1, one column of the identity at a time
   for (Index j = 0; j < n; ++j) {
     S z[kTinyFactor];
     for (Index i = 0; i < n; ++i) {
       S v = i == j ? S(1) : S(0);
       for (Index p = 0; p < i; ++p) v -= a[i][p] * z[p];
-      z[i] = v / a[i][i];
+      z[i] = v * inv_diag[i];
     }
     double column = 0;
     for (Index i = n - 1; i >= 0; --i) {
       S v = z[i];
       for (Index p = i + 1; p < n; ++p) v -= a[p][i] * z[p];
-      z[i] = v / a[i][i];
+      z[i] = v * inv_diag[i];
       column += std::abs(static_cast<double>(z[i]));
     }
     inv_norm = std::max(inv_norm, column);
@@ -137,13 +147,23 @@ double guarded_cholesky(const OpBuilder<S>& t, ConstMatMap<S> m, MatMap<S> l) {
     return 0;
   }
   const Index n = m.rows();
-  MatMap<S> f(t.scratch(n * n), n, n);
-  f = S(0.5) * (m + m.transpose());
-  const double f_norm = norm1(f);
-  if (n <= kTinyFactor)
+  if (n <= kTinyFactor) {  // sym(M) and its 1-norm on the stack
+    TinyMatrix<S> f;
+    f.n = n;
+    S largest = 0;
+    for (Index j = 0; j < n; ++j) {
+      S column = 0;
+      for (Index i = 0; i < n; ++i) column += std::abs(f.a[i][j] = S(0.5) * (m(i, j) + m(j, i)));
+      largest = std::max(largest, column);
+    }
+    const double f_norm = static_cast<double>(largest);
     return regularise_until_accepted(t, f_norm, [&](double lambda) {
       return tiny_cholesky<S>(f, lambda, l, f_norm + lambda, t.guard().max_condition);
     });
+  }
+  MatMap<S> f(t.scratch(n * n), n, n);
+  f = S(0.5) * (m + m.transpose());
+  const double f_norm = norm1(f);
   return regularise_until_accepted(t, f_norm, [&](double lambda) {
     l = f;
     l.diagonal().array() += static_cast<S>(lambda);
