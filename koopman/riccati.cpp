@@ -106,16 +106,15 @@ using namespace riccati_detail;
 
 /// The forward steps T - 1 .. 0 for any k and m (see fixed_forward for the arguments): temporaries from inner's
 /// arena.
-void general_forward(Recursion& rec, const OpBuilder<double>& inner, CMap qsym, CMap R) {
+void general_forward(Recursion& rec, const OpBuilder<double>& inner, CMap qsym, CMap R, bool q_diagonal) {
   const Index k = rec.k, m = rec.m;
   const int T = rec.horizon;
-  const CMap av(rec.a, k, k), bv(rec.b, k, m), Q = rec.S(T), QG = rec.s(T);
+  const CMap av(rec.a, k, k), bv(rec.b, k, m), QG = rec.s(T);
   Map atv(inner.scratch(k * k), k, k), M(inner.scratch(m * m), m, m);
   atv = av.transpose();
   Map sb(inner.scratch(k * m), k, m), btsa_t(inner.scratch(k * m), k, m), xt(inner.scratch((k + 1) * m), k + 1, m);
   Map sa_first(inner.scratch(k * k), k, k), v1(inner.scratch(k), k, 1);
   double* q_diagonal_entries = inner.scratch(k);
-  const bool q_diagonal = small::is_diagonal(Q.data(), k);
   GuardStats& ist = inner.guard_stats();
   for (int s = T - 1; s >= 0; --s) {
     const CMap Snext = rec.S(s + 1), snext = rec.s(s + 1);
@@ -152,10 +151,13 @@ void general_forward(Recursion& rec, const OpBuilder<double>& inner, CMap qsym, 
     // next step); at T - 1 through A^T sym(Q) A = sym(A^T Q A), for a Q that may not be symmetric.
     // s_s = (A^T s - K^T v) + Qg, in the order riccati() adds them.
     Map out = writable(rec.S(s));
-    // A diagonal Q is symmetric: sym(Q) A = Q A.
+    // A diagonal Q is symmetric: sym(Q) A = Q A, and sym(Q) adds its diagonal alone (qsym is not formed).
     if (full_q) small::product(qsym.data(), k, k, av.data(), k, sa_first.data());
     small::product(atv.data(), k, k, (full_q ? sa_first : sa).data(), k, out.data(), true);
-    small::add_minus_product(qsym.data(), out.data(), btsa_t.data(), x.data(), k, m, out.data(), 0, 0, true);
+    small::add_minus_product(q_diagonal ? nullptr : qsym.data(), out.data(), btsa_t.data(), x.data(), k, m,
+                             out.data(), 0, 0, true);
+    if (q_diagonal)
+      for (Index i = 0; i < k; ++i) out(i, i) = q_diagonal_entries[i] + out(i, i);
     blocks::mirror_lower(out, bv.data(), m, sb.data());
     small::product(atv.data(), k, k, snext.data(), 1, v1.data());
     small::add_minus_product(QG.data(), v1.data(), xt.data(), v.data(), k, m, writable(rec.s(s)).data(), k + 1, 1);
@@ -220,11 +222,16 @@ RiccatiTerms<S> RiccatiSolver<S>::operator()(Var<S> a, Var<S> b, Var<S> q, Var<S
   writable(rec.s(T)) = t.val(qg).template cast<double>();
   Map R(inner.scratch(m * m), m, m), qsym(inner.scratch(k * k), k, k);
   R = t.val(r).template cast<double>();
-  blocks::symmetrize(rec.S(T), qsym);
   rec.need_s_mat[T] = rec.need_q;
   rec.need_s_vec[T] = rec.need_qg;
-  if (!with_fixed_size(k, m, [&]<int K, int M>() { fixed_forward<K, M>(rec, inner, readonly(qsym), readonly(R)); }))
-    general_forward(rec, inner, readonly(qsym), readonly(R));
+  if (!with_fixed_size(k, m, [&]<int K, int M>() {
+        blocks::symmetrize(rec.S(T), qsym);
+        fixed_forward<K, M>(rec, inner, readonly(qsym), readonly(R));
+      })) {
+    const bool q_diagonal = small::is_diagonal(rec.S(T).data(), k);  // the policy's diag(exp(log q))
+    if (!q_diagonal) blocks::symmetrize(rec.S(T), qsym);
+    general_forward(rec, inner, readonly(qsym), readonly(R), q_diagonal);
+  }
 
   GuardStats& st = t.guard_stats();
   const GuardStats& now = inner.guard_stats();

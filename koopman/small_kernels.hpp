@@ -186,16 +186,13 @@ inline void add_transposed_times(const double* x, Index m, Index k, const double
     }
 }
 
-/// Y = add + (P - G C) for k x n add, P and Y (contiguous columns; n 0 means k), G k x m (columns ldg apart; 0
-/// means k) and C m x n (contiguous): y(:, c) = add(:, c) + (p(:, c) - sum_j G(:, j) C(j, c)), the order the
-/// composed recursion adds in. Y may be P (in place); nothing else may alias. With `lower`, each column from the
-/// rows product(..., lower) formed.
-inline void add_minus_product(const double* add, const double* p, const double* g, const double* coef, Index k,
-                              Index m, double* y, Index ldg = 0, Index n = 0, bool lower = false) {
-  if (ldg == 0) ldg = k;
-  if (n == 0) n = k;
+namespace detail {
+
+template <bool kAdd>
+inline void add_minus_product_impl(const double* add, const double* p, const double* g, const double* coef, Index k,
+                                   Index m, double* y, Index ldg, Index n, bool lower) {
   for (Index c = 0; c < n; ++c) {
-    const double *addc = add + c * k, *pc = p + c * k, *cc = coef + c * m;
+    const double *addc = kAdd ? add + c * k : nullptr, *pc = p + c * k, *cc = coef + c * m;
     double* yc = y + c * k;
     Index r = lower ? std::min(lower_start(c), k) : 0;
 #if KOOP_HAVE_VECTOR_TYPES
@@ -204,15 +201,32 @@ inline void add_minus_product(const double* add, const double* p, const double* 
     for (; r + L <= k; r += L) {
       V sub = {};
       for (Index j = 0; j < m; ++j) sub += simd::load(g + j * ldg + r) * cc[j];
-      simd::store(yc + r, simd::load(addc + r) + (simd::load(pc + r) - sub));
+      const V rest = simd::load(pc + r) - sub;
+      simd::store(yc + r, kAdd ? simd::load(addc + r) + rest : rest);
     }
 #endif
     for (; r < k; ++r) {
       double sub = 0;
       for (Index j = 0; j < m; ++j) sub += g[j * ldg + r] * cc[j];
-      yc[r] = addc[r] + (pc[r] - sub);
+      yc[r] = kAdd ? addc[r] + (pc[r] - sub) : pc[r] - sub;
     }
   }
+}
+
+}  // namespace detail
+
+/// Y = add + (P - G C) for k x n add, P and Y (contiguous columns; n 0 means k), G k x m (columns ldg apart; 0
+/// means k) and C m x n (contiguous): y(:, c) = add(:, c) + (p(:, c) - sum_j G(:, j) C(j, c)), the order the
+/// composed recursion adds in; a null `add` adds nothing. Y may be P (in place); nothing else may alias. With
+/// `lower`, each column from the rows product(..., lower) formed.
+inline void add_minus_product(const double* add, const double* p, const double* g, const double* coef, Index k,
+                              Index m, double* y, Index ldg = 0, Index n = 0, bool lower = false) {
+  if (ldg == 0) ldg = k;
+  if (n == 0) n = k;
+  if (add)
+    detail::add_minus_product_impl<true>(add, p, g, coef, k, m, y, ldg, n, lower);
+  else
+    detail::add_minus_product_impl<false>(add, p, g, coef, k, m, y, ldg, n, lower);
 }
 
 namespace detail {
