@@ -158,7 +158,7 @@ void general_forward(Recursion& rec, const OpBuilder<double>& inner, CMap qsym, 
                              out.data(), 0, 0, true);
     if (q_diagonal)
       for (Index i = 0; i < k; ++i) out(i, i) = q_diagonal_entries[i] + out(i, i);
-    blocks::mirror_lower(out, bv.data(), m, sb.data());
+    blocks::mirror_lower(out, s > 0 ? bv.data() : nullptr, m, sb.data());  // S_0 B: no next step reads it
     small::product(atv.data(), k, k, snext.data(), 1, v1.data());
     small::add_minus_product(QG.data(), v1.data(), xt.data(), v.data(), k, m, writable(rec.s(s)).data(), k + 1, 1);
     record_needs(rec, s);
@@ -362,7 +362,9 @@ void riccati_backward(const Recursion& rec, Var<S> y, Tape<double>& inner_tape, 
   const Index k = rec.k, m = rec.m;
   const GuardStats before = inner.guard_stats();
   using C = DoubleCarver<S>;
-  C carve(t, 3 * C::round(k * k) + C::round(k * m) + C::round(m * (k + 1)) + C::round(m * m) + 2 * C::round(k));
+  const int T = rec.horizon;
+  C carve(t, 3 * C::round(k * k) + C::round(k * m) + C::round(m * (k + 1)) + C::round(m * m) + 2 * C::round(k) +
+                 C::round((2 * (T + 1) + 7) / 8));
   auto mat = [&](Index r, Index c) { return Map(carve.take(r * c), r, c); };
   Map a_bar = mat(k, k), b_bar = mat(k, m), q_bar = mat(k, k), r_bar = mat(m, m), qg_bar = mat(k, 1);
   for (Map* g : {&a_bar, &b_bar, &q_bar, &r_bar, &qg_bar}) g->setZero();
@@ -374,11 +376,13 @@ void riccati_backward(const Recursion& rec, Var<S> y, Tape<double>& inner_tape, 
     s_mat_bar = seed.block(m, 0, k, k).template cast<double>();
     s_vec_bar = seed.block(m, k, k, 1).template cast<double>();
   }
+  auto* flags = static_cast<std::uint8_t*>(static_cast<void*>(carve.take((2 * (T + 1) + 7) / 8)));
+  const Recursion seeded = without_unseeded_outputs(rec, !s_mat_bar.isZero(0), !s_vec_bar.isZero(0), flags);
   if (!with_fixed_size(k, m, [&]<int K, int M>() {
-        fixed_backward<K, M>(rec, inner, readonly(x_bar), readonly(s_mat_bar), readonly(s_vec_bar), a_bar, b_bar,
+        fixed_backward<K, M>(seeded, inner, readonly(x_bar), readonly(s_mat_bar), readonly(s_vec_bar), a_bar, b_bar,
                              q_bar, r_bar, qg_bar);
       }))
-    general_backward(rec, inner, t, x_bar, s_mat_bar, s_vec_bar, a_bar, b_bar, q_bar, r_bar, qg_bar);
+    general_backward(seeded, inner, t, x_bar, s_mat_bar, s_vec_bar, a_bar, b_bar, q_bar, r_bar, qg_bar);
 
   GuardStats& st = t.guard_stats();
   st.clipped += inner.guard_stats().clipped - before.clipped;

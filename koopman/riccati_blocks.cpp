@@ -8,6 +8,7 @@
 
 #include "koopman/block_diagonal.hpp"
 #include "koopman/block_kernels.hpp"
+#include "koopman/riccati_record.hpp"
 #include "koopman/small_kernels.hpp"
 #include "tape/guarded.hpp"
 #include "tape/op_builder.hpp"
@@ -185,9 +186,12 @@ RiccatiTerms<S> BlockRiccatiSolver<S>::operator()(Var<S> blocks, Index pairs, Va
     // S_t is left lower (with the diagonal chunks the next step reads) until the output or the backward pass needs
     // it whole: a full mirror every step costs a third of the step. The chunks' upper entries were formed too,
     // equal to the mirrored ones to rounding; mirroring them keeps S_t exactly symmetric, so that every step is a
-    // function of the lower triangle alone. sb = S_t B for the next step from the lower triangle.
-    blocks::mirror_diagonal_chunks(out);
-    blocks::lower_symmetric_times(out.data(), k, bv.data(), m, sb.data());
+    // function of the lower triangle alone. sb = S_t B for the next step from the lower triangle; after step 0
+    // only the output S_0, mirrored whole below.
+    if (s > 0) {
+      blocks::mirror_diagonal_chunks(out);
+      blocks::lower_symmetric_times(out.data(), k, bv.data(), m, sb.data());
+    }
     blocks::apply_rows(AT, snext.data(), writable(rec.s(s)).data(), QG.data(), xt.data(), k + 1, v.data(), m);
     // Which nodes of riccati()'s graph on the dense A would need gradients (only the guard counters depend on it).
     const bool ns = rec.need_s_mat[s + 1], nv = rec.need_s_vec[s + 1];
@@ -222,10 +226,11 @@ RiccatiTerms<S> BlockRiccatiSolver<S>::operator()(Var<S> blocks, Index pairs, Va
 namespace {
 
 template <class S>
-void block_riccati_backward(const BlockRecursion& rec, Var<S> y, Tape<double>& inner_tape, const OpBuilder<S>& t) {
+void block_riccati_backward(const BlockRecursion& recorded, Var<S> y, Tape<double>& inner_tape,
+                            const OpBuilder<S>& t) {
   OpBuilder<double> inner(inner_tape);
-  const Index k = rec.k, m = rec.m;
-  const int T = rec.horizon;
+  const Index k = recorded.k, m = recorded.m;
+  const int T = recorded.horizon;
   const GuardStats before = inner.guard_stats();
   auto mat = [&](Index r, Index c) {
     Map x(doubles(t, r * c), r, c);
@@ -241,16 +246,18 @@ void block_riccati_backward(const BlockRecursion& rec, Var<S> y, Tape<double>& i
   // S-bar of the step being differentiated and of the next; swapped at the end of each step.
   double* s_mat_bar = mat(k, k).data();
   double* next_s_mat_bar = mat(k, k).data();
-  const BlockMatrix A = rec.A();
-  const blocks::RowForm rows_a = rec.rows_of_a();
-  const CMap B(rec.b, k, m);
-
   {
     const MatMap<S> seed = t.adj(y);
     x_bar = seed.topRows(m).template cast<double>();
     Map(s_mat_bar, k, k) = seed.block(m, 0, k, k).template cast<double>();
     s_vec_bar = seed.block(m, k, k, 1).template cast<double>();
   }
+  auto* flags = static_cast<std::uint8_t*>(static_cast<void*>(doubles(t, (2 * (T + 1) + 7) / 8)));
+  const BlockRecursion rec =
+      riccati_detail::without_unseeded_outputs(recorded, !Map(s_mat_bar, k, k).isZero(0), !s_vec_bar.isZero(0), flags);
+  const BlockMatrix A = rec.A();
+  const blocks::RowForm rows_a = rec.rows_of_a();
+  const CMap B(rec.b, k, m);
   for (int s = 0; s < T; ++s) {
     const CMap Snext = rec.S(s + 1), snext = rec.s(s + 1), bts = rec.BtS(s), btsa = rec.BtSA(s), v = rec.V(s),
                x = rec.X(s);

@@ -1,7 +1,9 @@
 #pragma once
-// What RiccatiSolver's forward pass records for its adjoint (internal to riccati.cpp and riccati_fixed.hpp): the
-// sizes, which inputs need gradients, and every intermediate of each step, in arrays carved from the caller's tape.
+// What RiccatiSolver's forward pass records for its adjoint (internal to riccati.cpp and riccati_fixed.hpp; the
+// block node shares without_unseeded_outputs): the sizes, which inputs need gradients, and every intermediate of
+// each step, in arrays carved from the caller's tape.
 
+#include <algorithm>
 #include <cstdint>
 
 #include "koopman/small_kernels.hpp"
@@ -76,6 +78,22 @@ inline void record_needs(Recursion& rec, int s) {
   const bool n_x = rec.need_m[s] || rec.need_y[s];
   rec.need_s_mat[s] = rec.need_q || rec.need_a || n_sa || n_btsa || n_x;
   rec.need_s_vec[s] = rec.need_a || nv || n_x || n_v || rec.need_qg;
+}
+
+/// The flags of a recursion (Recursion, or the block node's) for a backward pass whose seeds of S_0 and s_0 may be
+/// exactly zero (a policy reads only the gains): step 0 then skips those adjoints, as the composed recursion never
+/// visits an unused output. The returned copy reads its S and s flags from `flags` (2 (T + 1) bytes).
+template <class R>
+R without_unseeded_outputs(const R& rec, bool s_mat_seeded, bool s_vec_seeded, std::uint8_t* flags) {
+  const int n = rec.horizon + 1;
+  R out = rec;
+  std::copy(rec.need_s_mat, rec.need_s_mat + n, flags);
+  std::copy(rec.need_s_vec, rec.need_s_vec + n, flags + n);
+  flags[0] = flags[0] && s_mat_seeded;
+  flags[n] = flags[n] && s_vec_seeded;
+  out.need_s_mat = flags;
+  out.need_s_vec = flags + n;
+  return out;
 }
 
 }  // namespace koop::koopman::riccati_detail

@@ -79,9 +79,10 @@ struct RiccatiSide {
 };
 
 /// Runs the one-node solver (fused) or the composed recursion on A, B, Q, R, Qg, with the inputs whose bit is
-/// set in `constant` as tape constants, and backpropagates <seeds, (K0, k0, S0, s0)> unless every input is constant.
+/// set in `constant` as tape constants, and backpropagates <seeds, (K0, k0, S0, s0)> unless every input is constant;
+/// with `gains_only`, <seeds, (K0, k0)> alone, as a policy reads them (S0 and s0 are then never used).
 RiccatiSide run_riccati(bool fused, Param<double>* const (&params)[5], unsigned constant, int horizon,
-                        const Md (&seeds)[4]) {
+                        const Md (&seeds)[4], bool gains_only = false) {
   for (Param<double>* x : params) x->zero_grad();
   Tape<double> t;
   RiccatiSolver<double> solver;
@@ -90,9 +91,11 @@ RiccatiSide run_riccati(bool fused, Param<double>* const (&params)[5], unsigned 
   RiccatiTerms<double> out = fused ? solver(in[0], in[1], in[2], in[3], in[4], horizon)
                                    : riccati<double>(in[0], in[1], in[2], in[3], in[4], horizon);
   RiccatiSide side;
-  side.values = {out.K0().value(), out.k0().value(), out.S0().value(), out.s0().value()};
-  Var<double> loss = add(add(sum(mul(out.K0(), t.constant(seeds[0]))), sum(mul(out.k0(), t.constant(seeds[1])))),
-                         add(sum(mul(out.S0(), t.constant(seeds[2]))), sum(mul(out.s0(), t.constant(seeds[3])))));
+  Var<double> loss = add(sum(mul(out.K0(), t.constant(seeds[0]))), sum(mul(out.k0(), t.constant(seeds[1]))));
+  if (!gains_only)
+    loss = add(loss, add(sum(mul(out.S0(), t.constant(seeds[2]))), sum(mul(out.s0(), t.constant(seeds[3])))));
+  side.values = {out.K0().value(), out.k0().value()};
+  if (!gains_only) side.values.insert(side.values.end(), {out.S0().value(), out.s0().value()});
   if (constant != 31) t.backward(loss);
   for (Param<double>* x : params) side.grads.push_back(x->grad);
   side.stats = t.guard_stats();
@@ -431,4 +434,34 @@ TEST_CASE("a solver's terms slice each part once, on first use, and lqr_control 
   CHECK(terms.K0().cols() == 3);
   CHECK_MAT_NEAR(terms.S0().value(), solve(t, p, 2).S0().value(), 1e-12);
   CHECK_THROWS_WITH_AS(lqr_control(t.constant(Md::Ones(4, 2)), terms), doctest::Contains("lqr_control"), Error);
+}
+
+TEST_CASE("with only the gains read, the node skips the adjoints of S0 and s0 and still equals the composed one") {
+  // A policy reads K0 and k0 alone: the node's seeds of S0 and s0 are then exactly zero and step 0 leaves their
+  // adjoints out, as the composed recursion never visits an unused output. Fixed-size and general paths, T 1 (step
+  // 0 the only one), regularised solves, clipped adjoints and constant inputs.
+  Rng rng(23);
+  int trial = 0;
+  for (const auto& [k, m] : {std::pair<Index, Index>{4, 1}, {8, 4}, {5, 3}, {16, 2}})
+    for (int horizon : {1, 3})
+      for (int variant = 0; variant < 3; ++variant, ++trial) {
+        CAPTURE(k);
+        CAPTURE(m);
+        CAPTURE(horizon);
+        CAPTURE(variant);
+        Lqr p = random_lqr(rng, k, m, true);
+        if (variant == 1) {
+          p.b.col(0).setZero();
+          p.r(0, 0) = m == 1 ? 0.0 : 1e-14;  // one control: M = 0, not definite; more: ill-conditioned
+        }
+        Param<double> a("a", p.a), b("b", p.b), q("q", p.q), r("r", p.r), qg("qg", Md(p.q * p.g));
+        Param<double>* const params[5] = {&a, &b, &q, &r, &qg};
+        const double scale = variant == 1 ? 1e8 : 1.0;  // large seeds: the adjoint guard clips
+        const Md seeds[4] = {rng.normal_matrix<double>(m, k, scale), rng.normal_matrix<double>(m, 1, scale),
+                             Md::Zero(k, k), Md::Zero(k, 1)};
+        const unsigned constant = variant == 2 ? 1u + static_cast<unsigned>(trial % 30) : 0u;
+        const RiccatiSide fused = run_riccati(true, params, constant, horizon, seeds, true);
+        check_same(run_riccati(false, params, constant, horizon, seeds, true), fused);
+        if (variant == 1) CHECK(fused.stats.regularized > 0);
+      }
 }
