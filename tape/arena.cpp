@@ -11,7 +11,7 @@ constexpr std::size_t kBlockAlign = 64;
 std::size_t align_up(std::size_t n, std::size_t a) { return (n + a - 1) & ~(a - 1); }
 }  // namespace
 
-void* Arena::allocate(std::size_t bytes, std::size_t align) {
+void* Arena::allocate_from_next_block(std::size_t bytes, std::size_t align) {
   bytes = std::max<std::size_t>(bytes, 1);
   while (block_ < blocks_.size()) {
     Block& b = blocks_[block_];
