@@ -97,8 +97,14 @@ Mlp<S>::Mlp(const std::string& name, const Def& def, Rng& rng) : hidden(def.hidd
 
 template <class S>
 Var<S> Mlp<S>::operator()(Tape<S>& t, Var<S> x) {
-  for (std::size_t l = 0; l < layers.size(); ++l)
-    x = activate(l + 1 < layers.size() ? hidden : output, layers[l](t, x));
+  for (std::size_t l = 0; l < layers.size(); ++l) {
+    const Activation a = l + 1 < layers.size() ? hidden : output;
+    Linear<S>& layer = layers[l];
+    if (a == Activation::Tanh && layer.bias.value.size() != 0)  // one node for the layer and its tanh
+      x = affine_tanh(x, t.param(layer.weight), t.param(layer.bias));
+    else
+      x = activate(a, layer(t, x));
+  }
   return x;
 }
 

@@ -49,6 +49,7 @@ void register_tape_cases(GradcheckRegistry& r) {
   // linear algebra
   check("matmul", {N(4, 3), N(3, 5)}, [](Tape<double>&, Vs x) { return matmul(x[0], x[1]); });
   check("affine", {N(6, 3), N(3, 4), N(1, 4)}, [](Tape<double>&, Vs x) { return affine(x[0], x[1], x[2]); });
+  check("affine_tanh", {N(6, 3), N(3, 4), N(1, 4)}, [](Tape<double>&, Vs x) { return affine_tanh(x[0], x[1], x[2]); });
   check("transpose", {N(3, 5)}, [](Tape<double>&, Vs x) { return transpose(x[0]); });
   check("symmetrize", {N(4, 4)}, [](Tape<double>&, Vs x) { return symmetrize(x[0]); });
   check("diag", {N(4, 1)}, [](Tape<double>&, Vs x) { return diag(x[0]); });

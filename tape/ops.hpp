@@ -26,6 +26,8 @@ using Same = std::type_identity_t<S>;
 template <class S> Var<S> matmul(Var<S> a, Var<S> b);
 /// x W + b, with x N x in, W in x out and b 1 x out broadcast over rows (one node: a dense layer).
 template <class S> Var<S> affine(Var<S> x, Var<S> w, Var<S> b);
+/// tanh(x W + b) as one node (a tanh layer): the values and gradients of tanh(affine(x, w, b)), bit for bit.
+template <class S> Var<S> affine_tanh(Var<S> x, Var<S> w, Var<S> b);
 /// Transpose.
 template <class S> Var<S> transpose(Var<S> x);
 /// (M + M^T) / 2.

@@ -22,21 +22,44 @@ Var<S> matmul(Var<S> a, Var<S> b) {
   });
 }
 
+namespace {
+/// The node of x W + b for affine() and affine_tanh(), its value formed, no rule yet.
 template <class S>
-Var<S> affine(Var<S> x, Var<S> w, Var<S> b) {
-  OpBuilder<S> t = detail::builder_of(x, w, "affine");
-  Shape sx = shape(t, x, "affine"), sw = shape(t, w, "affine"), sb = shape(t, b, "affine");
+Var<S> affine_node(OpBuilder<S>& t, const char* op, Var<S> x, Var<S> w, Var<S> b) {
+  Shape sx = shape(t, x, op), sw = shape(t, w, op), sb = shape(t, b, op);
   if (sx.cols != sw.rows || sb.rows != 1 || sb.cols != sw.cols)
-    throw Error(fmt::format("affine: x {}x{}, W {}x{}, b {}x{}: need x N x in, W in x out, b 1 x out", sx.rows, sx.cols,
-                            sw.rows, sw.cols, sb.rows, sb.cols));
-  Var<S> y = t.make("affine", sx.rows, sw.cols, {x, w, b});
+    throw Error(fmt::format("{}: x {}x{}, W {}x{}, b {}x{}: need x N x in, W in x out, b 1 x out", op, sx.rows,
+                            sx.cols, sw.rows, sw.cols, sb.rows, sb.cols));
+  Var<S> y = t.make(op, sx.rows, sw.cols, {x, w, b});
   MatMap<S> out = t.out(y);
   product_into(out, t.val(x), t.val(w));
   out.rowwise() += t.val(b).row(0);
+  return y;
+}
+}  // namespace
+
+template <class S>
+Var<S> affine(Var<S> x, Var<S> w, Var<S> b) {
+  OpBuilder<S> t = detail::builder_of(x, w, "affine");
+  Var<S> y = affine_node(t, "affine", x, w, b);
   return t.rule(y, [x, w, b, y](OpBuilder<S>& t) {
     if (t.needs(x)) detail::add_product_adj(t, x, t.adj(y), t.val(w).transpose());
     if (t.needs(w)) detail::add_product_adj(t, w, t.val(x).transpose(), t.adj(y));
     if (t.needs(b)) t.add_adj(b, t.adj(y).colwise().sum());
+  });
+}
+
+template <class S>
+Var<S> affine_tanh(Var<S> x, Var<S> w, Var<S> b) {
+  OpBuilder<S> t = detail::builder_of(x, w, "affine_tanh");
+  Var<S> y = affine_node(t, "affine_tanh", x, w, b);
+  t.out(y).array() = t.val(y).array().tanh();
+  return t.rule(y, [x, w, b, y](OpBuilder<S>& t) {
+    MatMap<S> g(t.scratch(y.rows() * y.cols()), y.rows(), y.cols());  // the adjoint of x W + b, as tanh's rule
+    g.array() = t.adj(y).array() * (S(1) - t.val(y).array().square());
+    if (t.needs(x)) detail::add_product_adj(t, x, g, t.val(w).transpose());
+    if (t.needs(w)) detail::add_product_adj(t, w, t.val(x).transpose(), g);
+    if (t.needs(b)) t.add_adj(b, g.colwise().sum());
   });
 }
 
@@ -92,6 +115,7 @@ Var<S> diag_part(Var<S> m) {
 #define KOOP_LINALG(S)                                \
   template Var<S> matmul(Var<S>, Var<S>);             \
   template Var<S> affine(Var<S>, Var<S>, Var<S>);     \
+  template Var<S> affine_tanh(Var<S>, Var<S>, Var<S>); \
   template Var<S> transpose(Var<S>);                  \
   template Var<S> symmetrize(Var<S>);                 \
   template Var<S> diag(Var<S>);                       \

@@ -6,6 +6,7 @@
 #include <Eigen/LU>
 
 #include <numbers>
+#include <tuple>
 
 #include "approx.hpp"
 #include "tape/ops.hpp"
@@ -69,6 +70,38 @@ TEST_CASE_TEMPLATE("matmul and affine match Eigen on both sides of the coefficie
       CHECK_MAT_NEAR(pw.grad, M(x.transpose() * seed), tol<S>() * static_cast<S>(1 + c.n));
     }
   }
+}
+
+TEST_CASE_TEMPLATE("affine_tanh is tanh(affine(x, W, b)) bit for bit, in value and every gradient", S, float,
+                   double) {
+  // One node for a tanh layer (what Mlp records): the same products, bias, tanh and derivative as the two nodes.
+  using M = Matrix<S>;
+  Rng rng(3);
+  for (const auto& [n, in, out] : {std::tuple<Index, Index, Index>{64, 3, 16}, {128, 32, 32}, {1, 8, 32}, {5, 200, 2},
+                                   {64, 16, 1}}) {
+    CAPTURE(n);
+    CAPTURE(in);
+    CAPTURE(out);
+    const M x = rng.normal_matrix<S>(n, in), w = rng.normal_matrix<S>(in, out, S(0.3)),
+            bias = rng.normal_matrix<S>(1, out), seed = rng.normal_matrix<S>(n, out);
+    M values[2], grads[2][3];
+    for (int fused = 0; fused < 2; ++fused) {
+      Param<S> px("x", x), pw("w", w), pb("b", bias);
+      Tape<S> t;
+      Var<S> y = fused ? affine_tanh(t.param(px), t.param(pw), t.param(pb))
+                       : tanh(affine(t.param(px), t.param(pw), t.param(pb)));
+      t.backward(sum(y * t.constant(seed)));
+      values[fused] = y.value();
+      grads[fused][0] = px.grad;
+      grads[fused][1] = pw.grad;
+      grads[fused][2] = pb.grad;
+    }
+    CHECK_MAT_NEAR(values[1], values[0], 0);
+    for (int i = 0; i < 3; ++i) CHECK_MAT_NEAR(grads[1][i], grads[0][i], 0);
+  }
+  Tape<S> t;
+  CHECK_THROWS_WITH_AS(affine_tanh(t.constant(M::Ones(2, 3)), t.constant(M::Ones(4, 2)), t.constant(M::Ones(1, 2))),
+                       doctest::Contains("affine_tanh: x 2x3, W 4x2"), Error);
 }
 
 TEST_CASE_TEMPLATE("binary ops broadcast rows, columns and scalars", S, float, double) {
