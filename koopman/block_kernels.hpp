@@ -195,6 +195,45 @@ void lower_update_impl(const BlockMatrix& a, const RowForm& at, const double* __
     for (Index j = 0; j < mm; ++j) v -= coef[col * m + j] * g[j * k + r];
     return v;
   };
+#if KOOP_HAVE_VECTOR_TYPES
+  using V = simd::Vec<double>;
+  constexpr Index L = simd::kLanes<double>;
+  if constexpr (M != kAnyM && 8 % L == 0) {
+    if (p2 == k && k % 8 == 0 && k <= 64) {
+      // Every block 2 x 2 and whole row chunks: the chunks outermost, so that A^T's row coefficients and G's rows
+      // are loaded once per chunk and the loop over the block columns that reach the chunk (those before its end)
+      // runs long; column-outer, its trip count changed with every column pair (k 64: 1.13x the step). The same
+      // operations per entry. Each chunk reads across every column of S, which pays while S stays in L1 (32 KB
+      // at k 64); at k 128 it was 1.6x slower than column by column.
+      for (Index i = 0; i < k; i += L) {
+        const Index end = i / 8 * 8 + 8;  // the block columns c < end have rows in this chunk
+        const V alv = simd::load(al + i), bev = simd::load(be + i);
+        V gv[M > 0 ? M : 1];
+        for (Index j = 0; j < M; ++j) gv[j] = simd::load(g + j * k + i);
+        for (Index c = 0; c < end; c += 2) {
+          const V u = simd::load(s + c * k + i), w = simd::load(s + (c + 1) * k + i);
+          const V x0 = a.at(0, c) * u + a.at(1, c) * w, x1 = a.at(0, c + 1) * u + a.at(1, c + 1) * w;
+          V o0 = alv * x0, o1 = alv * x1;
+          if constexpr (Add) {
+            o0 += simd::load(add + c * k + i);
+            o1 += simd::load(add + (c + 1) * k + i);
+          }
+          o0 += bev * simd::swap_pairs(x0);
+          o1 += bev * simd::swap_pairs(x1);
+          for (Index j = 0; j < M; ++j) {
+            o0 -= coef[c * m + j] * gv[j];
+            o1 -= coef[(c + 1) * m + j] * gv[j];
+          }
+          simd::store(y + c * k + i, o0);
+          simd::store(y + (c + 1) * k + i, o1);
+        }
+      }
+      if (diag)
+        for (Index c = 0; c < k; ++c) y[c * k + c] += diag[c];
+      return;
+    }
+  }
+#endif
   for (Index c = 0; c < k;) {
     const Index r0 = c / 8 * 8;  // the row chunk that holds the diagonal; rows above it are the mirror's
     const double* __restrict s0 = s + c * k;
@@ -216,8 +255,6 @@ void lower_update_impl(const BlockMatrix& a, const RowForm& at, const double* __
     const double* __restrict coef1 = coef0 + m;
     Index i = r0;
 #if KOOP_HAVE_VECTOR_TYPES
-    using V = simd::Vec<double>;
-    constexpr Index L = simd::kLanes<double>;
     for (; i + L <= p2; i += L) {
       const V u = simd::load(s0 + i), w = simd::load(s1 + i);
       const V x0 = a00 * u + a10 * w, x1 = a01 * u + a11 * w;  // the block column of S A, rows i..i+L

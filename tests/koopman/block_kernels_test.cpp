@@ -40,7 +40,7 @@ Md symmetric_from_lower(const Md& s) {
   return full;
 }
 
-const Index kSizes[] = {1, 5, 8, 9, 13, 16, 17, 24, 33, 64, 65};
+const Index kSizes[] = {1, 5, 8, 9, 13, 16, 17, 24, 32, 33, 40, 64, 65, 72};  // 8, 16, 32, 40, 64: chunks outermost
 
 }  // namespace
 
@@ -75,7 +75,7 @@ TEST_CASE("lower_symmetric_times equals the product with the whole symmetric mat
 TEST_CASE("lower_update forms A^T S A + add - G coef on the lower triangle and the chunks") {
   Rng rng(63);
   for (Index k : kSizes)
-    for (Index m : {1, 2, 5})
+    for (Index m : {1, 2, 3, 5})
       for (int variant = 0; variant < 2; ++variant) {  // a full add, or a diagonal one
         const Index p = std::max<Index>(0, k / 2 - (k % 3 == 0 ? 1 : 0));  // 2 x 2 blocks, some sizes with 1 x 1 too
         CAPTURE(k);
