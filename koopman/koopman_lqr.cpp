@@ -171,8 +171,7 @@ Var<S> KoopmanLqr<S>::decode(Tape<S>& t, Var<S> z) {
 }
 
 template <class S>
-Var<S> KoopmanLqr<S>::q_var(Tape<S>& t) {
-  if (!def_.full_q) return diag(exp(t.param(log_q)));
+Var<S> KoopmanLqr<S>::full_q_var(Tape<S>& t) {
   const Index k = def_.latent_dim;
   const Matrix<S> lower_mask = Matrix<S>::Ones(k, k).template triangularView<Eigen::Lower>();
   Var<S> lower = t.param(q_factor) * t.constant(lower_mask);
@@ -185,13 +184,16 @@ Var<S> KoopmanLqr<S>::r_var(Tape<S>& t) {
 }
 
 template <class S>
-Var<S> KoopmanLqr<S>::q_goal(Tape<S>& t, Var<S> q) {
+Var<S> KoopmanLqr<S>::q_goal(Tape<S>& t, Var<S> q, Var<S> q_entries) {
+  Var<S> g;  // 1 x k
   switch (def_.goal) {
-    case GoalMode::Latent: return matmul(q, transpose(t.param(goal)));
-    case GoalMode::State: return matmul(q, transpose(phi(t, t.param(goal))));
-    case GoalMode::Origin: break;
+    case GoalMode::Latent: g = t.param(goal); break;
+    case GoalMode::State: g = phi(t, t.param(goal)); break;
+    case GoalMode::Origin: return t.filled(def_.latent_dim, 1, S(0));
   }
-  return t.filled(def_.latent_dim, 1, S(0));
+  // Q = diag(q_entries): Q g is q_entries * g, the product's values (its other terms are exact zeros) without a
+  // k x k product node, whose backward forms a k x k outer product.
+  return q_entries.valid() ? transpose(q_entries * g) : matmul(q, transpose(g));
 }
 
 template <class S>
@@ -210,7 +212,8 @@ Var<S> KoopmanLqr<S>::a_var(Tape<S>& t) {
 /// `av` is A (dense dynamics) or its compact blocks (BlockDiagonal); `cache` picks the solvers of refresh().
 template <class S>
 KoopmanForward<S> KoopmanLqr<S>::lqr(Tape<S>& t, Var<S> phi_x, Var<S> av, Var<S> bv, bool cache) {
-  Var<S> q = q_var(t);
+  const Var<S> q_entries = def_.full_q ? Var<S>{} : exp(t.param(log_q));  // 1 x k, Q = diag(q_entries)
+  const Var<S> q = def_.full_q ? full_q_var(t) : diag(q_entries);
   KoopmanForward<S> f;
   f.phi = phi_x;
   f.b = bv;
@@ -219,12 +222,12 @@ KoopmanForward<S> KoopmanLqr<S>::lqr(Tape<S>& t, Var<S> phi_x, Var<S> av, Var<S>
     f.a = block_diagonal(av, pairs_);
     BlockRiccatiSolver<S>& solver = cache ? cache_block_solver_ : train_block_solver_;
     solver.guard() = guard_;
-    f.lqr = solver(av, pairs_, bv, q, r_var(t), q_goal(t, q), def_.horizon);
+    f.lqr = solver(av, pairs_, bv, q, r_var(t), q_goal(t, q, q_entries), def_.horizon);
   } else {
     f.a = av;
     RiccatiSolver<S>& solver = cache ? cache_solver_ : train_solver_;
     solver.guard() = guard_;  // one guard for the training tape and the cached act() path
-    f.lqr = solver(av, bv, q, r_var(t), q_goal(t, q), def_.horizon);
+    f.lqr = solver(av, bv, q, r_var(t), q_goal(t, q, q_entries), def_.horizon);
   }
   f.u = lqr_control(phi_x, f.lqr);
   return f;

@@ -204,9 +204,9 @@ class KoopmanLqr {
   Param<S> goal;        ///< 1 x k (Latent) or 1 x n (State); empty for Origin
 
  private:
-  Var<S> q_var(Tape<S>& t);
+  Var<S> full_q_var(Tape<S>& t);  // Q = L L^T + 1e-6 I (full-Q mode)
   Var<S> r_var(Tape<S>& t);
-  Var<S> q_goal(Tape<S>& t, Var<S> q);
+  Var<S> q_goal(Tape<S>& t, Var<S> q, Var<S> q_entries);  // q_entries: Q's diagonal (1 x k) for a diagonal Q
   KoopmanForward<S> lqr(Tape<S>& t, Var<S> phi_x, Var<S> a, Var<S> b, bool cache);
   bool structured() const { return def_.dynamics == Dynamics::BlockDiagonal; }
   Var<S> a_blocks_var(Var<S> raw_radius, Var<S> angle) const;
