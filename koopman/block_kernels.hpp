@@ -198,6 +198,26 @@ void lower_update_impl(const BlockMatrix& a, const RowForm& at, const double* __
 #if KOOP_HAVE_VECTOR_TYPES
   using V = simd::Vec<double>;
   constexpr Index L = simd::kLanes<double>;
+  // Rows i..i+L of columns c, c + 1 of the result for a 2 x 2 block: the block column of S A from S's columns,
+  // then A^T's row operation (coefficients alv, bev), add, and minus G coef (gj(j): G's rows i.. of column j).
+  auto pair_rows = [&](Index c, Index i, const V& alv, const V& bev, auto&& gj) {
+    const V u = simd::load(s + c * k + i), w = simd::load(s + (c + 1) * k + i);
+    const V x0 = a.at(0, c) * u + a.at(1, c) * w, x1 = a.at(0, c + 1) * u + a.at(1, c + 1) * w;
+    V o0 = alv * x0, o1 = alv * x1;
+    if constexpr (Add) {
+      o0 += simd::load(add + c * k + i);
+      o1 += simd::load(add + (c + 1) * k + i);
+    }
+    o0 += bev * simd::swap_pairs(x0);
+    o1 += bev * simd::swap_pairs(x1);
+    for (Index j = 0; j < mm; ++j) {
+      const V gv = gj(j);
+      o0 -= coef[c * m + j] * gv;
+      o1 -= coef[(c + 1) * m + j] * gv;
+    }
+    simd::store(y + c * k + i, o0);
+    simd::store(y + (c + 1) * k + i, o1);
+  };
   if constexpr (M != kAnyM && 8 % L == 0) {
     if (p2 == k && k % 8 == 0 && k <= 64) {
       // Every block 2 x 2 and whole row chunks: the chunks outermost, so that A^T's row coefficients and G's rows
@@ -210,23 +230,7 @@ void lower_update_impl(const BlockMatrix& a, const RowForm& at, const double* __
         const V alv = simd::load(al + i), bev = simd::load(be + i);
         V gv[M > 0 ? M : 1];
         for (Index j = 0; j < M; ++j) gv[j] = simd::load(g + j * k + i);
-        for (Index c = 0; c < end; c += 2) {
-          const V u = simd::load(s + c * k + i), w = simd::load(s + (c + 1) * k + i);
-          const V x0 = a.at(0, c) * u + a.at(1, c) * w, x1 = a.at(0, c + 1) * u + a.at(1, c + 1) * w;
-          V o0 = alv * x0, o1 = alv * x1;
-          if constexpr (Add) {
-            o0 += simd::load(add + c * k + i);
-            o1 += simd::load(add + (c + 1) * k + i);
-          }
-          o0 += bev * simd::swap_pairs(x0);
-          o1 += bev * simd::swap_pairs(x1);
-          for (Index j = 0; j < M; ++j) {
-            o0 -= coef[c * m + j] * gv[j];
-            o1 -= coef[(c + 1) * m + j] * gv[j];
-          }
-          simd::store(y + c * k + i, o0);
-          simd::store(y + (c + 1) * k + i, o1);
-        }
+        for (Index c = 0; c < end; c += 2) pair_rows(c, i, alv, bev, [&](Index j) { return gv[j]; });
       }
       if (diag)
         for (Index c = 0; c < k; ++c) y[c * k + c] += diag[c];
@@ -251,29 +255,10 @@ void lower_update_impl(const BlockMatrix& a, const RowForm& at, const double* __
     const double* __restrict s1 = s0 + k;
     double* __restrict y1 = y0 + k;
     const double a00 = a.at(0, c), a10 = a.at(1, c), a01 = a.at(0, c + 1), a11 = a.at(1, c + 1);
-    const double* __restrict coef0 = coef + c * m;
-    const double* __restrict coef1 = coef0 + m;
     Index i = r0;
 #if KOOP_HAVE_VECTOR_TYPES
-    for (; i + L <= p2; i += L) {
-      const V u = simd::load(s0 + i), w = simd::load(s1 + i);
-      const V x0 = a00 * u + a10 * w, x1 = a01 * u + a11 * w;  // the block column of S A, rows i..i+L
-      const V alv = simd::load(al + i), bev = simd::load(be + i);
-      V o0 = alv * x0, o1 = alv * x1;
-      if constexpr (Add) {
-        o0 += simd::load(add + c * k + i);
-        o1 += simd::load(add + (c + 1) * k + i);
-      }
-      o0 += bev * simd::swap_pairs(x0);
-      o1 += bev * simd::swap_pairs(x1);
-      for (Index j = 0; j < mm; ++j) {
-        const V gj = simd::load(g + j * k + i);
-        o0 -= coef0[j] * gj;
-        o1 -= coef1[j] * gj;
-      }
-      simd::store(y0 + i, o0);
-      simd::store(y1 + i, o1);
-    }
+    for (; i + L <= p2; i += L)
+      pair_rows(c, i, simd::load(al + i), simd::load(be + i), [&](Index j) { return simd::load(g + j * k + i); });
 #endif
     for (; i < p2; i += 2) {
       const double u0 = s0[i], w0 = s1[i], u1 = s0[i + 1], w1 = s1[i + 1];
