@@ -223,8 +223,8 @@ void lower_update_impl(const BlockMatrix& a, const RowForm& at, const double* __
       // Every block 2 x 2 and whole row chunks: the chunks outermost, so that A^T's row coefficients and G's rows
       // are loaded once per chunk and the loop over the block columns that reach the chunk (those before its end)
       // runs long; column-outer, its trip count changed with every column pair (k 64: 1.13x the step). The same
-      // operations per entry. Each chunk reads across every column of S, which pays while S stays in L1 (32 KB
-      // at k 64); at k 128 it was 1.6x slower than column by column.
+      // operations per entry. Each chunk reads across the columns of S before its end, which pays while S stays
+      // in L1 (32 KB at k 64); at k 128 it was 1.6x slower than column by column.
       for (Index i = 0; i < k; i += L) {
         const Index end = i / 8 * 8 + 8;  // the block columns c < end have rows in this chunk
         const V alv = simd::load(al + i), bev = simd::load(be + i);

@@ -30,7 +30,7 @@ void check_shapes(Index ar, Index ac, Index br, Index bc, Index qr, Index qc, In
 template <class S>
 Var<S> RiccatiTerms<S>::part(int i) const {
   Var<S>& p = parts_[i];
-  if (p.valid() || !packed_.valid()) return p;
+  if (p.valid() || !from_packed_) return p;  // a stale node reaches slice(), which names the problem
   const Index m = m_, k = packed_.cols() - 1;
   switch (i) {
     case 0: p = slice(packed_, 0, 0, m, k); break;
@@ -44,7 +44,7 @@ Var<S> RiccatiTerms<S>::part(int i) const {
 template <class S>
 Var<S> lqr_control(Var<S> z, const RiccatiTerms<S>& terms) {
   const Var<S> y = terms.packed();
-  if (!y.valid()) return transpose(terms.k0()) - matmul(z, transpose(terms.K0()));
+  if (!terms.is_packed()) return transpose(terms.k0()) - matmul(z, transpose(terms.K0()));
   OpBuilder<S> t(z);
   t.check(y, "lqr_control");
   const Index m = terms.controls(), k = y.cols() - 1;
@@ -104,8 +104,8 @@ namespace {
 
 using namespace riccati_detail;
 
-/// The forward steps T - 1 .. 0 for any k and m (see fixed_forward for the arguments): temporaries from inner's
-/// arena.
+/// The forward steps T - 1 .. 0 for any k and m (see fixed_forward for the arguments), with `q_diagonal` whether
+/// S_T = Q is diagonal (then qsym is not read, and need not be formed): temporaries from inner's arena.
 void general_forward(Recursion& rec, const OpBuilder<double>& inner, CMap qsym, CMap R, bool q_diagonal) {
   const Index k = rec.k, m = rec.m;
   const int T = rec.horizon;

@@ -17,7 +17,7 @@ namespace koop::koopman {
 
 /// The first-step gains and the cost-to-go terms of the recursion. The solvers record all four as one node and
 /// slice each on its first use: a slice is a node and a copy, and a policy reads only the gains (lqr_control reads
-/// them from the node itself).
+/// them from the node itself). A part first read inside a NoGrad scope is recorded without a gradient.
 template <class S>
 class RiccatiTerms {
  public:
@@ -25,7 +25,7 @@ class RiccatiTerms {
   /// Four separate terms (riccati()).
   RiccatiTerms(Var<S> K0, Var<S> k0, Var<S> S0, Var<S> s0) : parts_{K0, k0, S0, s0} {}
   /// The solvers' (m + k) x (k + 1) node [K0 k0; S0 s0].
-  RiccatiTerms(Var<S> packed, Index m) : packed_(packed), m_(m) {}
+  RiccatiTerms(Var<S> packed, Index m) : packed_(packed), m_(m), from_packed_(true) {}
 
   Var<S> K0() const { return part(0); }  ///< m x k feedback
   Var<S> k0() const { return part(1); }  ///< m x 1 feedforward
@@ -33,13 +33,16 @@ class RiccatiTerms {
   Var<S> s0() const { return part(3); }  ///< k x 1 linear cost-to-go
   /// The solvers' node [K0 k0; S0 s0], or empty (riccati()).
   Var<S> packed() const { return packed_; }
+  /// Whether the terms are a solver's one node (else riccati()'s four).
+  bool is_packed() const { return from_packed_; }
   /// The number of controls m.
-  Index controls() const { return packed_.valid() ? m_ : parts_[0].rows(); }
+  Index controls() const { return from_packed_ ? m_ : parts_[0].rows(); }
 
  private:
   Var<S> part(int i) const;
   Var<S> packed_;
   Index m_ = 0;
+  bool from_packed_ = false;
   mutable Var<S> parts_[4];  // sliced from packed_ on first use
 };
 

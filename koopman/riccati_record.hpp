@@ -82,7 +82,8 @@ inline void record_needs(Recursion& rec, int s) {
 
 /// The flags of a recursion (Recursion, or the block node's) for a backward pass whose seeds of S_0 and s_0 may be
 /// exactly zero (a policy reads only the gains): step 0 then skips those adjoints, as the composed recursion never
-/// visits an unused output. The returned copy reads its S and s flags from `flags` (2 (T + 1) bytes).
+/// visits an unused output (the same gradients for finite values; a zero seed times a non-finite intermediate is
+/// no longer NaN). The returned copy reads its S and s flags from `flags` (2 (T + 1) bytes).
 template <class R>
 R without_unseeded_outputs(const R& rec, bool s_mat_seeded, bool s_vec_seeded, std::uint8_t* flags) {
   const int n = rec.horizon + 1;

@@ -78,6 +78,8 @@ double condition(const OpBuilder<S>& t, const Eigen::Ref<const Matrix<S>>& l, do
 
 }  // namespace
 
+namespace {
+
 /// Up to this size guarded_cholesky factorises and estimates the condition in plain loops on the stack: the m x m
 /// systems of the Riccati recursion (m the number of controls) are solved once per step, where Eigen's dynamic-size
 /// LLT and the inverse for the condition estimate cost several times the arithmetic.
@@ -91,7 +93,7 @@ struct TinyMatrix {
 };
 
 /// l := the Cholesky factor of f + lambda I (lower triangular, zeros above), by the unblocked algorithm; whether
-/// it exists and the exact 1-norm condition of L L^T (as `condition` computes it at this size, `norm` being the
+/// it exists and the exact 1-norm condition of L L^T (`condition`'s at this size to rounding, `norm` being the
 /// 1-norm of f + lambda I) is at most max_condition. The condition's substitutions multiply by the reciprocals of
 /// L's diagonal: a chain of dependent divisions was most of the time of an m x m factorisation.
 template <class S>
@@ -139,6 +141,8 @@ bool tiny_cholesky(const TinyMatrix<S>& f, double lambda, MatMap<S> l, double no
   const double c = norm * inv_norm;
   return std::isfinite(c) && c <= max_condition;
 }
+
+}  // namespace
 
 template <class S>
 double guarded_cholesky(const OpBuilder<S>& t, ConstMatMap<S> m, MatMap<S> l) {

@@ -40,7 +40,8 @@ Md symmetric_from_lower(const Md& s) {
   return full;
 }
 
-const Index kSizes[] = {1, 5, 8, 9, 13, 16, 17, 24, 32, 33, 40, 64, 65, 72};  // 8, 16, 32, 40, 64: chunks outermost
+// lower_update runs its row chunks outermost at 8, 16, 32, 40 and 64 for m <= 4 (all 2 x 2 blocks, vector types)
+const Index kSizes[] = {1, 5, 8, 9, 13, 16, 17, 24, 32, 33, 40, 64, 65, 72};
 
 }  // namespace
 

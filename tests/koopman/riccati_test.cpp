@@ -417,6 +417,18 @@ TEST_CASE("lqr_control on a solver's node equals k0^T - z K0^T on its slices, in
   }
 }
 
+TEST_CASE("lqr_control on riccati()'s four terms composes k0^T - z K0^T") {
+  Rng rng(24);
+  Lqr p = random_lqr(rng, 4, 2, true);
+  Tape<double> t;
+  RiccatiTerms<double> terms = solve(t, p, 3);
+  CHECK_FALSE(terms.is_packed());
+  const Md z = rng.normal_matrix<double>(5, 4);
+  Md expected = -z * terms.K0().value().transpose();
+  expected.rowwise() += terms.k0().value().col(0).transpose();
+  CHECK_MAT_NEAR(lqr_control(t.constant(z), terms).value(), expected, 1e-12);
+}
+
 TEST_CASE("a solver's terms slice each part once, on first use, and lqr_control checks the latent width") {
   Rng rng(22);
   Lqr p = random_lqr(rng, 3, 2, false);
@@ -434,6 +446,10 @@ TEST_CASE("a solver's terms slice each part once, on first use, and lqr_control 
   CHECK(terms.K0().cols() == 3);
   CHECK_MAT_NEAR(terms.S0().value(), solve(t, p, 2).S0().value(), 1e-12);
   CHECK_THROWS_WITH_AS(lqr_control(t.constant(Md::Ones(4, 2)), terms), doctest::Contains("lqr_control"), Error);
+  RiccatiTerms<double> unread = solver(t.constant(p.a), t.constant(p.b), t.constant(p.q), t.constant(p.r),
+                                       t.constant(Md(p.q * p.g)), 2);
+  t.reset();  // a part first read after the reset names the stale node
+  CHECK_THROWS_WITH_AS(unread.s0(), doctest::Contains("stale"), Error);
 }
 
 TEST_CASE("with only the gains read, the node skips the adjoints of S0 and s0 and still equals the composed one") {
@@ -463,5 +479,12 @@ TEST_CASE("with only the gains read, the node skips the adjoints of S0 and s0 an
         const RiccatiSide fused = run_riccati(true, params, constant, horizon, seeds, true);
         check_same(run_riccati(false, params, constant, horizon, seeds, true), fused);
         if (variant == 1) CHECK(fused.stats.regularized > 0);
+        // S0 read with a zero seed and s0 with a nonzero one, and the other way round: each flag skipped alone
+        for (int zero_part = 2; zero_part < 4; ++zero_part) {
+          Md partial[4] = {seeds[0], seeds[1], rng.normal_matrix<double>(k, k), rng.normal_matrix<double>(k, 1)};
+          partial[zero_part].setZero();
+          check_same(run_riccati(false, params, constant, horizon, partial),
+                     run_riccati(true, params, constant, horizon, partial));
+        }
       }
 }
