@@ -1,6 +1,9 @@
 #include "koopman/riccati.hpp"
 
 #include <cstdint>
+#include <limits>
+#include <new>
+#include <type_traits>
 
 #include <fmt/format.h>
 
@@ -31,6 +34,7 @@ template <class S>
 Var<S> RiccatiTerms<S>::part(int i) const {
   Var<S>& p = parts_[i];
   if (p.valid() || !from_packed_) return p;  // a stale node reaches slice(), which names the problem
+  if (i >= 2 && deferred_ && packed_.valid()) riccati_detail::finish_cost_to_go(*deferred_);
   const Index m = m_, k = packed_.cols() - 1;
   switch (i) {
     case 0: p = slice(packed_, 0, 0, m, k); break;
@@ -104,12 +108,39 @@ namespace {
 
 using namespace riccati_detail;
 
-/// The forward steps T - 1 .. 0 for any k and m (see fixed_forward for the arguments), with `q_diagonal` whether
-/// S_T = Q is diagonal (then qsym is not read, and need not be formed): temporaries from inner's arena.
-void general_forward(Recursion& rec, const OpBuilder<double>& inner, CMap qsym, CMap R, bool q_diagonal) {
+/// S_s and s_s of step s from what the step formed: btsa_t = (B^T S A)^T (k x m), xt = [K k]^T ((k + 1) x m), with
+/// A^T, sym(Q) (unread when q_entries, a diagonal Q's k entries, is given), k x k scratch sa_first and k scratch v1.
+/// With b (B), also sb = S_s B for the next step.
+inline void cost_to_go_step(Recursion& rec, int s, CMap atv, CMap qsym, const double* q_entries, double* sa_first,
+                     const double* btsa_t, const double* xt, double* v1, const double* b, double* sb) {
   const Index k = rec.k, m = rec.m;
   const int T = rec.horizon;
-  const CMap av(rec.a, k, k), bv(rec.b, k, m), QG = rec.s(T);
+  const bool full_q = s + 1 == T && !q_entries;
+  // S_s = sym(Q + (A^T SA - (B^T S A)^T K)) = sym(Q) + sym(A^T SA - (B^T S A)^T K): the second term is symmetric
+  // in exact arithmetic, so only its lower triangle is formed, then mirrored (the mirror also forms S_s B for the
+  // next step); at T - 1 through A^T sym(Q) A = sym(A^T Q A), for a Q that may not be symmetric.
+  // s_s = (A^T s - K^T v) + Qg, in the order riccati() adds them.
+  Map out = writable(rec.S(s));
+  // A diagonal Q is symmetric: sym(Q) A = Q A, and sym(Q) adds its diagonal alone (qsym is not formed).
+  if (full_q) small::product(qsym.data(), k, k, rec.a, k, sa_first);
+  small::product(atv.data(), k, k, full_q ? sa_first : rec.SA(s).data(), k, out.data(), true);
+  small::add_minus_product(q_entries ? nullptr : qsym.data(), out.data(), btsa_t, rec.X(s).data(), k, m, out.data(),
+                           0, 0, true);
+  if (q_entries)
+    for (Index i = 0; i < k; ++i) out(i, i) = q_entries[i] + out(i, i);
+  blocks::mirror_lower(out, b, m, sb);
+  small::product(atv.data(), k, k, rec.s(s + 1).data(), 1, v1);
+  small::add_minus_product(rec.s(T).data(), v1, xt, rec.V(s).data(), k, m, writable(rec.s(s)).data(), k + 1, 1);
+}
+
+/// The forward steps T - 1 .. 0 for any k and m (see fixed_forward for the arguments), with `q_diagonal` whether
+/// S_T = Q is diagonal (then qsym is not read, and need not be formed); with `defer_cost_to_go`, step 0 stops at
+/// its gains (finish_cost_to_go forms S_0 and s_0 when they are read). Temporaries from inner's arena.
+void general_forward(Recursion& rec, const OpBuilder<double>& inner, CMap qsym, CMap R, bool q_diagonal,
+                     bool defer_cost_to_go) {
+  const Index k = rec.k, m = rec.m;
+  const int T = rec.horizon;
+  const CMap av(rec.a, k, k), bv(rec.b, k, m);
   Map atv(inner.scratch(k * k), k, k), M(inner.scratch(m * m), m, m);
   atv = av.transpose();
   Map sb(inner.scratch(k * m), k, m), btsa_t(inner.scratch(k * m), k, m), xt(inner.scratch((k + 1) * m), k + 1, m);
@@ -123,7 +154,7 @@ void general_forward(Recursion& rec, const OpBuilder<double>& inner, CMap qsym, 
     // The products of riccati()'s graph, each in the form that reads memory in order: B^T S = (S^T B)^T,
     // (B^T S A)^T = A^T (S^T B), M = (S^T B)^T B + R; S^T = S below T, where S_{t+1} is exactly symmetric.
     // At T - 1 a diagonal Q (the policy's diag(exp(log q))) scales rows; a full one takes sym(Q) A of its own.
-    const bool diagonal_q = s + 1 == T && q_diagonal, full_q = s + 1 == T && !q_diagonal;
+    const bool diagonal_q = s + 1 == T && q_diagonal;
     if (diagonal_q)  // S_T = Q diagonal (the policy's diag(exp(log q))): its products scale rows
       small::diagonal_times(Snext.data(), bv.data(), k, m, sb.data(), q_diagonal_entries);
     else if (s + 1 == T)  // S_T = Q as given; below T, sb = S_{t+1} B came with S_{t+1} from its mirror
@@ -146,22 +177,10 @@ void general_forward(Recursion& rec, const OpBuilder<double>& inner, CMap qsym, 
     small::solve_columns(CMap(l.data(), m, m), xt);
     small::transpose_tall(xt.data(), k + 1, k + 1, x.data(), m);
     if (small::all_finite(M.data(), m * m) && !small::all_finite(x.data(), x.size())) ++ist.non_finite;
-    // S_s = sym(Q + (A^T SA - (B^T S A)^T K)) = sym(Q) + sym(A^T SA - (B^T S A)^T K): the second term is symmetric
-    // in exact arithmetic, so only its lower triangle is formed, then mirrored (the mirror also forms S_s B for the
-    // next step); at T - 1 through A^T sym(Q) A = sym(A^T Q A), for a Q that may not be symmetric.
-    // s_s = (A^T s - K^T v) + Qg, in the order riccati() adds them.
-    Map out = writable(rec.S(s));
-    // A diagonal Q is symmetric: sym(Q) A = Q A, and sym(Q) adds its diagonal alone (qsym is not formed).
-    if (full_q) small::product(qsym.data(), k, k, av.data(), k, sa_first.data());
-    small::product(atv.data(), k, k, (full_q ? sa_first : sa).data(), k, out.data(), true);
-    small::add_minus_product(q_diagonal ? nullptr : qsym.data(), out.data(), btsa_t.data(), x.data(), k, m,
-                             out.data(), 0, 0, true);
-    if (q_diagonal)
-      for (Index i = 0; i < k; ++i) out(i, i) = q_diagonal_entries[i] + out(i, i);
-    blocks::mirror_lower(out, s > 0 ? bv.data() : nullptr, m, sb.data());  // S_0 B: no next step reads it
-    small::product(atv.data(), k, k, snext.data(), 1, v1.data());
-    small::add_minus_product(QG.data(), v1.data(), xt.data(), v.data(), k, m, writable(rec.s(s)).data(), k + 1, 1);
     record_needs(rec, s);
+    if (s == 0 && defer_cost_to_go) break;
+    cost_to_go_step(rec, s, readonly(atv), qsym, q_diagonal ? q_diagonal_entries : nullptr, sa_first.data(),
+                    btsa_t.data(), xt.data(), v1.data(), s > 0 ? bv.data() : nullptr, sb.data());  // no S_0 B
   }
 }
 
@@ -224,13 +243,17 @@ RiccatiTerms<S> RiccatiSolver<S>::operator()(Var<S> a, Var<S> b, Var<S> q, Var<S
   R = t.val(r).template cast<double>();
   rec.need_s_mat[T] = rec.need_q;
   rec.need_s_vec[T] = rec.need_qg;
+  // On the general path S_0 and s_0 wait for their first read (a policy reads only the gains, and step 0's update
+  // of S is a third of its work); in anomaly mode, which checks every value, they are formed at once.
+  bool deferred = false, q_diagonal = false;
   if (!with_fixed_size(k, m, [&]<int K, int M>() {
         blocks::symmetrize(rec.S(T), qsym);
         fixed_forward<K, M>(rec, inner, readonly(qsym), readonly(R));
       })) {
-    const bool q_diagonal = small::is_diagonal(rec.S(T).data(), k);  // the policy's diag(exp(log q))
+    q_diagonal = small::is_diagonal(rec.S(T).data(), k);  // the policy's diag(exp(log q))
     if (!q_diagonal) blocks::symmetrize(rec.S(T), qsym);
-    general_forward(rec, inner, readonly(qsym), readonly(R), q_diagonal);
+    deferred = !t.tape().anomaly();
+    general_forward(rec, inner, readonly(qsym), readonly(R), q_diagonal, deferred);
   }
 
   GuardStats& st = t.guard_stats();
@@ -241,16 +264,58 @@ RiccatiTerms<S> RiccatiSolver<S>::operator()(Var<S> a, Var<S> b, Var<S> q, Var<S
   st.max_lambda = std::max(st.max_lambda, now.max_lambda);
   if (now.regularized > before.regularized) st.last_lambda = now.last_lambda;
 
-  // [K0 k0; S0 s0] as one (m + k) x (k + 1) node.
+  // [K0 k0; S0 s0] as one (m + k) x (k + 1) node; deferred, S0 and s0 are NaN until finish_cost_to_go.
   Var<S> y = t.make("riccati", m + k, k + 1, {a, b, q, r, qg});
   MatMap<S> out = t.out(y);
   out.topRows(m) = rec.X(0).template cast<S>();
-  out.block(m, 0, k, k) = rec.S(0).template cast<S>();
-  out.block(m, k, k, 1) = rec.s(0).template cast<S>();
+  if (deferred) {
+    out.bottomRows(k).setConstant(std::numeric_limits<S>::quiet_NaN());
+  } else {
+    out.block(m, 0, k, k) = rec.S(0).template cast<S>();
+    out.block(m, k, k, 1) = rec.s(0).template cast<S>();
+  }
   Tape<double>* inner_tape = &inner_;
   t.rule(y, [rec, y, inner_tape](OpBuilder<S>& t) { riccati_backward(rec, y, *inner_tape, t); });
-  return {y, m};
+  if (!deferred) return {y, m};
+  static_assert(std::is_trivially_destructible_v<riccati_detail::DeferredCostToGo<S>>);  // the arena frees it
+  void* at = t.scratch((Index(sizeof(riccati_detail::DeferredCostToGo<S>)) + Index(sizeof(S)) - 1) / Index(sizeof(S)));
+  return {y, m, new (at) riccati_detail::DeferredCostToGo<S>{rec, y, q_diagonal, false}};
 }
+
+namespace riccati_detail {
+
+template <class S>
+void finish_cost_to_go(DeferredCostToGo<S>& d) {
+  if (d.done) return;
+  d.done = true;
+  Recursion& rec = d.rec;
+  const Index k = rec.k, m = rec.m;
+  const int T = rec.horizon;
+  OpBuilder<S> t(d.y);
+  using C = DoubleCarver<S>;
+  C carve(t, 3 * C::round(k * k) + C::round(k * m) + C::round((k + 1) * m) + 2 * C::round(k));
+  // What step 0 formed, as general_forward held it: A^T, sym(Q) or Q's diagonal, (B^T S A)^T and [K k]^T (exact
+  // transposes of the records), so that S_0 and s_0 are those the step would have formed.
+  Map atv(carve.take(k * k), k, k), qsym(carve.take(k * k), k, k), btsa_t(carve.take(k * m), k, m);
+  Map xt(carve.take((k + 1) * m), k + 1, m);
+  atv = CMap(rec.a, k, k).transpose();
+  double* q_entries = nullptr;
+  if (d.q_diagonal) {
+    q_entries = carve.take(k);
+    for (Index i = 0; i < k; ++i) q_entries[i] = rec.S(T)(i, i);
+  } else {
+    blocks::symmetrize(rec.S(T), qsym);
+  }
+  btsa_t = rec.BtSA(0).transpose();
+  xt = rec.X(0).transpose();
+  cost_to_go_step(rec, 0, readonly(atv), readonly(qsym), q_entries, carve.take(k * k), btsa_t.data(), xt.data(),
+                  carve.take(k), nullptr, nullptr);
+  MatMap<S> out = t.out(d.y);
+  out.block(m, 0, k, k) = rec.S(0).template cast<S>();
+  out.block(m, k, k, 1) = rec.s(0).template cast<S>();
+}
+
+}  // namespace riccati_detail
 
 namespace {
 
@@ -401,6 +466,8 @@ void riccati_backward(const Recursion& rec, Var<S> y, Tape<double>& inner_tape, 
 
 }  // namespace
 
+template void riccati_detail::finish_cost_to_go<float>(riccati_detail::DeferredCostToGo<float>&);
+template void riccati_detail::finish_cost_to_go<double>(riccati_detail::DeferredCostToGo<double>&);
 template class RiccatiTerms<float>;
 template class RiccatiTerms<double>;
 template Var<float> lqr_control<float>(Var<float>, const RiccatiTerms<float>&);

@@ -15,6 +15,15 @@
 
 namespace koop::koopman {
 
+namespace riccati_detail {
+/// S0 and s0 of a solver call, formed on their first read (internal; lives in the caller's tape arena).
+template <class S>
+struct DeferredCostToGo;
+/// Forms them into the solver's node, once.
+template <class S>
+void finish_cost_to_go(DeferredCostToGo<S>& d);
+}  // namespace riccati_detail
+
 /// The first-step gains and the cost-to-go terms of the recursion. The solvers record all four as one node and
 /// slice each on its first use: a slice is a node and a copy, and a policy reads only the gains (lqr_control reads
 /// them from the node itself). A part first read inside a NoGrad scope is recorded without a gradient.
@@ -24,14 +33,16 @@ class RiccatiTerms {
   RiccatiTerms() = default;
   /// Four separate terms (riccati()).
   RiccatiTerms(Var<S> K0, Var<S> k0, Var<S> S0, Var<S> s0) : parts_{K0, k0, S0, s0} {}
-  /// The solvers' (m + k) x (k + 1) node [K0 k0; S0 s0].
-  RiccatiTerms(Var<S> packed, Index m) : packed_(packed), m_(m), from_packed_(true) {}
+  /// The solvers' (m + k) x (k + 1) node [K0 k0; S0 s0]; with `deferred`, S0 and s0 are formed in it on the first
+  /// read of either (until then that block of the node is NaN).
+  RiccatiTerms(Var<S> packed, Index m, riccati_detail::DeferredCostToGo<S>* deferred = nullptr)
+      : packed_(packed), m_(m), from_packed_(true), deferred_(deferred) {}
 
   Var<S> K0() const { return part(0); }  ///< m x k feedback
   Var<S> k0() const { return part(1); }  ///< m x 1 feedforward
   Var<S> S0() const { return part(2); }  ///< k x k quadratic cost-to-go
   Var<S> s0() const { return part(3); }  ///< k x 1 linear cost-to-go
-  /// The solvers' node [K0 k0; S0 s0], or empty (riccati()).
+  /// The solvers' node [K0 k0; S0 s0], or empty (riccati()). Read S0 or s0 first where they must be in it.
   Var<S> packed() const { return packed_; }
   /// Whether the terms are a solver's one node (else riccati()'s four).
   bool is_packed() const { return from_packed_; }
@@ -43,6 +54,7 @@ class RiccatiTerms {
   Var<S> packed_;
   Index m_ = 0;
   bool from_packed_ = false;
+  riccati_detail::DeferredCostToGo<S>* deferred_ = nullptr;  // shared by copies
   mutable Var<S> parts_[4];  // sliced from packed_ on first use
 };
 

@@ -97,4 +97,13 @@ R without_unseeded_outputs(const R& rec, bool s_mat_seeded, bool s_vec_seeded, s
   return out;
 }
 
+/// What RiccatiSolver keeps to form S_0 and s_0 on their first read (riccati.hpp's RiccatiTerms).
+template <class S>
+struct DeferredCostToGo {
+  Recursion rec;
+  Var<S> y;  // the solver's node, whose S0 and s0 block is filled
+  bool q_diagonal = false;
+  bool done = false;
+};
+
 }  // namespace koop::koopman::riccati_detail

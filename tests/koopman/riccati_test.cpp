@@ -488,3 +488,38 @@ TEST_CASE("with only the gains read, the node skips the adjoints of S0 and s0 an
         }
       }
 }
+
+TEST_CASE("S0 and s0 formed on first read equal those formed at once, bit for bit, and copies share them") {
+  // The dense node's general path leaves step 0's update of S for the first read of S0 or s0 (anomaly mode, which
+  // checks every value, forms them at once); both must give the same bits. Diagonal and full Q, T 1 (step 0 the
+  // only step) and 3.
+  Rng rng(25);
+  for (const auto& [k, m] : {std::pair<Index, Index>{5, 2}, {16, 2}, {9, 3}})
+    for (int horizon : {1, 3})
+      for (bool full_q : {false, true}) {
+        CAPTURE(k);
+        CAPTURE(horizon);
+        CAPTURE(full_q);
+        Lqr p = random_lqr(rng, k, m, true);
+        if (full_q) p.q += rng.normal_matrix<double>(k, k, 0.1);
+        Md s_mat[2], s_vec[2];
+        for (int eager = 0; eager < 2; ++eager) {
+          Tape<double> t;
+          t.set_anomaly(eager == 1);
+          RiccatiSolver<double> solver;
+          RiccatiTerms<double> terms = solver(t.constant(p.a), t.constant(p.b), t.constant(p.q), t.constant(p.r),
+                                              t.constant(Md(p.q * p.g)), horizon);
+          if (!eager) {
+            CHECK(terms.packed().value().bottomRows(k).array().isNaN().all());  // not formed until read
+            const RiccatiTerms<double> copy = terms;
+            s_vec[eager] = copy.s0().value();  // the copy's read forms both for the original too
+            CHECK(terms.packed().value().bottomRows(k).allFinite());
+          } else {
+            s_vec[eager] = terms.s0().value();
+          }
+          s_mat[eager] = terms.S0().value();
+        }
+        CHECK_MAT_NEAR(s_mat[0], s_mat[1], 0);
+        CHECK_MAT_NEAR(s_vec[0], s_vec[1], 0);
+      }
+}
