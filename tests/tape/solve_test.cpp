@@ -73,6 +73,25 @@ TEST_CASE("singular, indefinite and badly conditioned matrices give a finite, re
   }
 }
 
+TEST_CASE("the small systems accept a condition just under max_condition and regularise one just over it") {
+  // The m x m factorisation's exact 1-norm condition (closed form at 2 x 2, substitutions at 3 x 3): definite
+  // matrices on either side of the default bound 1e12, rotated off the axes.
+  Rng rng(9);
+  for (Index n : {2, 3})
+    for (double condition : {2e11, 5e12}) {
+      CAPTURE(n);
+      CAPTURE(condition);
+      std::vector<double> eigenvalues(static_cast<std::size_t>(n), 0.5);
+      eigenvalues.front() = 1.0;
+      eigenvalues.back() = 1.0 / condition;  // the 1-norm condition is within a factor n of the 2-norm one
+      const Md m = with_eigenvalues(rng, eigenvalues);
+      Tape<double> t;
+      Var<double> x = solve_spd(t.constant(m), t.constant(rng.normal_matrix<double>(n, 1)));
+      CHECK(x.value().allFinite());
+      CHECK(t.guard_stats().regularized == (condition > 1e12 ? 1u : 0u));
+    }
+}
+
 TEST_CASE("backward differentiates the regularised function and does not refactorise") {
   Rng rng(3);
   Param<double> m("m", with_eigenvalues(rng, {2.0, 1.0, 0.5, 1e-14})), y("y", rng.normal_matrix<double>(4, 2));
