@@ -2,8 +2,6 @@
 
 #include <cstdint>
 #include <limits>
-#include <new>
-#include <type_traits>
 
 #include <fmt/format.h>
 
@@ -34,7 +32,10 @@ template <class S>
 Var<S> RiccatiTerms<S>::part(int i) const {
   Var<S>& p = parts_[i];
   if (p.valid() || !from_packed_) return p;  // a stale node reaches slice(), which names the problem
-  if (i >= 2 && deferred_ && packed_.valid()) riccati_detail::finish_cost_to_go(*deferred_);
+  if (i >= 2 && deferred_ && !deferred_->done && packed_.valid()) {
+    deferred_->done = true;
+    deferred_->form(deferred_->state);
+  }
   const Index m = m_, k = packed_.cols() - 1;
   switch (i) {
     case 0: p = slice(packed_, 0, 0, m, k); break;
@@ -186,6 +187,8 @@ void general_forward(Recursion& rec, const OpBuilder<double>& inner, CMap qsym, 
 
 template <class S>
 void riccati_backward(const Recursion& rec, Var<S> y, Tape<double>& inner_tape, const OpBuilder<S>& t);
+template <class S>
+void form_cost_to_go(void* state);
 
 }  // namespace
 
@@ -277,17 +280,14 @@ RiccatiTerms<S> RiccatiSolver<S>::operator()(Var<S> a, Var<S> b, Var<S> q, Var<S
   Tape<double>* inner_tape = &inner_;
   t.rule(y, [rec, y, inner_tape](OpBuilder<S>& t) { riccati_backward(rec, y, *inner_tape, t); });
   if (!deferred) return {y, m};
-  static_assert(std::is_trivially_destructible_v<riccati_detail::DeferredCostToGo<S>>);  // the arena frees it
-  void* at = t.scratch((Index(sizeof(riccati_detail::DeferredCostToGo<S>)) + Index(sizeof(S)) - 1) / Index(sizeof(S)));
-  return {y, m, new (at) riccati_detail::DeferredCostToGo<S>{rec, y, q_diagonal, false}};
+  return {y, m, defer_cost_to_go(t, CostToGoState<Recursion, S>{rec, y, q_diagonal}, &form_cost_to_go<S>)};
 }
 
-namespace riccati_detail {
+namespace {
 
 template <class S>
-void finish_cost_to_go(DeferredCostToGo<S>& d) {
-  if (d.done) return;
-  d.done = true;
+void form_cost_to_go(void* state) {
+  CostToGoState<Recursion, S>& d = *static_cast<CostToGoState<Recursion, S>*>(state);
   Recursion& rec = d.rec;
   const Index k = rec.k, m = rec.m;
   const int T = rec.horizon;
@@ -315,7 +315,7 @@ void finish_cost_to_go(DeferredCostToGo<S>& d) {
   out.block(m, k, k, 1) = rec.s(0).template cast<S>();
 }
 
-}  // namespace riccati_detail
+}  // namespace
 
 namespace {
 
@@ -466,8 +466,6 @@ void riccati_backward(const Recursion& rec, Var<S> y, Tape<double>& inner_tape, 
 
 }  // namespace
 
-template void riccati_detail::finish_cost_to_go<float>(riccati_detail::DeferredCostToGo<float>&);
-template void riccati_detail::finish_cost_to_go<double>(riccati_detail::DeferredCostToGo<double>&);
 template class RiccatiTerms<float>;
 template class RiccatiTerms<double>;
 template Var<float> lqr_control<float>(Var<float>, const RiccatiTerms<float>&);

@@ -16,12 +16,13 @@
 namespace koop::koopman {
 
 namespace riccati_detail {
-/// S0 and s0 of a solver call, formed on their first read (internal; lives in the caller's tape arena).
-template <class S>
-struct DeferredCostToGo;
-/// Forms them into the solver's node, once.
-template <class S>
-void finish_cost_to_go(DeferredCostToGo<S>& d);
+/// S0 and s0 of a solver call, left for their first read (internal; in the caller's tape arena): form(state) fills
+/// them into the solver's node.
+struct DeferredCostToGo {
+  void (*form)(void* state) = nullptr;
+  void* state = nullptr;
+  bool done = false;
+};
 }  // namespace riccati_detail
 
 /// The first-step gains and the cost-to-go terms of the recursion. The solvers record all four as one node and
@@ -35,7 +36,7 @@ class RiccatiTerms {
   RiccatiTerms(Var<S> K0, Var<S> k0, Var<S> S0, Var<S> s0) : parts_{K0, k0, S0, s0} {}
   /// The solvers' (m + k) x (k + 1) node [K0 k0; S0 s0]; with `deferred`, S0 and s0 are formed in it on the first
   /// read of either (until then that block of the node is NaN).
-  RiccatiTerms(Var<S> packed, Index m, riccati_detail::DeferredCostToGo<S>* deferred = nullptr)
+  RiccatiTerms(Var<S> packed, Index m, riccati_detail::DeferredCostToGo* deferred = nullptr)
       : packed_(packed), m_(m), from_packed_(true), deferred_(deferred) {}
 
   Var<S> K0() const { return part(0); }  ///< m x k feedback
@@ -54,7 +55,7 @@ class RiccatiTerms {
   Var<S> packed_;
   Index m_ = 0;
   bool from_packed_ = false;
-  riccati_detail::DeferredCostToGo<S>* deferred_ = nullptr;  // shared by copies
+  riccati_detail::DeferredCostToGo* deferred_ = nullptr;  // shared by copies
   mutable Var<S> parts_[4];  // sliced from packed_ on first use
 };
 

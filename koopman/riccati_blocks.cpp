@@ -2,6 +2,7 @@
 
 #include <algorithm>
 #include <cstdint>
+#include <limits>
 #include <utility>
 
 #include <fmt/format.h>
@@ -82,6 +83,10 @@ void check_shapes(Index k, Index br, Index bc, Index qr, Index qc, Index rr, Ind
 
 template <class S>
 void block_riccati_backward(const BlockRecursion& rec, Var<S> y, Tape<double>& inner_tape, const OpBuilder<S>& t);
+void cost_to_go_lower(BlockRecursion& rec, int s, const double* qsym, const double* q_entries, const double* btsa_t,
+                      const double* xt);
+template <class S>
+void form_block_cost_to_go(void* state);
 
 }  // namespace
 
@@ -136,7 +141,7 @@ RiccatiTerms<S> BlockRiccatiSolver<S>::operator()(Var<S> blocks, Index pairs, Va
   const blocks::RowForm AT = rec.rows_of_at();
   writable(rec.S(T)) = t.val(q).template cast<double>();
   writable(rec.s(T)) = t.val(qg).template cast<double>();
-  const CMap Q = rec.S(T), QG = rec.s(T);
+  const CMap Q = rec.S(T);
   Map R(inner.scratch(m * m), m, m), M(inner.scratch(m * m), m, m);
   R = t.val(r).template cast<double>();
   Map qsym(inner.scratch(k * k), k, k), q_entries(inner.scratch(k), k, 1), btsa_t(inner.scratch(k * m), k, m);
@@ -149,6 +154,8 @@ RiccatiTerms<S> BlockRiccatiSolver<S>::operator()(Var<S> blocks, Index pairs, Va
 
   rec.need_s_mat[T] = rec.need_q;
   rec.need_s_vec[T] = rec.need_qg;
+  // S_0 and s_0 wait for their first read, as in the dense node (anomaly mode forms them at once).
+  const bool deferred = !t.tape().anomaly();
   GuardStats& ist = inner.guard_stats();
   for (int s = T - 1; s >= 0; --s) {
     const CMap Snext = rec.S(s + 1), snext = rec.s(s + 1);
@@ -174,25 +181,6 @@ RiccatiTerms<S> BlockRiccatiSolver<S>::operator()(Var<S> blocks, Index pairs, Va
     solve_columns(CMap(l.data(), m, m), xt);
     transpose_tall(xt.data(), k + 1, k + 1, x.data(), m);
     if (all_finite(M.data(), m * m) && !all_finite(x.data(), x.size())) ++ist.non_finite;
-    const CMap gain(x.data(), m, k);
-    // S_s = sym(Q) + sym(A^T S A - (B^T S A)^T K), s_s = (A^T s - K^T B^T s) + Qg. The second term is symmetric
-    // in exact arithmetic, so only its lower triangle is formed (from the row chunk that holds the diagonal): one
-    // pass over a block column of S at a time, S A, then A^T (S A), sym(Q) (a diagonal Q: its diagonal) and
-    // (B^T S A)^T K.
-    const CMap Ssym = s + 1 < T || q_diagonal ? Snext : CMap(qsym.data(), k, k);
-    Map out = writable(rec.S(s));
-    blocks::lower_update(A, AT, Ssym.data(), q_diagonal ? nullptr : qsym.data(),
-                         q_diagonal ? q_entries.data() : nullptr, btsa_t.data(), gain.data(), m, out.data());
-    // S_t is left lower (with the diagonal chunks the next step reads) until the output or the backward pass needs
-    // it whole: a full mirror every step costs a third of the step. The chunks' upper entries were formed too,
-    // equal to the mirrored ones to rounding; mirroring them keeps S_t exactly symmetric, so that every step is a
-    // function of the lower triangle alone. sb = S_t B for the next step from the lower triangle; after step 0
-    // only the output S_0, mirrored whole below.
-    if (s > 0) {
-      blocks::mirror_diagonal_chunks(out);
-      blocks::lower_symmetric_times(out.data(), k, bv.data(), m, sb.data());
-    }
-    blocks::apply_rows(AT, snext.data(), writable(rec.s(s)).data(), QG.data(), xt.data(), k + 1, v.data(), m);
     // Which nodes of riccati()'s graph on the dense A would need gradients (only the guard counters depend on it).
     const bool ns = rec.need_s_mat[s + 1], nv = rec.need_s_vec[s + 1];
     const bool n_sa = ns || rec.need_a, n_bts = rec.need_b || ns, n_btsa = rec.need_b || n_sa,
@@ -202,6 +190,23 @@ RiccatiTerms<S> BlockRiccatiSolver<S>::operator()(Var<S> blocks, Index pairs, Va
     const bool n_x = rec.need_m[s] || rec.need_y[s];
     rec.need_s_mat[s] = rec.need_q || rec.need_a || n_sa || n_btsa || n_x;
     rec.need_s_vec[s] = rec.need_a || nv || n_x || n_v || rec.need_qg;
+    if (s == 0 && deferred) break;
+    // S_s = sym(Q) + sym(A^T S A - (B^T S A)^T K), s_s = (A^T s - K^T B^T s) + Qg. The second term is symmetric
+    // in exact arithmetic, so only its lower triangle is formed (from the row chunk that holds the diagonal): one
+    // pass over a block column of S at a time, S A, then A^T (S A), sym(Q) (a diagonal Q: its diagonal) and
+    // (B^T S A)^T K.
+    cost_to_go_lower(rec, s, q_diagonal ? nullptr : qsym.data(), q_diagonal ? q_entries.data() : nullptr,
+                     btsa_t.data(), xt.data());
+    // S_t is left lower (with the diagonal chunks the next step reads) until the output or the backward pass needs
+    // it whole: a full mirror every step costs a third of the step. The chunks' upper entries were formed too,
+    // equal to the mirrored ones to rounding; mirroring them keeps S_t exactly symmetric, so that every step is a
+    // function of the lower triangle alone. sb = S_t B for the next step from the lower triangle; after step 0
+    // only the output S_0, mirrored whole below.
+    if (s > 0) {
+      Map out = writable(rec.S(s));
+      blocks::mirror_diagonal_chunks(out);
+      blocks::lower_symmetric_times(out.data(), k, bv.data(), m, sb.data());
+    }
   }
 
   GuardStats& st = t.guard_stats();
@@ -212,16 +217,63 @@ RiccatiTerms<S> BlockRiccatiSolver<S>::operator()(Var<S> blocks, Index pairs, Va
   st.max_lambda = std::max(st.max_lambda, now.max_lambda);
   if (now.regularized > before.regularized) st.last_lambda = now.last_lambda;
 
-  blocks::mirror_lower(writable(rec.S(0)));  // the output S_0 whole
   Var<S> y = t.make("block_riccati", m + k, k + 1, {blocks, b, q, r, qg});
   MatMap<S> out = t.out(y);
   out.topRows(m) = rec.X(0).template cast<S>();
-  out.block(m, 0, k, k) = rec.S(0).template cast<S>();
-  out.block(m, k, k, 1) = rec.s(0).template cast<S>();
+  if (deferred) {
+    out.bottomRows(k).setConstant(std::numeric_limits<S>::quiet_NaN());
+  } else {
+    blocks::mirror_lower(writable(rec.S(0)));  // the output S_0 whole
+    out.block(m, 0, k, k) = rec.S(0).template cast<S>();
+    out.block(m, k, k, 1) = rec.s(0).template cast<S>();
+  }
   Tape<double>* inner_tape = &inner_;
   t.rule(y, [rec, y, inner_tape](OpBuilder<S>& t) { block_riccati_backward(rec, y, *inner_tape, t); });
-  return {y, m};
+  if (!deferred) return {y, m};
+  using State = riccati_detail::CostToGoState<BlockRecursion, S>;
+  return {y, m, riccati_detail::defer_cost_to_go(t, State{rec, y, q_diagonal}, &form_block_cost_to_go<S>)};
 }
+
+namespace {
+
+/// S_s (its lower triangle, and the diagonal chunks) and s_s of step s from what the step formed: sym(Q) (null for
+/// a diagonal Q, whose k entries q_entries then are), btsa_t = (B^T S A)^T (k x m), xt = [K k]^T ((k + 1) x m).
+void cost_to_go_lower(BlockRecursion& rec, int s, const double* qsym, const double* q_entries,
+                      const double* btsa_t, const double* xt) {
+  const Index k = rec.k, m = rec.m;
+  const int T = rec.horizon;
+  const double* s_read = s + 1 < T || !qsym ? rec.S(s + 1).data() : qsym;
+  blocks::lower_update(rec.A(), rec.rows_of_at(), s_read, qsym, q_entries, btsa_t, rec.X(s).data(), m,
+                       writable(rec.S(s)).data());
+  blocks::apply_rows(rec.rows_of_at(), rec.s(s + 1).data(), writable(rec.s(s)).data(), rec.s(T).data(), xt, k + 1,
+                     rec.V(s).data(), m);
+}
+
+template <class S>
+void form_block_cost_to_go(void* state) {
+  auto& d = *static_cast<riccati_detail::CostToGoState<BlockRecursion, S>*>(state);
+  BlockRecursion& rec = d.rec;
+  const Index k = rec.k, m = rec.m;
+  const int T = rec.horizon;
+  const OpBuilder<S> t(d.y);
+  // What step 0 held: sym(Q) or Q's diagonal, (B^T S A)^T and [K k]^T (exact transposes of the records).
+  Map qsym(doubles(t, k * k), k, k), btsa_t(doubles(t, k * m), k, m), xt(doubles(t, (k + 1) * m), k + 1, m);
+  double* q_entries = doubles(t, k);
+  if (d.q_diagonal)
+    for (Index i = 0; i < k; ++i) q_entries[i] = rec.S(T)(i, i);
+  else
+    blocks::symmetrize(rec.S(T), qsym);
+  btsa_t = rec.BtSA(0).transpose();
+  xt = rec.X(0).transpose();
+  cost_to_go_lower(rec, 0, d.q_diagonal ? nullptr : qsym.data(), d.q_diagonal ? q_entries : nullptr, btsa_t.data(),
+                   xt.data());
+  blocks::mirror_lower(writable(rec.S(0)));  // S_0 whole
+  MatMap<S> out = t.out(d.y);
+  out.block(m, 0, k, k) = rec.S(0).template cast<S>();
+  out.block(m, k, k, 1) = rec.s(0).template cast<S>();
+}
+
+}  // namespace
 
 namespace {
 

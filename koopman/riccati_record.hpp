@@ -1,11 +1,14 @@
 #pragma once
 // What RiccatiSolver's forward pass records for its adjoint (internal to riccati.cpp and riccati_fixed.hpp; the
-// block node shares without_unseeded_outputs): the sizes, which inputs need gradients, and every intermediate of
-// each step, in arrays carved from the caller's tape.
+// block node shares without_unseeded_outputs and the deferred S_0): the sizes, which inputs need gradients, and
+// every intermediate of each step, in arrays carved from the caller's tape.
 
 #include <algorithm>
 #include <cstdint>
+#include <new>
+#include <type_traits>
 
+#include "koopman/riccati.hpp"
 #include "koopman/small_kernels.hpp"
 #include "tape/op_builder.hpp"
 
@@ -97,13 +100,22 @@ R without_unseeded_outputs(const R& rec, bool s_mat_seeded, bool s_vec_seeded, s
   return out;
 }
 
-/// What RiccatiSolver keeps to form S_0 and s_0 on their first read (riccati.hpp's RiccatiTerms).
-template <class S>
-struct DeferredCostToGo {
-  Recursion rec;
+/// What a solver keeps to form S_0 and s_0 on their first read (R: Recursion or the block node's).
+template <class R, class S>
+struct CostToGoState {
+  R rec;
   Var<S> y;  // the solver's node, whose S0 and s0 block is filled
   bool q_diagonal = false;
-  bool done = false;
 };
+
+/// `form` with `state` as a DeferredCostToGo, both in the caller's tape arena (which frees them without
+/// destructors).
+template <class R, class S>
+DeferredCostToGo* defer_cost_to_go(const OpBuilder<S>& t, const CostToGoState<R, S>& state, void (*form)(void*)) {
+  static_assert(std::is_trivially_destructible_v<CostToGoState<R, S>>);
+  auto place = [&](std::size_t bytes) { return t.scratch((Index(bytes) + Index(sizeof(S)) - 1) / Index(sizeof(S))); };
+  auto* kept = new (place(sizeof state)) CostToGoState<R, S>(state);
+  return new (place(sizeof(DeferredCostToGo))) DeferredCostToGo{form, kept, false};
+}
 
 }  // namespace koop::koopman::riccati_detail

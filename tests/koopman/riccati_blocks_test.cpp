@@ -261,3 +261,31 @@ TEST_CASE("the block node rejects bad layouts and shapes") {
   CHECK_THROWS_WITH_AS(rotation_blocks(t.constant(Md::Ones(1, 1)), t.constant(Md::Ones(1, 2))),
                        doctest::Contains("no more angles"), Error);
 }
+
+TEST_CASE("the block node's S0 and s0 formed on first read equal those formed at once, bit for bit") {
+  // As the dense node, the block node leaves step 0's update of S for the first read of S0 or s0; anomaly mode
+  // forms them at once. Diagonal and full Q, T 1 and 4, k 7 with a 1 x 1 block and k 16 (rows chunk by chunk).
+  Rng rng(31);
+  for (const auto& [k, pairs] : {std::pair<Index, Index>{7, 3}, {16, 8}})
+    for (int horizon : {1, 4})
+      for (bool full_q : {false, true}) {
+        CAPTURE(k);
+        CAPTURE(horizon);
+        CAPTURE(full_q);
+        Problem p = random_problem(rng, k, pairs, 2);
+        if (!full_q) p.q = Md(p.q.diagonal().asDiagonal());
+        Md s_mat[2], s_vec[2];
+        for (int eager = 0; eager < 2; ++eager) {
+          Tape<double> t;
+          t.set_anomaly(eager == 1);
+          BlockRiccatiSolver<double> solver;
+          RiccatiTerms<double> terms = solver(t.constant(p.blocks), pairs, t.constant(p.b), t.constant(p.q),
+                                              t.constant(p.r), t.constant(p.qg), horizon);
+          CHECK(terms.packed().value().bottomRows(k).array().isNaN().all() == (eager == 0));
+          s_mat[eager] = terms.S0().value();
+          s_vec[eager] = terms.s0().value();
+        }
+        CHECK_MAT_NEAR(s_mat[0], s_mat[1], 0);
+        CHECK_MAT_NEAR(s_vec[0], s_vec[1], 0);
+      }
+}
