@@ -288,31 +288,16 @@ namespace {
 template <class S>
 void form_cost_to_go(void* state) {
   CostToGoState<Recursion, S>& d = *static_cast<CostToGoState<Recursion, S>*>(state);
-  Recursion& rec = d.rec;
-  const Index k = rec.k, m = rec.m;
-  const int T = rec.horizon;
-  OpBuilder<S> t(d.y);
+  const Index k = d.rec.k;
+  const OpBuilder<S> t(d.y);
+  const Step0Inputs in = step0_inputs(d.rec, d.q_diagonal, t);
   using C = DoubleCarver<S>;
-  C carve(t, 3 * C::round(k * k) + C::round(k * m) + C::round((k + 1) * m) + 2 * C::round(k));
-  // What step 0 formed, as general_forward held it: A^T, sym(Q) or Q's diagonal, (B^T S A)^T and [K k]^T (exact
-  // transposes of the records), so that S_0 and s_0 are those the step would have formed.
-  Map atv(carve.take(k * k), k, k), qsym(carve.take(k * k), k, k), btsa_t(carve.take(k * m), k, m);
-  Map xt(carve.take((k + 1) * m), k + 1, m);
-  atv = CMap(rec.a, k, k).transpose();
-  double* q_entries = nullptr;
-  if (d.q_diagonal) {
-    q_entries = carve.take(k);
-    for (Index i = 0; i < k; ++i) q_entries[i] = rec.S(T)(i, i);
-  } else {
-    blocks::symmetrize(rec.S(T), qsym);
-  }
-  btsa_t = rec.BtSA(0).transpose();
-  xt = rec.X(0).transpose();
-  cost_to_go_step(rec, 0, readonly(atv), readonly(qsym), q_entries, carve.take(k * k), btsa_t.data(), xt.data(),
-                  carve.take(k), nullptr, nullptr);
-  MatMap<S> out = t.out(d.y);
-  out.block(m, 0, k, k) = rec.S(0).template cast<S>();
-  out.block(m, k, k, 1) = rec.s(0).template cast<S>();
+  C carve(t, 2 * C::round(k * k) + C::round(k));
+  Map atv(carve.take(k * k), k, k);
+  atv = CMap(d.rec.a, k, k).transpose();
+  cost_to_go_step(d.rec, 0, readonly(atv), readonly(in.qsym), in.q_entries, carve.take(k * k), in.btsa_t.data(),
+                  in.xt.data(), carve.take(k), nullptr, nullptr);
+  write_cost_to_go(d.rec, d.y);
 }
 
 }  // namespace

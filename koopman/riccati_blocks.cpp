@@ -252,25 +252,10 @@ void cost_to_go_lower(BlockRecursion& rec, int s, const double* qsym, const doub
 template <class S>
 void form_block_cost_to_go(void* state) {
   auto& d = *static_cast<riccati_detail::CostToGoState<BlockRecursion, S>*>(state);
-  BlockRecursion& rec = d.rec;
-  const Index k = rec.k, m = rec.m;
-  const int T = rec.horizon;
-  const OpBuilder<S> t(d.y);
-  // What step 0 held: sym(Q) or Q's diagonal, (B^T S A)^T and [K k]^T (exact transposes of the records).
-  Map qsym(doubles(t, k * k), k, k), btsa_t(doubles(t, k * m), k, m), xt(doubles(t, (k + 1) * m), k + 1, m);
-  double* q_entries = doubles(t, k);
-  if (d.q_diagonal)
-    for (Index i = 0; i < k; ++i) q_entries[i] = rec.S(T)(i, i);
-  else
-    blocks::symmetrize(rec.S(T), qsym);
-  btsa_t = rec.BtSA(0).transpose();
-  xt = rec.X(0).transpose();
-  cost_to_go_lower(rec, 0, d.q_diagonal ? nullptr : qsym.data(), d.q_diagonal ? q_entries : nullptr, btsa_t.data(),
-                   xt.data());
-  blocks::mirror_lower(writable(rec.S(0)));  // S_0 whole
-  MatMap<S> out = t.out(d.y);
-  out.block(m, 0, k, k) = rec.S(0).template cast<S>();
-  out.block(m, k, k, 1) = rec.s(0).template cast<S>();
+  const riccati_detail::Step0Inputs in = riccati_detail::step0_inputs(d.rec, d.q_diagonal, OpBuilder<S>(d.y));
+  cost_to_go_lower(d.rec, 0, d.q_diagonal ? nullptr : in.qsym.data(), in.q_entries, in.btsa_t.data(), in.xt.data());
+  blocks::mirror_lower(writable(d.rec.S(0)));  // S_0 whole
+  riccati_detail::write_cost_to_go(d.rec, d.y);
 }
 
 }  // namespace

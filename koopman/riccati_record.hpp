@@ -8,6 +8,7 @@
 #include <new>
 #include <type_traits>
 
+#include "koopman/block_kernels.hpp"
 #include "koopman/riccati.hpp"
 #include "koopman/small_kernels.hpp"
 #include "tape/op_builder.hpp"
@@ -107,6 +108,40 @@ struct CostToGoState {
   Var<S> y;  // the solver's node, whose S0 and s0 block is filled
   bool q_diagonal = false;
 };
+
+/// What step 0 held for its update of S and s, rebuilt from the records (exact transposes) for a deferred S_0:
+/// Q's k diagonal entries (a diagonal Q; else null) or sym(Q), (B^T S A)^T (k x m) and [K k]^T ((k + 1) x m).
+struct Step0Inputs {
+  Map qsym, btsa_t, xt;
+  double* q_entries;
+};
+
+/// step0_inputs for a recursion (R: Recursion or the block node's), from the caller's tape arena.
+template <class R, class S>
+Step0Inputs step0_inputs(const R& rec, bool q_diagonal, const OpBuilder<S>& t) {
+  const Index k = rec.k, m = rec.m;
+  using C = DoubleCarver<S>;
+  C carve(t, C::round(k * k) + C::round(k * m) + C::round((k + 1) * m) + C::round(k));
+  Step0Inputs in{Map(carve.take(k * k), k, k), Map(carve.take(k * m), k, m), Map(carve.take((k + 1) * m), k + 1, m),
+                 nullptr};
+  if (q_diagonal) {
+    in.q_entries = carve.take(k);
+    for (Index i = 0; i < k; ++i) in.q_entries[i] = rec.S(rec.horizon)(i, i);
+  } else {
+    blocks::symmetrize(rec.S(rec.horizon), in.qsym);
+  }
+  in.btsa_t = rec.BtSA(0).transpose();
+  in.xt = rec.X(0).transpose();
+  return in;
+}
+
+/// Writes S_0 and s_0 (formed whole) into the solver's node y = [K0 k0; S0 s0].
+template <class R, class S>
+void write_cost_to_go(const R& rec, Var<S> y) {
+  MatMap<S> out = OpBuilder<S>(y).out(y);
+  out.block(rec.m, 0, rec.k, rec.k) = rec.S(0).template cast<S>();
+  out.block(rec.m, rec.k, rec.k, 1) = rec.s(0).template cast<S>();
+}
 
 /// `form` with `state` as a DeferredCostToGo, both in the caller's tape arena (which frees them without
 /// destructors).
