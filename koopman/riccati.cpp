@@ -32,9 +32,9 @@ template <class S>
 Var<S> RiccatiTerms<S>::part(int i) const {
   Var<S>& p = parts_[i];
   if (p.valid() || !from_packed_) return p;  // a stale node reaches slice(), which names the problem
-  if (i >= 2 && deferred_ && !deferred_->done && packed_.valid()) {
+  if (i >= 2 && deferred_ && packed_.valid() && !deferred_->done) {  // the state lives as long as the node
+    deferred_->form(deferred_->state);  // rewrites S_0 and s_0 from records it leaves alone: safe to repeat
     deferred_->done = true;
-    deferred_->form(deferred_->state);
   }
   const Index m = m_, k = packed_.cols() - 1;
   switch (i) {
@@ -113,7 +113,7 @@ using namespace riccati_detail;
 /// A^T, sym(Q) (unread when q_entries, a diagonal Q's k entries, is given), k x k scratch sa_first and k scratch v1.
 /// With b (B), also sb = S_s B for the next step.
 inline void cost_to_go_step(Recursion& rec, int s, CMap atv, CMap qsym, const double* q_entries, double* sa_first,
-                     const double* btsa_t, const double* xt, double* v1, const double* b, double* sb) {
+                            const double* btsa_t, const double* xt, double* v1, const double* b, double* sb) {
   const Index k = rec.k, m = rec.m;
   const int T = rec.horizon;
   const bool full_q = s + 1 == T && !q_entries;
@@ -136,7 +136,7 @@ inline void cost_to_go_step(Recursion& rec, int s, CMap atv, CMap qsym, const do
 
 /// The forward steps T - 1 .. 0 for any k and m (see fixed_forward for the arguments), with `q_diagonal` whether
 /// S_T = Q is diagonal (then qsym is not read, and need not be formed); with `defer_cost_to_go`, step 0 stops at
-/// its gains (finish_cost_to_go forms S_0 and s_0 when they are read). Temporaries from inner's arena.
+/// its gains (form_cost_to_go forms S_0 and s_0 when they are read). Temporaries from inner's arena.
 void general_forward(Recursion& rec, const OpBuilder<double>& inner, CMap qsym, CMap R, bool q_diagonal,
                      bool defer_cost_to_go) {
   const Index k = rec.k, m = rec.m;
@@ -267,7 +267,7 @@ RiccatiTerms<S> RiccatiSolver<S>::operator()(Var<S> a, Var<S> b, Var<S> q, Var<S
   st.max_lambda = std::max(st.max_lambda, now.max_lambda);
   if (now.regularized > before.regularized) st.last_lambda = now.last_lambda;
 
-  // [K0 k0; S0 s0] as one (m + k) x (k + 1) node; deferred, S0 and s0 are NaN until finish_cost_to_go.
+  // [K0 k0; S0 s0] as one (m + k) x (k + 1) node; deferred, S0 and s0 are NaN until form_cost_to_go.
   Var<S> y = t.make("riccati", m + k, k + 1, {a, b, q, r, qg});
   MatMap<S> out = t.out(y);
   out.topRows(m) = rec.X(0).template cast<S>();
@@ -285,6 +285,7 @@ RiccatiTerms<S> RiccatiSolver<S>::operator()(Var<S> a, Var<S> b, Var<S> q, Var<S
 
 namespace {
 
+/// Forms a deferred S_0 and s_0 (a CostToGoState of this node) into the node, as step 0 would have.
 template <class S>
 void form_cost_to_go(void* state) {
   CostToGoState<Recursion, S>& d = *static_cast<CostToGoState<Recursion, S>*>(state);
@@ -300,9 +301,6 @@ void form_cost_to_go(void* state) {
   write_cost_to_go(d.rec, d.y);
 }
 
-}  // namespace
-
-namespace {
 
 /// The adjoint of every step for any k and m (see fixed_backward for the arguments; here the seeds are the running
 /// adjoints of K, S and s, updated in place): temporaries from t's arena.

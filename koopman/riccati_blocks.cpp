@@ -201,7 +201,7 @@ RiccatiTerms<S> BlockRiccatiSolver<S>::operator()(Var<S> blocks, Index pairs, Va
     // it whole: a full mirror every step costs a third of the step. The chunks' upper entries were formed too,
     // equal to the mirrored ones to rounding; mirroring them keeps S_t exactly symmetric, so that every step is a
     // function of the lower triangle alone. sb = S_t B for the next step from the lower triangle; after step 0
-    // only the output S_0, mirrored whole below.
+    // only the output S_0, mirrored whole below (or by form_block_cost_to_go).
     if (s > 0) {
       Map out = writable(rec.S(s));
       blocks::mirror_diagonal_chunks(out);
@@ -249,6 +249,7 @@ void cost_to_go_lower(BlockRecursion& rec, int s, const double* qsym, const doub
                      rec.V(s).data(), m);
 }
 
+/// Forms a deferred S_0 and s_0 (a CostToGoState of this node) into the node, as step 0 would have.
 template <class S>
 void form_block_cost_to_go(void* state) {
   auto& d = *static_cast<riccati_detail::CostToGoState<BlockRecursion, S>*>(state);
@@ -257,10 +258,6 @@ void form_block_cost_to_go(void* state) {
   blocks::mirror_lower(writable(d.rec.S(0)));  // S_0 whole
   riccati_detail::write_cost_to_go(d.rec, d.y);
 }
-
-}  // namespace
-
-namespace {
 
 template <class S>
 void block_riccati_backward(const BlockRecursion& recorded, Var<S> y, Tape<double>& inner_tape,

@@ -93,8 +93,8 @@ struct TinyMatrix {
 };
 
 /// l := the Cholesky factor of f + lambda I (lower triangular, zeros above), by the unblocked algorithm; whether
-/// it exists and the exact 1-norm condition of L L^T (`condition`'s at this size to rounding, `norm` being the
-/// 1-norm of f + lambda I) is at most max_condition. The condition's substitutions multiply by the reciprocals of
+/// it exists and the exact 1-norm condition of L L^T (of f + lambda I itself at n 2; `condition`'s at this size to
+/// rounding, `norm` being the 1-norm of f + lambda I) is at most max_condition. The condition's substitutions multiply by the reciprocals of
 /// L's diagonal, and at n 2 it comes from F^-1 in closed form: a chain of dependent divisions was most of the time
 /// of an m x m factorisation.
 template <class S>
@@ -121,9 +121,14 @@ bool tiny_cholesky(const TinyMatrix<S>& f, double lambda, MatMap<S> l, double no
     for (Index i = 0; i < n; ++i) l(i, j) = i >= j ? a[i][j] : S(0);
   if (!definite) return false;
   if (n == 2) {  // (L L^T)^-1 = F^-1 in closed form, in double: no chain of divisions after the square roots
-    const double p = static_cast<double>(f.a[0][0] + static_cast<S>(lambda)), q = static_cast<double>(f.a[1][0]),
-                 r = static_cast<double>(f.a[1][1] + static_cast<S>(lambda)), det = p * r - q * q;
-    const double c = norm * (std::max(std::abs(p), std::abs(r)) + std::abs(q)) / det;
+    // F scaled by a power of two near its largest entry (p, r > 0 here), so that p r neither overflows nor
+    // underflows at any scale the factor handles
+    const double p0 = static_cast<double>(f.a[0][0] + static_cast<S>(lambda)), q0 = static_cast<double>(f.a[1][0]),
+                 r0 = static_cast<double>(f.a[1][1] + static_cast<S>(lambda));
+    int e = 0;
+    std::frexp(std::max(p0, r0), &e);
+    const double p = std::ldexp(p0, -e), q = std::ldexp(q0, -e), r = std::ldexp(r0, -e), det = p * r - q * q;
+    const double c = std::ldexp(norm, -e) * (std::max(p, r) + std::abs(q)) / det;
     return det > 0 && std::isfinite(c) && c <= max_condition;
   }
   S inv_diag[kTinyFactor];

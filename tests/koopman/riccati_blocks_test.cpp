@@ -274,18 +274,22 @@ TEST_CASE("the block node's S0 and s0 formed on first read equal those formed at
         CAPTURE(full_q);
         Problem p = random_problem(rng, k, pairs, 2);
         if (!full_q) p.q = Md(p.q.diagonal().asDiagonal());
-        Md s_mat[2], s_vec[2];
-        for (int eager = 0; eager < 2; ++eager) {
+        Md s_mat[3], s_vec[3];
+        for (int variant = 0; variant < 3; ++variant) {  // deferred, eager, deferred and read after backward
+          Param<double> blocks("blocks", p.blocks);
           Tape<double> t;
-          t.set_anomaly(eager == 1);
+          t.set_anomaly(variant == 1);
           BlockRiccatiSolver<double> solver;
-          RiccatiTerms<double> terms = solver(t.constant(p.blocks), pairs, t.constant(p.b), t.constant(p.q),
+          RiccatiTerms<double> terms = solver(t.param(blocks), pairs, t.constant(p.b), t.constant(p.q),
                                               t.constant(p.r), t.constant(p.qg), horizon);
-          CHECK(terms.packed().value().bottomRows(k).array().isNaN().all() == (eager == 0));
-          s_mat[eager] = terms.S0().value();
-          s_vec[eager] = terms.s0().value();
+          CHECK(terms.packed().value().bottomRows(k).array().isNaN().all() == (variant != 1));
+          if (variant == 2) t.backward(sum(terms.K0()));  // mirrors S_1 whole in place
+          s_mat[variant] = terms.S0().value();
+          s_vec[variant] = terms.s0().value();
         }
-        CHECK_MAT_NEAR(s_mat[0], s_mat[1], 0);
-        CHECK_MAT_NEAR(s_vec[0], s_vec[1], 0);
+        for (int variant : {0, 2}) {
+          CHECK_MAT_NEAR(s_mat[variant], s_mat[1], 0);
+          CHECK_MAT_NEAR(s_vec[variant], s_vec[1], 0);
+        }
       }
 }

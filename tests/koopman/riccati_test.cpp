@@ -523,3 +523,41 @@ TEST_CASE("S0 and s0 formed on first read equal those formed at once, bit for bi
         CHECK_MAT_NEAR(s_vec[0], s_vec[1], 0);
       }
 }
+
+TEST_CASE("S0 first read after backward, on a float tape, and after a reset and a new call") {
+  // Backward leaves the records a deferred S_0 is formed from alone; on a float tape the node still works in
+  // double; a reset makes the old terms stale even when a new call's state lands where theirs was.
+  Rng rng(26);
+  const Lqr p = random_lqr(rng, 6, 2, true);
+  Md eager;
+  {
+    Tape<double> t;
+    t.set_anomaly(true);
+    RiccatiSolver<double> solver;
+    eager = solver(t.constant(p.a), t.constant(p.b), t.constant(p.q), t.constant(p.r), t.constant(Md(p.q * p.g)), 3)
+                .S0()
+                .value();
+  }
+  Param<double> a("a", p.a);
+  Tape<double> t;
+  RiccatiSolver<double> solver;
+  RiccatiTerms<double> terms =
+      solver(t.param(a), t.constant(p.b), t.constant(p.q), t.constant(p.r), t.constant(Md(p.q * p.g)), 3);
+  t.backward(sum(terms.K0()));
+  CHECK_MAT_NEAR(terms.S0().value(), eager, 0);
+
+  using Mf = Matrix<float>;
+  Tape<float> tf;
+  RiccatiSolver<float> solver_f;
+  RiccatiTerms<float> terms_f = solver_f(tf.constant(Mf(p.a.cast<float>())), tf.constant(Mf(p.b.cast<float>())),
+                                         tf.constant(Mf(p.q.cast<float>())), tf.constant(Mf(p.r.cast<float>())),
+                                         tf.constant(Mf((p.q * p.g).cast<float>())), 3);
+  CHECK(terms_f.S0().value().allFinite());
+  CHECK_MAT_NEAR(Md(terms_f.S0().value().cast<double>()), eager, 1e-3 * (1 + eager.cwiseAbs().maxCoeff()));
+
+  t.reset();
+  RiccatiTerms<double> fresh =
+      solver(t.constant(p.a), t.constant(p.b), t.constant(p.q), t.constant(p.r), t.constant(Md(p.q * p.g)), 3);
+  CHECK_THROWS_WITH_AS(terms.s0(), doctest::Contains("stale"), Error);
+  CHECK_MAT_NEAR(fresh.S0().value(), eager, 0);
+}

@@ -92,6 +92,20 @@ TEST_CASE("the small systems accept a condition just under max_condition and reg
     }
 }
 
+TEST_CASE("a well-conditioned 2 x 2 system is accepted at any scale") {
+  // The 2 x 2 condition comes from F^-1 in closed form: scaled, so that its products neither overflow nor
+  // underflow where the factorisation itself works.
+  Rng rng(10);
+  const Md base = with_eigenvalues(rng, {2.0, 0.5});
+  for (double scale : {1e-200, 1e-30, 1.0, 1e30, 1e200}) {
+    CAPTURE(scale);
+    Tape<double> t;
+    Var<double> x = solve_spd(t.constant(Md(base * scale)), t.constant(Md::Ones(2, 1)));
+    CHECK(t.guard_stats().regularized == 0);
+    CHECK_MAT_NEAR(Md(x.value() * scale), Md(base.llt().solve(Md::Ones(2, 1))), 1e-12);
+  }
+}
+
 TEST_CASE("backward differentiates the regularised function and does not refactorise") {
   Rng rng(3);
   Param<double> m("m", with_eigenvalues(rng, {2.0, 1.0, 0.5, 1e-14})), y("y", rng.normal_matrix<double>(4, 2));
