@@ -70,8 +70,8 @@ RiccatiTerms<S> riccati(Var<S> a, Var<S> b, Var<S> q, Var<S> r, Var<S> qg, int h
 
 /// Runs the recursion in double and records it on the caller's tape as a single node whose values (S0 and s0 once
 /// read through the terms: see RiccatiTerms), gradients and guard events are those of riccati() on a double tape.
-/// Guard events of the inner solves are added to the caller's tape counters. What the backward pass needs lives in the caller's tape, so calls on several tapes may
-/// interleave. Not thread-safe.
+/// Guard events of the inner solves are added to the caller's tape counters. What the backward pass needs lives in
+/// the caller's tape, so calls on several tapes may interleave. Not thread-safe.
 template <class S>
 class RiccatiSolver {
  public:

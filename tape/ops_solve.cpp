@@ -94,9 +94,9 @@ struct TinyMatrix {
 
 /// l := the Cholesky factor of f + lambda I (lower triangular, zeros above), by the unblocked algorithm; whether
 /// it exists and the exact 1-norm condition of L L^T (of f + lambda I itself at n 2; `condition`'s at this size to
-/// rounding, `norm` being the 1-norm of f + lambda I) is at most max_condition. The condition's substitutions multiply by the reciprocals of
-/// L's diagonal, and at n 2 it comes from F^-1 in closed form: a chain of dependent divisions was most of the time
-/// of an m x m factorisation.
+/// rounding, `norm` being the 1-norm of f + lambda I) is at most max_condition. The condition's substitutions
+/// multiply by the reciprocals of L's diagonal, and at n 2 it comes from F^-1 in closed form: a chain of dependent
+/// divisions was most of the time of an m x m factorisation.
 template <class S>
 bool tiny_cholesky(const TinyMatrix<S>& f, double lambda, MatMap<S> l, double norm, double max_condition) {
   const Index n = f.n;
