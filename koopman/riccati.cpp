@@ -1,7 +1,6 @@
 #include "koopman/riccati.hpp"
 
 #include <cstdint>
-#include <limits>
 
 #include <fmt/format.h>
 
@@ -271,12 +270,7 @@ RiccatiTerms<S> RiccatiSolver<S>::operator()(Var<S> a, Var<S> b, Var<S> q, Var<S
   Var<S> y = t.make("riccati", m + k, k + 1, {a, b, q, r, qg});
   MatMap<S> out = t.out(y);
   out.topRows(m) = rec.X(0).template cast<S>();
-  if (deferred) {
-    out.bottomRows(k).setConstant(std::numeric_limits<S>::quiet_NaN());
-  } else {
-    out.block(m, 0, k, k) = rec.S(0).template cast<S>();
-    out.block(m, k, k, 1) = rec.s(0).template cast<S>();
-  }
+  write_cost_to_go(rec, y, deferred);
   Tape<double>* inner_tape = &inner_;
   t.rule(y, [rec, y, inner_tape](OpBuilder<S>& t) { riccati_backward(rec, y, *inner_tape, t); });
   if (!deferred) return {y, m};
@@ -300,7 +294,6 @@ void form_cost_to_go(void* state) {
                   in.xt.data(), carve.take(k), nullptr, nullptr);
   write_cost_to_go(d.rec, d.y);
 }
-
 
 /// The adjoint of every step for any k and m (see fixed_backward for the arguments; here the seeds are the running
 /// adjoints of K, S and s, updated in place): temporaries from t's arena.
@@ -412,7 +405,7 @@ void riccati_backward(const Recursion& rec, Var<S> y, Tape<double>& inner_tape, 
   using C = DoubleCarver<S>;
   const int T = rec.horizon;
   C carve(t, 3 * C::round(k * k) + C::round(k * m) + C::round(m * (k + 1)) + C::round(m * m) + 2 * C::round(k) +
-                 C::round((2 * (T + 1) + 7) / 8));
+                 C::round(unseeded_flag_doubles(T)));
   auto mat = [&](Index r, Index c) { return Map(carve.take(r * c), r, c); };
   Map a_bar = mat(k, k), b_bar = mat(k, m), q_bar = mat(k, k), r_bar = mat(m, m), qg_bar = mat(k, 1);
   for (Map* g : {&a_bar, &b_bar, &q_bar, &r_bar, &qg_bar}) g->setZero();
@@ -424,7 +417,7 @@ void riccati_backward(const Recursion& rec, Var<S> y, Tape<double>& inner_tape, 
     s_mat_bar = seed.block(m, 0, k, k).template cast<double>();
     s_vec_bar = seed.block(m, k, k, 1).template cast<double>();
   }
-  auto* flags = static_cast<std::uint8_t*>(static_cast<void*>(carve.take((2 * (T + 1) + 7) / 8)));
+  auto* flags = static_cast<std::uint8_t*>(static_cast<void*>(carve.take(unseeded_flag_doubles(T))));
   const Recursion seeded = without_unseeded_outputs(rec, !s_mat_bar.isZero(0), !s_vec_bar.isZero(0), flags);
   if (!with_fixed_size(k, m, [&]<int K, int M>() {
         fixed_backward<K, M>(seeded, inner, readonly(x_bar), readonly(s_mat_bar), readonly(s_vec_bar), a_bar, b_bar,

@@ -2,7 +2,6 @@
 
 #include <algorithm>
 #include <cstdint>
-#include <limits>
 #include <utility>
 
 #include <fmt/format.h>
@@ -181,15 +180,7 @@ RiccatiTerms<S> BlockRiccatiSolver<S>::operator()(Var<S> blocks, Index pairs, Va
     solve_columns(CMap(l.data(), m, m), xt);
     transpose_tall(xt.data(), k + 1, k + 1, x.data(), m);
     if (all_finite(M.data(), m * m) && !all_finite(x.data(), x.size())) ++ist.non_finite;
-    // Which nodes of riccati()'s graph on the dense A would need gradients (only the guard counters depend on it).
-    const bool ns = rec.need_s_mat[s + 1], nv = rec.need_s_vec[s + 1];
-    const bool n_sa = ns || rec.need_a, n_bts = rec.need_b || ns, n_btsa = rec.need_b || n_sa,
-               n_v = rec.need_b || nv;
-    rec.need_m[s] = n_bts || rec.need_b || rec.need_r;
-    rec.need_y[s] = n_btsa || n_v;
-    const bool n_x = rec.need_m[s] || rec.need_y[s];
-    rec.need_s_mat[s] = rec.need_q || rec.need_a || n_sa || n_btsa || n_x;
-    rec.need_s_vec[s] = rec.need_a || nv || n_x || n_v || rec.need_qg;
+    riccati_detail::record_needs(rec, s);  // as riccati()'s graph on the dense A
     if (s == 0 && deferred) break;
     // S_s = sym(Q) + sym(A^T S A - (B^T S A)^T K), s_s = (A^T s - K^T B^T s) + Qg. The second term is symmetric
     // in exact arithmetic, so only its lower triangle is formed (from the row chunk that holds the diagonal): one
@@ -220,13 +211,8 @@ RiccatiTerms<S> BlockRiccatiSolver<S>::operator()(Var<S> blocks, Index pairs, Va
   Var<S> y = t.make("block_riccati", m + k, k + 1, {blocks, b, q, r, qg});
   MatMap<S> out = t.out(y);
   out.topRows(m) = rec.X(0).template cast<S>();
-  if (deferred) {
-    out.bottomRows(k).setConstant(std::numeric_limits<S>::quiet_NaN());
-  } else {
-    blocks::mirror_lower(writable(rec.S(0)));  // the output S_0 whole
-    out.block(m, 0, k, k) = rec.S(0).template cast<S>();
-    out.block(m, k, k, 1) = rec.s(0).template cast<S>();
-  }
+  if (!deferred) blocks::mirror_lower(writable(rec.S(0)));  // the output S_0 whole
+  riccati_detail::write_cost_to_go(rec, y, deferred);
   Tape<double>* inner_tape = &inner_;
   t.rule(y, [rec, y, inner_tape](OpBuilder<S>& t) { block_riccati_backward(rec, y, *inner_tape, t); });
   if (!deferred) return {y, m};
@@ -286,7 +272,7 @@ void block_riccati_backward(const BlockRecursion& recorded, Var<S> y, Tape<doubl
     Map(s_mat_bar, k, k) = seed.block(m, 0, k, k).template cast<double>();
     s_vec_bar = seed.block(m, k, k, 1).template cast<double>();
   }
-  auto* flags = static_cast<std::uint8_t*>(static_cast<void*>(doubles(t, (2 * (T + 1) + 7) / 8)));
+  auto* flags = static_cast<std::uint8_t*>(static_cast<void*>(doubles(t, riccati_detail::unseeded_flag_doubles(T))));
   const BlockRecursion rec =
       riccati_detail::without_unseeded_outputs(recorded, !Map(s_mat_bar, k, k).isZero(0), !s_vec_bar.isZero(0), flags);
   const BlockMatrix A = rec.A();

@@ -5,6 +5,7 @@
 
 #include <algorithm>
 #include <cstdint>
+#include <limits>
 #include <new>
 #include <type_traits>
 
@@ -73,8 +74,10 @@ inline Map writable(CMap c) { return Map(const_cast<double*>(c.data()), c.rows()
 inline CMap readonly(Map c) { return CMap(c.data(), c.rows(), c.cols()); }
 
 /// Which nodes of riccati()'s graph would need gradients at step s, from those of step s + 1 (only the guard
-/// counters depend on it): fills need_m, need_y at s and need_s_mat, need_s_vec at s.
-inline void record_needs(Recursion& rec, int s) {
+/// counters depend on it): fills need_m, need_y at s and need_s_mat, need_s_vec at s (R: Recursion or the block
+/// node's, whose graph is riccati()'s on the dense A).
+template <class R>
+void record_needs(R& rec, int s) {
   const bool ns = rec.need_s_mat[s + 1], nv = rec.need_s_vec[s + 1];
   const bool n_sa = ns || rec.need_a, n_bts = rec.need_b || ns, n_btsa = rec.need_b || n_sa, n_v = rec.need_b || nv;
   rec.need_m[s] = n_bts || rec.need_b || rec.need_r;
@@ -83,6 +86,9 @@ inline void record_needs(Recursion& rec, int s) {
   rec.need_s_mat[s] = rec.need_q || rec.need_a || n_sa || n_btsa || n_x;
   rec.need_s_vec[s] = rec.need_a || nv || n_x || n_v || rec.need_qg;
 }
+
+/// Doubles of scratch that hold without_unseeded_outputs' flags for horizon T.
+inline Index unseeded_flag_doubles(int T) { return (2 * (T + 1) + 7) / 8; }
 
 /// The flags of a recursion (Recursion, or the block node's) for a backward pass whose seeds of S_0 and s_0 may be
 /// exactly zero (a policy reads only the gains): step 0 then skips those adjoints, as the composed recursion never
@@ -135,10 +141,14 @@ Step0Inputs step0_inputs(const R& rec, bool q_diagonal, const OpBuilder<S>& t) {
   return in;
 }
 
-/// Writes S_0 and s_0 (formed whole) into the solver's node y = [K0 k0; S0 s0].
+/// Writes S_0 and s_0 (formed whole) into the solver's node y = [K0 k0; S0 s0], or NaN there while `pending`.
 template <class R, class S>
-void write_cost_to_go(const R& rec, Var<S> y) {
+void write_cost_to_go(const R& rec, Var<S> y, bool pending = false) {
   MatMap<S> out = OpBuilder<S>(y).out(y);
+  if (pending) {
+    out.bottomRows(rec.k).setConstant(std::numeric_limits<S>::quiet_NaN());
+    return;
+  }
   out.block(rec.m, 0, rec.k, rec.k) = rec.S(0).template cast<S>();
   out.block(rec.m, rec.k, rec.k, 1) = rec.s(0).template cast<S>();
 }

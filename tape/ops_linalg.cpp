@@ -112,13 +112,13 @@ Var<S> diag_part(Var<S> m) {
   return t.rule(y, [m, y](OpBuilder<S>& t) { t.adj(m).diagonal() += t.adj(y).col(0); });
 }
 
-#define KOOP_LINALG(S)                               \
-  template Var<S> matmul(Var<S>, Var<S>);            \
-  template Var<S> affine(Var<S>, Var<S>, Var<S>);    \
-  template Var<S> affine_tanh(Var<S>, Var<S>, Var<S>);\
-  template Var<S> transpose(Var<S>);                 \
-  template Var<S> symmetrize(Var<S>);                \
-  template Var<S> diag(Var<S>);                      \
+#define KOOP_LINALG(S)                                 \
+  template Var<S> matmul(Var<S>, Var<S>);              \
+  template Var<S> affine(Var<S>, Var<S>, Var<S>);      \
+  template Var<S> affine_tanh(Var<S>, Var<S>, Var<S>); \
+  template Var<S> transpose(Var<S>);                   \
+  template Var<S> symmetrize(Var<S>);                  \
+  template Var<S> diag(Var<S>);                        \
   template Var<S> diag_part(Var<S>);
 KOOP_LINALG(float)
 KOOP_LINALG(double)
