@@ -14,6 +14,7 @@ option(KOOP_SANITIZE "Build with AddressSanitizer and UndefinedBehaviorSanitizer
 option(KOOP_NATIVE "Tune for the build machine (-march=native); programs using koop then need the same flags" OFF)
 option(KOOP_WERROR "Treat warnings in koop's own code as errors (on in CI and tools/setup.sh)" OFF)
 option(KOOP_BUILD_TESTS "Build the doctest suites" ON)
+option(KOOP_UNITY "Compile each target as one translation unit (a fast fresh build; an edit recompiles its target)" OFF)
 
 include(cmake/KoopTarget.cmake)
 if(KOOP_BUILD_TESTS)

@@ -35,6 +35,13 @@ function(koop_target target)
     # GCC 12 misreads Eigen's 256-bit loads of small fixed-size vectors as out of bounds.
     target_compile_options(${target} PRIVATE -Wno-array-bounds)
   endif()
+  if(KOOP_UNITY)
+    # One translation unit per target: its sources share one parse of Eigen, fmt, CLI11 and the standard library,
+    # and one instantiation of the templates they all use. In a unity file every source is an included file, so
+    # GCC's -Wsubobject-linkage (meant for anonymous-namespace types in headers) would flag each source's own.
+    set_target_properties(${target} PROPERTIES UNITY_BUILD ON UNITY_BUILD_BATCH_SIZE 0)
+    target_compile_options(${target} PRIVATE -Wno-subobject-linkage)
+  endif()
   if(KOOP_SANITIZE AND CMAKE_CXX_COMPILER_ID STREQUAL "GNU")
     # Under -fsanitize, GCC 12 reports std::regex's own std::function members as maybe-uninitialized (inside
     # libstdc++), which -Werror would turn into a failed build; the Release build keeps the warning.

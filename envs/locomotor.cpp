@@ -8,7 +8,6 @@
 namespace koop::envs {
 
 using locomotor::Joint;
-using locomotor::kDt;
 using locomotor::LocomotorWorld;
 
 namespace {
@@ -29,7 +28,7 @@ EnvSpec locomotor_spec(const std::string& name, const locomotor::Robot& robot, i
   s.act_low = constant_bounds(joints, -1);
   s.act_high = constant_bounds(joints, 1);
   s.max_episode_steps = max_episode_steps;
-  s.dt = kDt;
+  s.dt = locomotor::kDt;
   return s;
 }
 
@@ -82,7 +81,7 @@ void Locomotor::on_reset(Eigen::Ref<Eigen::VectorXd> obs) {
   feet_contact_.setZero();
   initial_z_ = world_->link_transform(world_->robot().torso).getOrigin().z();
   observe(obs);
-  potential_ = -target_dist_ / kDt;
+  potential_ = -target_dist_ / locomotor::kDt;
   terms_ = {};
 }
 
@@ -99,7 +98,7 @@ Env::Transition Locomotor::on_step(const Eigen::VectorXd& action, Eigen::Ref<Eig
   terms_.alive = alive_bonus(obs[0] + initial_z_, pitch_, feet_contact_);
   t.terminated = terminate_when_dead_ && terms_.alive < 0;
   const double old_potential = potential_;
-  potential_ = -target_dist_ / kDt;
+  potential_ = -target_dist_ / locomotor::kDt;
   terms_.progress = potential_ - old_potential;
   for (std::size_t f = 0; f < feet_.size(); ++f)
     feet_contact_[static_cast<Eigen::Index>(f)] = world_->touches_floor(feet_[f]) ? 1.0 : 0.0;

@@ -14,7 +14,7 @@ namespace koop::envs {
 
 namespace {
 
-constexpr Colour kSky{0.88, 0.92, 0.98, 1};
+constexpr Colour kLocomotorSky{0.88, 0.92, 0.98, 1};
 constexpr Colour kTileLight{0.82, 0.82, 0.78, 1}, kTileDark{0.68, 0.68, 0.64, 1};
 constexpr Colour kMarker{0.85, 0.2, 0.15, 1};
 constexpr Colour kShadow{0.5, 0.5, 0.48, 1};  // opaque: overlapping shadows must not darken each other
@@ -99,7 +99,7 @@ Scene Locomotor::scene() const {
   const btVector3 torso = w.link_transform(robot.torso).getOrigin();
 
   Scene s;
-  s.background = kSky;
+  s.background = kLocomotorSky;
   const Point centre = view(btVector3(torso.x(), torso.y(), side ? 0.0 : torso.z()));
   // 3:2 boxes, the default frame shape; the side view keeps the floor line fixed on screen.
   if (side)

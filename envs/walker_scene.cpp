@@ -12,7 +12,7 @@ using namespace walker;
 
 namespace {
 
-constexpr Colour kSky{0.843, 0.843, 1.0, 1};
+constexpr Colour kWalkerSky{0.843, 0.843, 1.0, 1};
 constexpr Colour kGrassLight{0.3, 1.0, 0.3, 1}, kGrassDark{0.3, 0.8, 0.3, 1};
 constexpr Colour kObstacle{1, 1, 1, 1}, kObstacleEdge{0.6, 0.6, 0.6, 1};
 constexpr Colour kHullFill{0.5, 0.2, 0.9, 1}, kHullEdge{0.3, 0.3, 0.5, 1};
@@ -44,7 +44,7 @@ void add_flag(double x, double ground, std::vector<Shape>& out) {
 
 Scene BipedalWalker::scene() const {
   Scene s;
-  s.background = kSky;
+  s.background = kWalkerSky;
   const b2Body& hull = world_->hull();
   const double view_w = kViewportWidth / kScale, view_h = kViewportHeight / kScale;
   // The camera keeps the hull a fifth of the way in from the left edge.

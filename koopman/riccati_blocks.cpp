@@ -32,6 +32,7 @@ namespace {
 using blocks::BlockMatrix;
 using blocks::CMap;
 using blocks::Map;
+using riccati_detail::writable;
 using small::all_finite;
 using small::lines;
 using small::solve_columns;
@@ -67,8 +68,6 @@ struct BlockRecursion {
   CMap L(int t) const { return CMap(l + t * lines(m * m), m, m); }
   CMap X(int t) const { return CMap(x + t * lines(m * (k + 1)), m, k + 1); }
 };
-
-Map writable(CMap c) { return Map(const_cast<double*>(c.data()), c.rows(), c.cols()); }
 
 void check_shapes(Index k, Index br, Index bc, Index qr, Index qc, Index rr, Index rc, Index gr, Index gc,
                   int horizon) {

@@ -21,8 +21,6 @@ namespace {
 
 using Clock = std::chrono::steady_clock;
 
-double seconds_since(Clock::time_point t0) { return std::chrono::duration<double>(Clock::now() - t0).count(); }
-
 /// Parameter groups: networks at the base rate, Koopman matrices at theirs, the residual MLP with weight decay.
 std::vector<nn::ParamGroup<float>> optimiser_groups(ActorCritic<float>& policy, const PpoConfig& c) {
   ParamGroups<float> g = policy.groups();

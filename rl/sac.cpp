@@ -20,8 +20,6 @@ namespace {
 
 using Clock = std::chrono::steady_clock;
 
-double seconds_since(Clock::time_point t0) { return std::chrono::duration<double>(Clock::now() - t0).count(); }
-
 nn::Mlp<float> make_q(const std::string& name, const envs::EnvSpec& spec, const SacConfig& c, Rng& rng) {
   return nn::Mlp<float>(name, nn::Mlp<float>::Def::layers(spec.obs_dim + spec.act_dim, c.critic_hidden, 1, c.activation),
                         rng);

@@ -22,6 +22,14 @@ Shape shape(const OpBuilder<S>& t, Var<S> x, const char* op) {
   return {v.rows(), v.cols()};
 }
 
+/// Shape of m, checking that it is square; `op` names the caller in errors.
+template <class S>
+Shape square_shape(const OpBuilder<S>& t, Var<S> m, const char* op) {
+  Shape s = shape(t, m, op);
+  if (s.rows != s.cols) throw Error(fmt::format("{}: matrix is {}x{}, not square", op, s.rows, s.cols));
+  return s;
+}
+
 /// The builder of the tape both operands live on (throws if they are on different tapes or empty).
 template <class S>
 OpBuilder<S> builder_of(Var<S> a, Var<S> b, const char* op) {

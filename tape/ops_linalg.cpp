@@ -6,6 +6,7 @@ namespace koop {
 
 using detail::Shape;
 using detail::shape;
+using detail::square_shape;
 
 template <class S>
 Var<S> matmul(Var<S> a, Var<S> b) {
@@ -71,15 +72,6 @@ Var<S> transpose(Var<S> x) {
   t.out(y) = t.val(x).transpose();
   return t.rule(y, [x, y](OpBuilder<S>& t) { t.add_adj(x, t.adj(y).transpose()); });
 }
-
-namespace {
-template <class S>
-Shape square_shape(const OpBuilder<S>& t, Var<S> m, const char* op) {
-  Shape s = shape(t, m, op);
-  if (s.rows != s.cols) throw Error(fmt::format("{}: matrix is {}x{}, not square", op, s.rows, s.cols));
-  return s;
-}
-}  // namespace
 
 template <class S>
 Var<S> symmetrize(Var<S> m) {

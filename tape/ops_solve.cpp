@@ -18,19 +18,13 @@ namespace koop {
 
 using detail::Shape;
 using detail::shape;
+using detail::square_shape;
 
 namespace {
 
 template <class M>
 double norm1(const M& m) {
   return static_cast<double>(m.cwiseAbs().colwise().sum().maxCoeff());
-}
-
-template <class S>
-Shape square_shape(const OpBuilder<S>& t, Var<S> m, const char* op) {
-  Shape s = shape(t, m, op);
-  if (s.rows != s.cols) throw Error(fmt::format("{}: matrix is {}x{}, not square", op, s.rows, s.cols));
-  return s;
 }
 
 /// Up to this size plain substitution loops solve with L; Eigen's blocked triangular solves spend more on

@@ -5,8 +5,12 @@
 #include <doctest/doctest.h>
 
 #include <cmath>
+#include <limits>
 
 namespace koop::test {
+
+/// A quiet NaN: fills what a kernel must overwrite, or marks what it must not read.
+inline constexpr double kNaN = std::numeric_limits<double>::quiet_NaN();
 
 /// Largest |a - b| over all elements, or infinity if the shapes differ.
 template <class A, class B>

@@ -6,3 +6,5 @@ koop_test(envs_tests LABEL envs
   LIBS koop::envs)
 # Counts heap allocations by interposing malloc, which AddressSanitizer also does: run only in normal builds.
 koop_test(envs_alloc_tests LABEL "envs;alloc" SOURCES alloc_test.cpp ${KOOP_TESTS_DIR}/alloc_counter.cpp LIBS koop::envs)
+# COST: see tests/rl/CMakeLists.txt.
+set_tests_properties(envs_tests PROPERTIES COST 50)

@@ -9,12 +9,12 @@
 
 #include "envs/pendulum.hpp"
 #include "envs/registry.hpp"
+#include "torque.hpp"
 
 using namespace koop::envs;
+using koop::test::torque;
 
 namespace {
-
-Eigen::VectorXd torque(double u) { return Eigen::VectorXd::Constant(1, u); }
 
 Pendulum& as_pendulum(Env& e) { return dynamic_cast<Pendulum&>(e); }
 

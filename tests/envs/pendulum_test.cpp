@@ -6,14 +6,14 @@
 #include <numbers>
 
 #include "envs/pendulum.hpp"
+#include "torque.hpp"
 
 using namespace koop::envs;
+using koop::test::torque;
 
 namespace {
 
 constexpr double kPi = std::numbers::pi;
-
-Eigen::VectorXd torque(double u) { return Eigen::VectorXd::Constant(1, u); }
 
 }  // namespace
 

@@ -14,10 +14,9 @@
 using namespace koop;
 using namespace koop::koopman;
 using Md = Matrix<double>;
+using koop::test::kNaN;
 
 namespace {
-
-constexpr double kNaN = std::numeric_limits<double>::quiet_NaN();
 
 /// Whether (r, c) lies above the diagonal but outside every 8 x 8 diagonal chunk.
 bool outside_chunks_above(Index r, Index c) { return r < c && r / 8 != c / 8; }

@@ -17,12 +17,7 @@
 using namespace koop;
 using namespace koop::koopman;
 using Md = Matrix<double>;
-
-namespace {
-
-constexpr double kNaN = std::numeric_limits<double>::quiet_NaN();
-
-}  // namespace
+using koop::test::kNaN;
 
 TEST_CASE("product equals Eigen's product, alone and added, at every row count and column grouping") {
   Rng rng(71);

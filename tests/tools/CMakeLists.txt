@@ -35,3 +35,8 @@ if(KOOP_SANITIZE)
   set_tests_properties(cli_tests run_safety_tests plot_render_tests sweep_tests export_tests imitate_tests PROPERTIES
     ENVIRONMENT "LSAN_OPTIONS=suppressions=${CMAKE_CURRENT_SOURCE_DIR}/lsan.supp:print_suppressions=0")
 endif()
+# COST: see tests/rl/CMakeLists.txt.
+set_tests_properties(export_tests PROPERTIES COST 26)
+set_tests_properties(plot_render_tests PROPERTIES COST 21)
+set_tests_properties(run_safety_tests cli_tests PROPERTIES COST 20)
+set_tests_properties(sweep_tests PROPERTIES COST 19)

@@ -47,8 +47,6 @@ struct PairTotals {
   double steps = 0;  // env steps per half
 };
 
-double seconds_since(Clock::time_point t) { return std::chrono::duration<double>(Clock::now() - t).count(); }
-
 /// CPU seconds used by the calling thread.
 double thread_cpu_seconds() {
   timespec ts{};

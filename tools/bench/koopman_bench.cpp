@@ -124,15 +124,15 @@ void riccati_node_case(benchmark::State& state, Index k, Index m, bool backward)
   }
 }
 
-struct Case {
+struct RiccatiCase {
   std::string name;
   double goal;             ///< the ratio torch/koop to reach
   std::string torch_name;  ///< the PyTorch case it is compared with
   double flops = 0;        ///< floating-point operations per call, where counted (0: not)
 };
 
-std::vector<Case> register_all() {
-  std::vector<Case> cases;
+std::vector<RiccatiCase> register_riccati_cases() {
+  std::vector<RiccatiCase> cases;
   auto reg = [&](const std::string& name, double goal, auto fn) {
     benchmark::RegisterBenchmark(("koopman/" + name).c_str(), fn)->Unit(benchmark::kMicrosecond);
     cases.push_back({name, goal, name});
@@ -269,10 +269,10 @@ class TorchServer {
 }  // namespace
 
 int run_koopman(const SuiteOptions& o) {
-  const std::vector<Case> cases = register_all();
+  const std::vector<RiccatiCase> cases = register_riccati_cases();
   const std::regex filter = case_filter(o, "koopman");
-  std::vector<const Case*> selected;
-  for (const Case& c : cases)
+  std::vector<const RiccatiCase*> selected;
+  for (const RiccatiCase& c : cases)
     if (std::regex_search(c.name, filter)) selected.push_back(&c);
   if (selected.empty()) {
     std::cerr << "koop bench koopman: no case matches '" << o.filter << "'\n";
@@ -310,7 +310,7 @@ int run_koopman(const SuiteOptions& o) {
   std::cout << std::flush;
   int met = 0, with_goal = 0;
   std::map<std::string, double> torch_times, koop_times;  // a torch case compared twice is timed once
-  for (const Case* c : selected) {
+  for (const RiccatiCase* c : selected) {
     const std::map<std::string, Measurement> res = run_registered("^koopman/" + c->name + "$", o.min_time);
     auto k = res.find("koopman/" + c->name);
     if (k == res.end()) continue;
@@ -345,7 +345,7 @@ int run_koopman(const SuiteOptions& o) {
   if (torch) std::cout << fmt::format("goals met: {} of {} (ratio = torch us / koop us, same run)\n", met, with_goal);
   // Block-diagonal against dense A from this run, where both of a pair ran.
   bool header = false;
-  for (const Case* c : selected) {
+  for (const RiccatiCase* c : selected) {
     const std::string& name = c->name;
     if (name.rfind("block_", 0) != 0) continue;
     auto block = koop_times.find(name), dense = koop_times.find("dense_" + name.substr(6));

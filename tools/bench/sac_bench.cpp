@@ -27,8 +27,6 @@ namespace {
 using Clock = std::chrono::steady_clock;
 constexpr int kChunk = 4;  // updates per half-iteration
 
-double seconds_since(Clock::time_point t) { return std::chrono::duration<double>(Clock::now() - t).count(); }
-
 /// One dense product a (r x k) times b (k x c), as the update has it.
 struct Product {
   Index r, k, c;

@@ -188,13 +188,13 @@ void mlp_eigen(benchmark::State& state, Index batch) {
   state.SetItemsProcessed(state.iterations() * batch);
 }
 
-struct Case {
+struct TapeCase {
   std::string name;
   bool per_node;
 };
 
-std::vector<Case> register_all() {
-  std::vector<Case> cases;
+std::vector<TapeCase> register_tape_cases() {
+  std::vector<TapeCase> cases;
   auto reg = [&](const std::string& name, bool per_node, auto koop_fn, auto eigen_fn) {
     benchmark::RegisterBenchmark(("tape/" + name + "/koop").c_str(), koop_fn);
     benchmark::RegisterBenchmark(("tape/" + name + "/eigen").c_str(), eigen_fn);
@@ -219,12 +219,12 @@ std::vector<Case> register_all() {
 }  // namespace
 
 int run_tape(const SuiteOptions& o) {
-  std::vector<Case> cases = register_all();
+  std::vector<TapeCase> cases = register_tape_cases();
   std::string filter = o.filter.empty() ? "tape/" : "tape/.*(" + o.filter + ")";
   std::map<std::string, Measurement> res = run_registered(filter, o.min_time);
   std::vector<std::vector<JsonField>> records;
   std::cout << fmt::format("{:<20} {:>12} {:>12} {:>8} {:>14}\n", "case", "koop ns", "eigen ns", "ratio", "overhead ns");
-  for (const Case& c : cases) {
+  for (const TapeCase& c : cases) {
     auto k = res.find("tape/" + c.name + "/koop"), e = res.find("tape/" + c.name + "/eigen");
     if (k == res.end() || e == res.end()) continue;
     const double div = c.per_node ? kChain : 1;

@@ -7,11 +7,12 @@
 #include <numbers>
 #include <optional>
 
+#include "tools/draw/text.hpp"
+
 namespace koop::draw {
 
 namespace {
 
-constexpr const char* kFont = "DejaVu Sans";
 constexpr Rgb kText{0.13, 0.13, 0.13}, kTickText{0.3, 0.3, 0.3}, kFrame{0.72, 0.72, 0.72}, kGrid{0.91, 0.91, 0.91};
 constexpr double kBandAlpha = 0.2;
 
@@ -46,28 +47,11 @@ struct Style {
 
 void set_colour(cairo_t* cr, Rgb c, double alpha = 1) { cairo_set_source_rgba(cr, c.r, c.g, c.b, alpha); }
 
-void set_font(cairo_t* cr, double size, bool bold = false) {
-  cairo_select_font_face(cr, kFont, CAIRO_FONT_SLANT_NORMAL, bold ? CAIRO_FONT_WEIGHT_BOLD : CAIRO_FONT_WEIGHT_NORMAL);
-  cairo_set_font_size(cr, size);
-}
-
-double text_width(cairo_t* cr, const std::string& s) {
-  cairo_text_extents_t e;
-  cairo_text_extents(cr, s.c_str(), &e);
-  return e.x_advance;
-}
-
 /// Height of capital letters in the current font: what centres a label on a tick.
 double cap_height(cairo_t* cr) {
   cairo_text_extents_t e;
   cairo_text_extents(cr, "0", &e);
   return -e.y_bearing;
-}
-
-/// Draws `s` with its baseline at y, its left edge, centre or right edge (align 0, 0.5, 1) at x.
-void show_text(cairo_t* cr, const std::string& s, double x, double y, double align) {
-  cairo_move_to(cr, x - align * text_width(cr, s), y);
-  cairo_show_text(cr, s.c_str());
 }
 
 /// Maps data coordinates onto the plot box.

@@ -8,13 +8,12 @@
 #include <fmt/format.h>
 
 #include "core/error.hpp"
+#include "tools/draw/text.hpp"
 #include "tools/draw/ticks.hpp"
 
 namespace koop::draw {
 
 namespace {
-
-constexpr const char* kFont = "DejaVu Sans";
 
 // Viridis at nine evenly spaced stops (matplotlib's table sampled at 0, 1/8, ..., 1), linear between them.
 constexpr std::array<std::array<double, 3>, 9> kViridis = {{{0.267, 0.005, 0.329},
@@ -26,19 +25,6 @@ constexpr std::array<std::array<double, 3>, 9> kViridis = {{{0.267, 0.005, 0.329
                                                              {0.369, 0.789, 0.383},
                                                              {0.678, 0.864, 0.190},
                                                              {0.993, 0.906, 0.144}}};
-
-void set_font(cairo_t* cr, double size, bool bold = false) {
-  cairo_select_font_face(cr, kFont, CAIRO_FONT_SLANT_NORMAL, bold ? CAIRO_FONT_WEIGHT_BOLD : CAIRO_FONT_WEIGHT_NORMAL);
-  cairo_set_font_size(cr, size);
-}
-
-/// Draws `s` with its baseline at y and its left edge, centre or right edge (align 0, 0.5, 1) at x.
-void show_text(cairo_t* cr, const std::string& s, double x, double y, double align) {
-  cairo_text_extents_t e;
-  cairo_text_extents(cr, s.c_str(), &e);
-  cairo_move_to(cr, x - align * e.x_advance, y);
-  cairo_show_text(cr, s.c_str());
-}
 
 /// The map's cells as an image surface, one pixel per cell, x to the right and y upwards.
 cairo_surface_t* cells_image(const Eigen::MatrixXd& v, double lo, double hi) {
