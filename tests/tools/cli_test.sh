@@ -27,6 +27,16 @@ assert [r["case"] for r in rows] == ["koopman_k4_T5", "mpc_T5_it32", "mpc_T5_it1
 assert all(math.isfinite(rows[0][k]) and rows[0][k] > 0 for k in ("koopman_ms", "mpc32_ms", "mpc128_grad_ms")), rows
 assert rows[2]["cost_after"] <= rows[2]["cost_before"], rows
 PY
+"$koop" bench sac --filter 'Pendulum/mlp/1t' --min-time 0.01 --json "$tmp/sac.json" >"$tmp/sac.out" ||
+  fail "bench sac of one row exits non-zero: $(cat "$tmp/sac.out")"
+grep -q "of peak" "$tmp/sac.out" || fail "bench sac prints no share of the FMA peak: $(cat "$tmp/sac.out")"
+python3 - "$tmp/sac.json" <<'PY' || fail "bench sac JSON is not the two FMA-peak rows and one update row with its floor"
+import json, math, sys
+rows = json.load(open(sys.argv[1]))
+assert [r["case"] for r in rows] == ["sac/floor/fma-peak/1t", "sac/floor/fma-peak/2t", "sac/Pendulum/mlp/1t"], rows
+assert all(math.isfinite(r["gflops"]) and r["gflops"] > 0 and r["floor_gflops"] > 0 for r in rows), rows
+assert rows[2]["floor_gflops"] == rows[0]["gflops"] and rows[2]["updates_per_s"] > 0, rows
+PY
 expect_error 2 "unwritable json" -- gradcheck --op matmul --json /nonexistent-dir/out.json
 
 "$koop" --help >/dev/null || fail "--help exits non-zero"

@@ -5,7 +5,8 @@
 // rl::Sac does it (tape, activations, losses, Adam, Polyak averaging) and the dense products alone — every forward
 // product of the update's networks and the backward products the update needs (weight gradients where weights
 // learn, input gradients where an adjoint flows on). sac/gemm is the floor the tape would reach with no overhead;
-// the GFLOP/s column counts 2 flops per multiply-add of that list.
+// the GFLOP/s column counts 2 flops per multiply-add of that list. Both are read against the cores' float FMA peak
+// (fma_peak.hpp) at the case's thread count, measured in the same run: the "floor" rows and the "of peak" column.
 
 #include <benchmark/benchmark.h>
 
@@ -18,6 +19,7 @@
 
 #include "rl/run.hpp"
 #include "rl/sac.hpp"
+#include "tools/bench/fma_peak.hpp"
 #include "tools/bench/harness.hpp"
 
 namespace koop::bench {
@@ -138,18 +140,31 @@ int run_sac(const SuiteOptions& o) {
   }
   run_registered("sac/", o.min_time);
   std::vector<std::vector<JsonField>> records;
-  std::cout << fmt::format("{:<30} {:>10} {:>10} {:>9} {:>9} {:>9} {:>7}\n", "case (batch 256, [256, 256])",
-                           "updates/s", "gemm-only/s", "GMAC/upd", "GFLOP/s", "gemm GF/s", "ratio");
+  // The floor: the float FMA peak at 1 and 2 threads, measured after the cases so that they ran on cool cores too.
+  std::map<int, FmaPeak> peak;
+  for (int threads : {1, 2}) {
+    peak[threads] = fma_peak(threads, o.min_time);
+    const std::string name = fmt::format("sac/floor/fma-peak/{}t", threads);
+    std::cout << fmt::format("{:<30} {:>9.1f} GFLOP/s (float multiply-adds in registers, {} x {} lanes)\n", name,
+                             peak[threads].gflops, vector_isa_name(), peak[threads].lanes);
+    records.push_back({str("case", name), num("gflops", peak[threads].gflops), num("floor_gflops", peak[threads].gflops),
+                       num("threads", threads)});
+  }
+  std::cout << fmt::format("{:<30} {:>10} {:>10} {:>9} {:>9} {:>9} {:>7} {:>8}\n", "case (batch 256, [256, 256])",
+                           "updates/s", "gemm-only/s", "GMAC/upd", "GFLOP/s", "gemm GF/s", "ratio", "of peak");
   for (const auto& [name, t] : totals) {
     const double ups = t.updates / t.update_s, gps = t.updates / t.gemm_s;
     const double gflops = 2 * t.multiply_adds * ups / 1e9, gemm_gflops = 2 * t.multiply_adds * gps / 1e9;
-    std::cout << fmt::format("{:<30} {:>10.1f} {:>10.1f} {:>9.3f} {:>9.1f} {:>9.1f} {:>6.2f}x{}\n", name, ups, gps,
-                             t.multiply_adds / 1e9, gflops, gemm_gflops, gps / ups, t.exact_count ? "" : " *");
+    const double floor_gflops = peak[name.ends_with("/2t") ? 2 : 1].gflops;
+    std::cout << fmt::format("{:<30} {:>10.1f} {:>10.1f} {:>9.3f} {:>9.1f} {:>9.1f} {:>6.2f}x {:>7.1f}%{}\n", name, ups,
+                             gps, t.multiply_adds / 1e9, gflops, gemm_gflops, gps / ups, 100 * gflops / floor_gflops,
+                             t.exact_count ? "" : " *");
     records.push_back({str("case", name), num("updates_per_s", ups), num("gemm_only_per_s", gps),
-                       num("multiply_adds", t.multiply_adds), num("gflops", gflops), num("gemm_gflops", gemm_gflops)});
+                       num("multiply_adds", t.multiply_adds), num("gflops", gflops), num("gemm_gflops", gemm_gflops),
+                       num("floor_gflops", floor_gflops)});
   }
   std::cout << "wall time; Nt: sac.update_threads = N; gemm-only: the update's products on one thread;"
-               " ratio = update time / their time;"
+               " ratio = update time / their time; of peak = GFLOP/s / the fma-peak row at the same thread count;"
                " * the Koopman recursion and phi's extra passes are not in the count\n";
   if (!o.json_path.empty()) write_json(o.json_path, records);
   return 0;
