@@ -127,7 +127,8 @@ template <class S> Var<S> slice(Var<S> x, Index row, Index col, Index rows, Inde
 template <class S> Var<S> gaussian_log_prob(Var<S> x, Var<S> mean, Var<S> log_std);
 /// Entropy of a diagonal Gaussian, one value per row of log_std (rows x 1).
 template <class S> Var<S> gaussian_entropy(Var<S> log_std);
-/// Mean squared error mean((a - b)^2) over all elements (1 x 1); shapes broadcast as in sub.
+/// Mean squared error mean((a - b)^2) over all elements (1 x 1). One of a and b may broadcast to the other's shape
+/// as in sub; an N x 1 against a 1 x N (both stretching) is refused.
 template <class S> Var<S> mse(Var<S> a, Var<S> b);
 
 // ----- operators: a b and a / b are elementwise (matmul is spelled out); scalars may stand on either side -----

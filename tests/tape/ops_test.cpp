@@ -209,6 +209,19 @@ TEST_CASE_TEMPLATE("Gaussian log-prob, entropy and MSE match their formulas", S,
         doctest::Approx(static_cast<double>((x - mu).squaredNorm() / 12)).epsilon(1e-5));
 }
 
+TEST_CASE_TEMPLATE("mse takes one operand broadcast to the other and refuses an outer difference", S, float, double) {
+  using M = Matrix<S>;
+  Tape<S> t;
+  const M u = M::Constant(4, 1, S(1)), target = M::Constant(1, 4, S(3)), row = M::Constant(1, 1, S(2));
+  CHECK(static_cast<double>(mse(t.constant(u), t.constant(row)).item()) == doctest::Approx(1.0));
+  CHECK(static_cast<double>(mse(t.constant(target.transpose().eval()), t.constant(u)).item()) == doctest::Approx(4.0));
+  // A behaviour-cloning loss with the target transposed by mistake: refused, not a 4 x 4 mean.
+  CHECK_THROWS_WITH_AS(mse(t.constant(u), t.constant(target)),
+                       "mse: a is 4x1 and b 1x4: both would stretch to 4x4; give them one shape (or one a row or "
+                       "column of the other)",
+                       Error);
+}
+
 TEST_CASE_TEMPLATE("solves and inverses match Eigen on well-conditioned inputs", S, float, double) {
   using M = Matrix<S>;
   Rng rng(6);
