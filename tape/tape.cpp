@@ -147,7 +147,7 @@ void Tape<S>::backward(Var<S> y) {
   if (n.rows != 1 || n.cols != 1)
     throw Error(fmt::format("backward: output #{} ({}) is {}x{}; pass a seed of that shape or reduce it to 1x1", y.id_,
                             n.op, n.rows, n.cols));
-  if (!begin_backward(y)) return;
+  begin_backward(y);
   OpBuilder<S>(*this).adj(y)(0, 0) += S(1);
   walk_back(y);
 }
@@ -158,17 +158,21 @@ void Tape<S>::backward(Var<S> y, const Eigen::Ref<const Matrix<S>>& seed) {
   if (seed.rows() != nodes_[y.id_].rows || seed.cols() != nodes_[y.id_].cols)
     throw Error(fmt::format("backward: seed is {}x{} but output #{} ({}) is {}x{}", seed.rows(), seed.cols(), y.id_,
                             nodes_[y.id_].op, nodes_[y.id_].rows, nodes_[y.id_].cols));
-  if (!begin_backward(y)) return;
+  begin_backward(y);
   OpBuilder<S>(*this).adj(y) += seed;
   walk_back(y);
 }
 
 template <class S>
-bool Tape<S>::begin_backward(Var<S> y) {
-  if (!nodes_[y.id_].needs_grad) return false;  // nothing upstream requires a gradient
+void Tape<S>::begin_backward(Var<S> y) {
+  // A pass from an output that nothing trainable reaches would leave every gradient at zero without a word: the
+  // usual cause is a loss recorded under NoGrad, or one built from constants and detached values only.
+  if (!nodes_[y.id_].needs_grad)
+    throw Error(fmt::format("backward: output #{} ({}) depends on no parameter or leaf that requires a gradient "
+                            "(recorded under NoGrad, or from constants only), so no gradient would change",
+                            y.id_, nodes_[y.id_].op));
   for (std::uint32_t i = 0; i <= y.id_; ++i)
     if (!nodes_[i].param) nodes_[i].grad_live = false;
-  return true;
 }
 
 template <class S>

@@ -170,9 +170,9 @@ class Tape {
   /// A leaf that reads the parameter's value in place and adds its adjoint into p.grad during backward.
   Var<S> param(Param<S>& p);
 
-  /// Seeds the 1x1 node y with 1 and walks the tape backwards.
+  /// Seeds the 1x1 node y with 1 and walks the tape backwards; throws koop::Error if y needs no gradient.
   void backward(Var<S> y);
-  /// Seeds y with `seed` (same shape as y) and walks the tape backwards.
+  /// Seeds y with `seed` (same shape as y) and walks the tape backwards; throws as backward(y) does.
   void backward(Var<S> y, const Eigen::Ref<const Matrix<S>>& seed);
 
   /// Forgets every node and rewinds the arena; handles made before become stale.
@@ -221,7 +221,7 @@ class Tape {
   void check(Var<S> x, const char* what) const;
   const detail::Node<S>& node(Var<S> x) const;
   Var<S> push(detail::Node<S> n);
-  bool begin_backward(Var<S> y);
+  void begin_backward(Var<S> y);
   void walk_back(Var<S> y);
   void destroy_rules();
   [[noreturn]] void anomaly_forward(std::uint32_t id) const;

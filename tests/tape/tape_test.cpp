@@ -90,7 +90,12 @@ TEST_CASE("no-grad records no gradient and leaves parameters alone") {
   CHECK(t.grad_enabled());
   CHECK_FALSE(y.requires_grad());
   CHECK(y.item() == doctest::Approx(4 * std::exp(1.0)));
-  t.backward(y);
+  // A backward pass from it would change no gradient: refused, naming the output, rather than silently zero.
+  CHECK_THROWS_WITH_AS(t.backward(y),
+                       "backward: output #2 (sum) depends on no parameter or leaf that requires a gradient (recorded "
+                       "under NoGrad, or from constants only), so no gradient would change",
+                       Error);
+  CHECK_THROWS_AS(t.backward(sum(t.constant(Md::Ones(2, 2)))), Error);
   CHECK(w.grad.isZero());
 }
 
