@@ -38,6 +38,25 @@ void check_state(const Archive& a, const std::vector<ParamGroup<S>>& groups, con
       }
 }
 
+/// Throws, naming the parameter, if a parameter's value or gradient no longer has the shape its optimiser state was
+/// made for (a parameter resized after the optimiser was built would be stepped out of bounds). Checked for every
+/// parameter before any is stepped, so a refused step changes nothing.
+template <class S>
+void check_shapes(const std::vector<ParamGroup<S>>& groups, const std::vector<std::vector<Matrix<S>>>& state,
+                  const char* optimiser) {
+  for (std::size_t gi = 0; gi < groups.size(); ++gi)
+    for (std::size_t k = 0; k < groups[gi].params.size(); ++k) {
+      const Param<S>& p = *groups[gi].params[k];
+      const Matrix<S>& s = state[gi][k];
+      if (p.value.rows() != s.rows() || p.value.cols() != s.cols() || p.grad.rows() != s.rows() ||
+          p.grad.cols() != s.cols())
+        throw Error(fmt::format("{}: parameter '{}' is {}x{} (gradient {}x{}) but was {}x{} when the optimiser was "
+                                "made; make a new optimiser after resizing a parameter",
+                                optimiser, p.name, p.value.rows(), p.value.cols(), p.grad.rows(), p.grad.cols(),
+                                s.rows(), s.cols()));
+    }
+}
+
 }  // namespace
 
 template <class S>
@@ -74,6 +93,7 @@ Adam<S>::Adam(ParamList<S> params, double lr, const AdamDef& def)
 
 template <class S>
 void Adam<S>::step() {
+  check_shapes(this->groups_, m_, "Adam");
   const std::int64_t t = ++this->steps_;
   const double bc1 = 1 - std::pow(def_.beta1, static_cast<double>(t));
   const double bc2 = 1 - std::pow(def_.beta2, static_cast<double>(t));
@@ -141,6 +161,7 @@ Sgd<S>::Sgd(ParamList<S> params, double lr, const SgdDef& def)
 
 template <class S>
 void Sgd<S>::step() {
+  check_shapes(this->groups_, velocity_, "SGD");
   ++this->steps_;
   for (std::size_t gi = 0; gi < this->groups_.size(); ++gi) {
     ParamGroup<S>& g = this->groups_[gi];

@@ -79,6 +79,7 @@ class Adam : public Optimizer<S> {
   explicit Adam(std::vector<ParamGroup<S>> groups, const AdamDef& def = {});
   /// Adam over one group "all" with learning rate lr and no weight decay.
   Adam(ParamList<S> params, double lr, const AdamDef& def = {});
+  /// One step of every parameter; throws koop::Error, changing nothing, if a parameter was resized since.
   void step() override;
   void save_state(Archive& a, const std::string& prefix = "optim/") const override;
   void load_state(const Archive& a, const std::string& prefix = "optim/") override;
@@ -97,6 +98,7 @@ class Sgd : public Optimizer<S> {
   explicit Sgd(std::vector<ParamGroup<S>> groups, const SgdDef& def = {});
   /// SGD over one group "all" with learning rate lr and no weight decay.
   Sgd(ParamList<S> params, double lr, const SgdDef& def = {});
+  /// One step of every parameter; throws koop::Error, changing nothing, if a parameter was resized since.
   void step() override;
   void save_state(Archive& a, const std::string& prefix = "optim/") const override;
   void load_state(const Archive& a, const std::string& prefix = "optim/") override;

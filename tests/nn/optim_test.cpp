@@ -87,6 +87,22 @@ TEST_CASE("the optimiser refuses a parameter listed twice") {
                        Error);
 }
 
+TEST_CASE("a step over a parameter resized after the optimiser was made is refused, naming it, and changes nothing") {
+  Param<double> a("a", Md::Ones(2, 2)), w("w", Md::Ones(2, 2));
+  Adam<double> adam({&a, &w}, 0.1);
+  Sgd<double> sgd({&a, &w}, 0.1);
+  a.grad.setOnes();
+  w.value = Md::Ones(3, 2);
+  w.grad = Md::Ones(3, 2);
+  CHECK_THROWS_WITH_AS(adam.step(),
+                       "Adam: parameter 'w' is 3x2 (gradient 3x2) but was 2x2 when the optimiser was made; make a new "
+                       "optimiser after resizing a parameter",
+                       Error);
+  CHECK_THROWS_WITH_AS(sgd.step(), doctest::Contains("SGD: parameter 'w' is 3x2"), Error);
+  CHECK(a.value == Md::Ones(2, 2));
+  CHECK(adam.steps() == 0);
+}
+
 TEST_CASE("Adam state round-trips through an archive and continues identically") {
   Param<double> p("p", Md{{1.0, 2.0}}), q("p", Md{{1.0, 2.0}});
   Adam<double> a({{"g", {&p}, 0.1}}, {}), b({{"g", {&q}, 0.1}});
