@@ -5,8 +5,9 @@
 // rl::Sac does it (tape, activations, losses, Adam, Polyak averaging) and the dense products alone — every forward
 // product of the update's networks and the backward products the update needs (weight gradients where weights
 // learn, input gradients where an adjoint flows on). sac/gemm is the floor the tape would reach with no overhead;
-// the GFLOP/s column counts 2 flops per multiply-add of that list. Both are read against the cores' float FMA peak
-// (fma_peak.hpp) at the case's thread count, measured in the same run: the "floor" rows and the "of peak" column.
+// the GFLOP/s column counts 2 flops per multiply-add of that list. The update's rate is read against the cores'
+// float FMA peak (fma_peak.hpp) at the case's thread count, measured in the same run: the "floor" rows and the "of
+// peak" column.
 
 #include <benchmark/benchmark.h>
 
