@@ -2,21 +2,16 @@
 // What the trainer drives: a learner (PPO or SAC) that runs one iteration at a time over its envs and policy,
 // reports what the iteration did, and saves and restores its whole state for exact resume.
 
-#include <chrono>
 #include <cmath>
 #include <cstdint>
 #include <string>
 #include <vector>
 
+#include "core/clock.hpp"
 #include "nn/archive.hpp"
 #include "rl/normalize.hpp"
 
 namespace koop::rl {
-
-/// Seconds of the steady clock since t0: the timing columns of an iteration.
-inline double seconds_since(std::chrono::steady_clock::time_point t0) {
-  return std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
-}
 
 /// What one iteration did, for the metrics file.
 struct IterationStats {

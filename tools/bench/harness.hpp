@@ -2,19 +2,15 @@
 // What every `koop bench SUITE` shares: the options, a Google Benchmark run that hands back the measured
 // figures instead of printing them, and table/JSON output.
 
-#include <chrono>
 #include <functional>
 #include <map>
 #include <regex>
 #include <string>
 #include <vector>
 
-namespace koop::bench {
+#include "core/clock.hpp"
 
-/// Seconds of the steady clock since t0.
-inline double seconds_since(std::chrono::steady_clock::time_point t0) {
-  return std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
-}
+namespace koop::bench {
 
 /// Options common to all suites.
 struct SuiteOptions {
