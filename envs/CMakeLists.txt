@@ -5,6 +5,8 @@ add_library(koop_envs
   worker_pool.cpp
   vec_env.cpp
   pendulum.cpp
+  pivoting.cpp
+  block2d.cpp
   inverted_pendulum.cpp
   walker_terrain.cpp
   walker_world.cpp

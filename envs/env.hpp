@@ -5,6 +5,7 @@
 // dynamics in on_reset/on_step.
 
 #include <cstdint>
+#include <optional>
 #include <string>
 
 #include "core/eigen.hpp"
@@ -90,6 +91,10 @@ class Env {
 
   /// The current scene as shapes, for rendering.
   virtual Scene scene() const = 0;
+
+  /// Whether the episode so far meets the task's own success criterion (Pivoting: pivoted and held; Block2D:
+  /// inserted); nullopt for tasks that define none and are judged by their return alone.
+  virtual std::optional<bool> success() const { return std::nullopt; }
 
   /// Applies `action` (already valid and clipped, size act_dim) and advances the simulation only: no observation,
   /// reward, checks or bookkeeping. For measuring how much the rest of step() costs; not for training.

@@ -12,6 +12,8 @@
 #include <cmath>
 #include <numbers>
 
+#include "envs/bullet_settings.hpp"
+
 namespace koop::envs {
 
 namespace {
@@ -114,14 +116,7 @@ struct InvertedPendulum::Bullet {
     world.addMultiBodyConstraint(slider_limit.get());
 
     world.setGravity(btVector3(0, 0, -kGravity));
-    btContactSolverInfo& info = world.getSolverInfo();
-    info.m_numIterations = 5;
-    info.m_erp2 = 0.9;
-    info.m_frictionERP = 0.2;
-    info.m_linearSlop = 1e-5;
-    info.m_warmstartingFactor = 0.1;
-    info.m_minimumSolverBatchSize = 0;
-    info.m_leastSquaresResidualThreshold = 1e-7;
+    use_pybullet_solver(world.getSolverInfo());
   }
 
   /// Moves the colliders to the links' poses (after the joint state was set directly).

@@ -4,6 +4,7 @@
 
 #include <numbers>
 
+#include "envs/bullet_settings.hpp"
 #include "envs/env.hpp"
 
 namespace koop::envs::locomotor {
@@ -101,14 +102,7 @@ LocomotorWorld::LocomotorWorld(const Robot& robot) : robot_(robot) {
   }
 
   world_.setGravity(btVector3(0, 0, -kGravity));
-  btContactSolverInfo& info = world_.getSolverInfo();
-  info.m_numIterations = 5;
-  info.m_erp2 = 0.9;
-  info.m_frictionERP = 0.2;
-  info.m_linearSlop = 1e-5;
-  info.m_warmstartingFactor = 0.1;
-  info.m_minimumSolverBatchSize = 0;
-  info.m_leastSquaresResidualThreshold = 1e-7;
+  use_pybullet_solver(world_.getSolverInfo());
 
   // One collision pass creates every robot–floor pair and its contact cache now, in a fixed order, so that a used
   // world and a fresh one hold the same structures after restart() (an episode then depends only on its seed).

@@ -3,12 +3,15 @@
 #include <charconv>
 #include <cmath>
 #include <functional>
+#include <numbers>
 
 #include "envs/ant.hpp"
 #include "envs/bipedal_walker.hpp"
+#include "envs/block2d.hpp"
 #include "envs/half_cheetah.hpp"
 #include "envs/inverted_pendulum.hpp"
 #include "envs/pendulum.hpp"
+#include "envs/pivoting.hpp"
 #include "envs/hopper.hpp"
 #include "envs/walker2d.hpp"
 
@@ -55,6 +58,18 @@ class OptionReader {
     return out;
   }
 
+  /// A number in [lo, hi], or NaN when the value is `word` (the default).
+  double number_or(const std::string& key, const std::string& word, int lo, int hi) {
+    const std::string* v = take(key);
+    if (!v || *v == word) return NAN;
+    used_.erase(key);  // number() takes it again
+    const double out = number(key, 0);
+    if (!(out >= lo && out <= hi))
+      throw EnvError(env_ + ": option " + key + " must be " + word + " or a number in [" + std::to_string(lo) + ", " +
+                     std::to_string(hi) + "], got '" + *v + "'");
+    return out;
+  }
+
   /// Throws if an option was given that nothing read; `known` lists what the env takes.
   void finish(const EnvOptions& known) const {
     for (const auto& [key, value] : given_) {
@@ -89,6 +104,12 @@ std::unique_ptr<Env> make_walker(OptionReader& o, bool hardcore_default) {
   return std::make_unique<BipedalWalker>(d);
 }
 
+std::unique_ptr<Env> make_pivoting(OptionReader& o) {
+  PivotingDef d;
+  d.start_angle = o.number_or("start_deg", "random", -180, 180) * std::numbers::pi / 180;
+  return std::make_unique<Pivoting>(d);
+}
+
 const std::map<std::string, Entry>& registry() {
   static const std::map<std::string, Entry> entries = {
       {"Pendulum",
@@ -114,6 +135,8 @@ const std::map<std::string, Entry>& registry() {
       {"Ant", {{}, [](OptionReader&) { return std::make_unique<Ant>(); }}},
       {"Walker2D", {{}, [](OptionReader&) { return std::make_unique<Walker2D>(); }}},
       {"Hopper", {{}, [](OptionReader&) { return std::make_unique<Hopper>(); }}},
+      {"Pivoting", {{{"start_deg", "random"}}, make_pivoting}},
+      {"Block2D", {{}, [](OptionReader&) { return std::make_unique<Block2D>(); }}},
   };
   return entries;
 }

@@ -43,12 +43,12 @@ TEST_CASE("the counter sees allocations") {
   CHECK(calls >= 1);
 }
 
-TEST_CASE("pendulum batches, automatic resets included, allocate nothing") {
-  for (const char* name : {"Pendulum", "InvertedPendulumSwingup"}) {
+TEST_CASE("pendulum and pivoting batches, automatic resets included, allocate nothing") {
+  for (const char* name : {"Pendulum", "InvertedPendulumSwingup", "Pivoting"}) {
     CAPTURE(name);
     VecEnv v(VecEnvDef{name, {{"max_episode_steps", "25"}}, 4, 2});
     v.reset(1);
-    Eigen::MatrixXd actions = Eigen::MatrixXd::Constant(4, 1, 0.5);
+    Eigen::MatrixXd actions = Eigen::MatrixXd::Constant(4, v.spec().act_dim, 0.5);
     for (int i = 0; i < 60; ++i) v.step(actions);  // warm-up: Bullet sizes its solver arrays on first use
     long episodes = 0;
     const long calls = heap_calls([&] {
@@ -64,8 +64,8 @@ TEST_CASE("pendulum batches, automatic resets included, allocate nothing") {
 
 // Bullet's solver keeps its arrays between steps and grows them to the most contacts seen so far: after a warm-up
 // of a few thousand steps nothing allocates any more.
-TEST_CASE("3D walker steps and resets allocate nothing after warm-up, alone or batched") {
-  for (const char* name : {"HalfCheetah", "Ant", "Walker2D", "Hopper"}) {
+TEST_CASE("3D walker and Block2D steps and resets allocate nothing after warm-up, alone or batched") {
+  for (const char* name : {"HalfCheetah", "Ant", "Walker2D", "Hopper", "Block2D"}) {
     CAPTURE(name);
     auto env = make_env(name);
     const int n = env->spec().act_dim;

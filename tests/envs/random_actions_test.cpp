@@ -65,3 +65,5 @@ TEST_CASE("HalfCheetah: random and saturating steps") { soak_3d("HalfCheetah"); 
 TEST_CASE("Ant: random and saturating steps") { soak_3d("Ant"); }
 TEST_CASE("Walker2D: random and saturating steps") { soak_3d("Walker2D"); }
 TEST_CASE("Hopper: random and saturating steps") { soak_3d("Hopper"); }
+TEST_CASE("Block2D: random and saturating steps") { soak_3d("Block2D"); }
+TEST_CASE("Pivoting: 1e5 random steps") { soak("Pivoting", {}, 4, 25000); }

@@ -1,0 +1,218 @@
+// Pivoting: the friction rule (free, slipping, held), the gripper's limits, the finger latency, the observation,
+// the reward, a scripted controller that pivots from every validation angle, determinism and clean resets.
+
+#include <doctest/doctest.h>
+
+#include <cmath>
+#include <numbers>
+
+#include "envs/pivoting.hpp"
+#include "envs/registry.hpp"
+#include "envs/rng.hpp"
+#include "approx.hpp"
+
+using namespace koop::envs;
+
+namespace {
+
+using State = Pivoting::State;
+using M = PivotingModel;
+
+constexpr double kDeg = std::numbers::pi / 180;
+constexpr double kJ = M::kPoleInertia + M::kPoleMass * M::kPivotToCom * M::kPivotToCom;
+constexpr double kCoupling = M::kPoleMass * M::kArmLength * M::kPivotToCom;
+
+/// The action that asks for gripper acceleration `accel` (rad/s²) and finger distance `distance` (m).
+Eigen::VectorXd act(double accel, double distance) {
+  return Eigen::VectorXd{{accel / M::kMaxAccel, (distance - M::kMinDistance) / 0.002 - 1}};
+}
+
+/// One step from `s` with the env's randomisation drawn by `seed`.
+State step_from(const State& s, double accel, double distance = M::kRestDistance, std::uint64_t seed = 0) {
+  Pivoting p;
+  p.reset(seed);
+  p.set_state(s);
+  p.step(act(accel, distance));
+  return p.state();
+}
+
+/// A scripted controller that reads the whole state and the episode's finger latency: it asks for the squeeze at
+/// once and, with the fingers still open, turns the gripper so that the pole swings to θ = 0 by the time the
+/// squeeze lands (a PD law on the pole's relative motion, slower for a longer latency, so the gripper stays inside
+/// its range meanwhile); once the fingers close the pole is held, and the gripper is brought to rest.
+Eigen::VectorXd pivot_controller(const Pivoting& p) {
+  const State& s = p.state();
+  if (s.distance < M::kStickDistance) return act(std::clamp(-10 * s.phi_dot, -18.0, 18.0), M::kMinDistance);
+  const double scale = 40.0 / (p.latency_steps() + 2);  // the squeeze lands latency + 2 steps after it is asked
+  const double kp = 400 * scale * scale, kd = 40 * scale;
+  // θ̈ ≈ −(1 + M cos θ / J)·a with the fingers open: choose a for θ̈ = −kp θ − kd ω.
+  const double gain = 1 + kCoupling * std::cos(s.theta) / kJ;
+  return act(std::clamp((kp * s.theta + kd * s.omega) / gain, -18.0, 18.0), M::kMinDistance);
+}
+
+}  // namespace
+
+TEST_CASE("Pivoting: the spec's sizes, bounds and constants") {
+  Pivoting p;
+  CHECK(p.spec().obs_dim == 5);
+  CHECK(p.spec().act_dim == 2);
+  CHECK(p.spec().max_episode_steps == 1000);
+  CHECK(p.spec().dt == 0.01);
+  CHECK(kJ == doctest::Approx(3.6075e-4));
+  CHECK(kCoupling == doctest::Approx(9.975e-4));
+  CHECK(M::kGripperRange == doctest::Approx(70 * kDeg));
+}
+
+TEST_CASE("Pivoting: with the fingers open the pole turns freely against the gripper's acceleration") {
+  const State s = step_from({0.3, 0, 0, 0, M::kRestDistance}, 10);
+  // Stick branch with no squeeze: the friction limit is 0, so θ̈ = −(J + M cos θ)·a / J (no φ̇² term from rest).
+  const double theta_accel = -(kJ + kCoupling * std::cos(0.3)) * 10 / kJ;
+  CHECK(s.omega == doctest::Approx(theta_accel * 0.01));
+  CHECK(s.theta == doctest::Approx(0.3 + s.omega * 0.01));
+  CHECK(s.phi_dot == doctest::Approx(0.1));
+  CHECK(s.phi == doctest::Approx(0.001));
+}
+
+TEST_CASE("Pivoting: below d_min the pole is held fast, above it static friction has a limit") {
+  // d < 0.0185: hard stick, whatever the pole's rate and the gripper's motion.
+  State s = step_from({0.4, 1.5, 0.2, 1.0, 0.018}, 18);
+  CHECK(s.theta == 0.4);
+  CHECK(s.omega == 0.0);
+  CHECK(s.phi_dot == doctest::Approx(1.18));
+  // d = 0.020 at rest: static friction supplies up to 16·(0.021 − 0.020) = 0.016 N·m, enough for a gentle turn...
+  s = step_from({0.4, 0, 0, 0, 0.020}, 1);
+  CHECK(s.omega == 0.0);
+  // ...but not for a hard one (0.023 N·m): the rest of the torque turns the pole.
+  s = step_from({0.4, 0, 0, 0, 0.020}, 18);
+  const double co_rotating = (kJ + kCoupling * std::cos(0.4)) * 18;
+  CHECK(s.omega == doctest::Approx((0.016 - co_rotating) / kJ * 0.01));
+}
+
+TEST_CASE("Pivoting: a slipping pole is braked by viscous and Coulomb friction") {
+  Pivoting p;
+  p.reset(3);
+  p.set_state({0.2, 1.0, 0, 0, 0.019});
+  p.step(act(0, M::kRestDistance));
+  const double torque = -M::kViscous * 1.0 - p.coulomb() * 0.002;
+  CHECK(p.state().omega == doctest::Approx(1.0 + torque / kJ * 0.01));
+  CHECK(p.coulomb() >= 0.9 * M::kCoulomb);
+  CHECK(p.coulomb() <= 1.1 * M::kCoulomb);
+}
+
+TEST_CASE("Pivoting: the gripper's speed limit and range") {
+  // Past 2.1 rad/s the gripper is not accelerated further.
+  CHECK(step_from({0, 0, 0, 2.2, M::kRestDistance}, 18).phi_dot == doctest::Approx(2.2));
+  // At the edge of its range the gripper stops and its rate passes to the pole.
+  const State s = step_from({0, 0, M::kGripperRange - 0.001, 1.0, 0.018}, 0);
+  CHECK(s.phi == doctest::Approx(M::kGripperRange));
+  CHECK(s.phi_dot == 0.0);
+  CHECK(s.omega == 0.0);  // held fast (d < d_min): the rate it received is stopped by the grip
+  const State free = step_from({0, 0, M::kGripperRange - 0.001, 1.0, M::kRestDistance}, 0);
+  CHECK(free.phi_dot == 0.0);
+  CHECK(free.omega == doctest::Approx(1.0));
+}
+
+TEST_CASE("Pivoting: a finger command lands after the episode's latency; commands meanwhile are dropped") {
+  for (std::uint64_t seed : {0u, 1u, 2u, 3u, 4u}) {
+    CAPTURE(seed);
+    Pivoting p;
+    p.reset(seed);
+    const int latency = p.latency_steps();
+    CHECK(latency >= 35);
+    CHECK(latency <= 84);
+    p.step(act(0, 0.018));  // taken
+    for (int k = 0; k < latency; ++k) {
+      p.step(act(0, 0.020));  // dropped: one is in flight
+      CHECK(p.state().distance == M::kRestDistance);
+    }
+    p.step(act(0, 0.020));
+    CHECK(p.state().distance == doctest::Approx(0.018));
+  }
+}
+
+TEST_CASE("Pivoting: the pole angle is measured every third step, with ±1° noise; the rest is observed exactly") {
+  Pivoting p;
+  p.reset(7);
+  double measured = p.state().theta;  // the reset's observation was a measurement
+  p.set_state({0.5, 0, 0, 0, M::kRestDistance});
+  for (int k = 1; k <= 30; ++k) {
+    const Eigen::VectorXd obs = p.step(act(5, M::kRestDistance)).observation;
+    if (k % 3 == 0) measured = p.state().theta;
+    CHECK(std::abs(obs[0] - measured) <= 1 * kDeg);
+    CHECK(obs[1] == 0.0);
+    CHECK(obs[2] == p.state().phi);
+    CHECK(obs[3] == p.state().phi_dot);
+    CHECK(obs[4] == 0.02);
+  }
+}
+
+TEST_CASE("Pivoting: reward -|θ|/2π, plus 1 within 3°") {
+  const auto reward_at = [](double theta) {
+    Pivoting p;
+    p.reset(0);
+    p.set_state({theta, 0, 0, 0, 0.018});  // held: θ stays
+    return p.step(act(0, 0.018)).reward;
+  };
+  CHECK(reward_at(1.0) == doctest::Approx(-1.0 / (2 * std::numbers::pi)));
+  CHECK(reward_at(-2 * kDeg) == doctest::Approx(1 - 2 * kDeg / (2 * std::numbers::pi)));
+  CHECK(reward_at(4 * kDeg) == doctest::Approx(-4 * kDeg / (2 * std::numbers::pi)));
+}
+
+TEST_CASE("Pivoting: a scripted controller pivots to |θ| < 3° and holds from every validation angle") {
+  for (const double start : {-40.0, -30.0, -20.0, -10.0, 10.0, 20.0, 30.0, 40.0}) {
+    for (std::uint64_t seed : {0u, 1u, 2u}) {
+      CAPTURE(start);
+      CAPTURE(seed);
+      auto env = make_env("Pivoting", {{"start_deg", std::to_string(start)}});
+      auto& p = dynamic_cast<Pivoting&>(*env);
+      p.reset(seed);
+      CHECK(p.state().theta == doctest::Approx(start * kDeg));
+      double total = 0;
+      StepResult r;
+      do {
+        r = p.step(pivot_controller(p));
+        total += r.reward;
+      } while (!r.done());
+      CHECK(std::abs(p.state().theta) < 3 * kDeg);
+      CHECK(p.success().value());
+      CHECK(total > 800);  // doing nothing returns about -100
+    }
+  }
+}
+
+TEST_CASE("Pivoting: options and their errors") {
+  CHECK_THROWS_WITH_AS(make_env("Pivoting", {{"start_deg", "north"}}),
+                       doctest::Contains("start_deg must be a finite number"), EnvError);
+  CHECK_THROWS_WITH_AS(make_env("Pivoting", {{"start_deg", "200"}}),
+                       "Pivoting: option start_deg must be random or a number in [-180, 180], got '200'", EnvError);
+  auto env = make_env("Pivoting", {{"start_deg", "random"}});
+  double lowest = 1, highest = -1;
+  for (std::uint64_t seed = 0; seed < 300; ++seed) {
+    env->reset(seed);
+    const double theta = dynamic_cast<Pivoting&>(*env).state().theta;
+    lowest = std::min(lowest, theta);
+    highest = std::max(highest, theta);
+  }
+  CHECK(lowest >= -72 * kDeg);
+  CHECK(highest <= 72 * kDeg);
+  CHECK(lowest < -65 * kDeg);
+  CHECK(highest > 65 * kDeg);
+}
+
+TEST_CASE("Pivoting: determined by its seed; a reset leaves nothing of the last episode") {
+  const auto run = [](Pivoting& p, std::uint64_t seed) {
+    EnvRng actions(5);
+    p.reset(seed);
+    Eigen::VectorXd trace(0);
+    for (int k = 0; k < 400; ++k) {
+      const Eigen::VectorXd obs = p.step(Eigen::VectorXd{{actions.uniform(-1, 1), actions.uniform(-1, 1)}}).observation;
+      trace.conservativeResize(trace.size() + 5);
+      trace.tail(5) = obs;
+    }
+    return trace;
+  };
+  Pivoting fresh, used;
+  used.reset(1);
+  for (int k = 0; k < 77; ++k) used.step(act(18, 0.017));  // mid-episode, a command in flight, the counter at 77
+  CHECK_MAT_NEAR(run(fresh, 11), run(used, 11), 0.0);
+}
