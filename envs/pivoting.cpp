@@ -15,6 +15,7 @@ constexpr double kStartRange = 72 * kDeg;  // the official reset's θ ~ U(−72�
 constexpr double kNoise = 1 * kDeg;        // U(±1°) on the measured angle
 constexpr double kObservedDistance = 0.02;  // the official observation's constant fifth entry
 constexpr int kHoldSteps = 100;             // "pivoted and held": the final second within the band
+constexpr double kInvTwoPi = 0.5 * std::numbers::inv_pi;  // a product: a division per step costs 15% of the step
 
 // J = I + m r² and M = m l r, the coefficients of the pole's equation of motion in the turning gripper's frame.
 constexpr double kJ = M::kPoleInertia + M::kPoleMass * M::kPivotToCom * M::kPivotToCom;
@@ -52,7 +53,7 @@ void Pivoting::on_reset(Eigen::Ref<Eigen::VectorXd> obs) {
   on_target_ = 0;
   // koop departs here: the official env keeps its measurement counter across episodes, so an episode would depend
   // on the ones before it; koop restarts it, so that the first observation of every episode is a measurement.
-  observe_count_ = 0;
+  until_measured_ = 0;
   observe(obs);
 }
 
@@ -118,26 +119,29 @@ void Pivoting::command_fingers(double distance) {
 
 Env::Transition Pivoting::on_step(const Eigen::VectorXd& action, Eigen::Ref<Eigen::VectorXd> obs) {
   Transition t;
-  integrate(M::kMaxAccel * action[0]);
-  command_fingers(M::kMinDistance + (action[1] + 1) * 0.5 * (M::kRestDistance - M::kMinDistance));
+  Pivoting::step_physics_only(action);
   const double error = std::abs(state_.theta);
-  t.reward = -error / (2 * std::numbers::pi) + (error < M::kTargetBand ? 1.0 : 0.0);
+  t.reward = -error * kInvTwoPi + (error < M::kTargetBand ? 1.0 : 0.0);
   on_target_ = error < M::kTargetBand ? on_target_ + 1 : 0;
-  t.physics_error = !(std::isfinite(state_.theta) && std::isfinite(state_.omega) && std::isfinite(state_.phi) &&
-                      std::isfinite(state_.phi_dot));
+  // One test for all four: a sum with a non-finite term is not finite.
+  t.physics_error = !std::isfinite(state_.theta + state_.omega + state_.phi + state_.phi_dot);
   observe(obs);
   return t;
 }
 
 void Pivoting::step_physics_only(const Eigen::Ref<const Eigen::VectorXd>& action) {
   integrate(M::kMaxAccel * action[0]);
+  command_fingers(M::kMinDistance + (action[1] + 1) * 0.5 * (M::kRestDistance - M::kMinDistance));
 }
 
 std::optional<bool> Pivoting::success() const { return on_target_ >= kHoldSteps; }
 
 void Pivoting::observe(Eigen::Ref<Eigen::VectorXd> obs) {
-  if (observe_count_ % M::kObserveEvery == 0) measured_theta_ = state_.theta;
-  ++observe_count_;
+  if (until_measured_ == 0) {
+    measured_theta_ = state_.theta;
+    until_measured_ = M::kObserveEvery;
+  }
+  --until_measured_;
   obs << measured_theta_ + rng().uniform(-kNoise, kNoise), 0.0, state_.phi, state_.phi_dot, kObservedDistance;
 }
 

@@ -69,7 +69,7 @@ class Pivoting final : public Env {
 
   /// The gripper arm, the fingers and the pole, seen from above.
   Scene scene() const override;
-  /// One integration step alone (no finger latency, observation or reward).
+  /// The dynamics and the finger actuator's latency alone (no observation, reward or checks).
   void step_physics_only(const Eigen::Ref<const Eigen::VectorXd>& action) override;
 
  private:
@@ -86,7 +86,7 @@ class Pivoting final : public Env {
   bool command_pending_ = false;
   double commanded_distance_ = 0;
   int command_age_ = 0;
-  int observe_count_ = 0;
+  int until_measured_ = 0;  // observations until the next measurement of the pole angle
   double measured_theta_ = 0;
   int on_target_ = 0;
 };

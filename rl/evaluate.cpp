@@ -36,6 +36,7 @@ EvalResult evaluate(envs::Env& env, ActorCritic<float>& policy, const ObsNormali
       ++length;
       if (info.done()) break;
     }
+    if (const std::optional<bool> success = env.success()) r.successes = r.successes.value_or(0) + (*success ? 1 : 0);
     r.returns.push_back(total);
     r.lengths.push_back(length);
   }

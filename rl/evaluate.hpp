@@ -2,6 +2,7 @@
 // Running a policy for whole episodes, deterministically (the mean action) or sampling, through the same
 // real-time path a deployed policy uses, with the observation statistics frozen.
 
+#include <optional>
 #include <vector>
 
 #include "envs/env.hpp"
@@ -30,6 +31,8 @@ class PolicyActor {
 struct EvalResult {
   std::vector<double> returns, lengths;
   double mean_return = 0, std_return = 0, mean_length = 0;
+  /// Episodes that ended meeting the env's success criterion (Env::success()); nullopt for envs without one.
+  std::optional<int> successes;
 };
 
 /// Runs `episodes` episodes of env (episode i reset with a seed drawn from `seed`) and summarises them.

@@ -96,10 +96,11 @@ std::string summary_json(const TrainSummary& s) {
       "  \"best_return\": {},\n  \"final_return\": {},\n  \"interrupted\": {},\n  \"skipped_updates\": {},\n"
       "  \"guard_events\": {},\n  \"non_finite_events\": {},\n"
       "  \"eval_episodes\": {},\n  \"eval_mean_return\": {},\n  \"eval_std_return\": {},\n  \"eval_mean_length\": {},\n"
-      "  \"diverged\": {},\n  \"divergence\": {},\n  \"checkpoints\": [{}]\n}}\n",
+      "  \"eval_successes\": {},\n  \"diverged\": {},\n  \"divergence\": {},\n  \"checkpoints\": [{}]\n}}\n",
       s.iterations, s.env_steps, num(s.wall_seconds), num(s.steps_per_second), num(s.best_return), num(s.final_return),
       s.interrupted ? "true" : "false", s.skipped_updates, s.guard_events, s.non_finite_events, s.eval.returns.size(),
-      eval(s.eval.mean_return), eval(s.eval.std_return), eval(s.eval.mean_length), s.diverged ? "true" : "false",
+      eval(s.eval.mean_return), eval(s.eval.std_return), eval(s.eval.mean_length),
+      s.eval.successes ? std::to_string(*s.eval.successes) : std::string("null"), s.diverged ? "true" : "false",
       json_string(s.divergence),
       [&] {
         std::string list;
@@ -186,6 +187,8 @@ std::optional<TrainSummary> read_summary(const std::string& dir) {
   s.eval.mean_return = number("eval_mean_return");
   s.eval.std_return = number("eval_std_return");
   s.eval.mean_length = number("eval_mean_length");
+  if (const double successes = number("eval_successes"); std::isfinite(successes))
+    s.eval.successes = static_cast<int>(successes);
   s.diverged = summary_field(text, "diverged") == "true";
   std::string cause = summary_field(text, "divergence");
   if (cause.size() >= 2 && cause.front() == '"') cause = cause.substr(1, cause.size() - 2);

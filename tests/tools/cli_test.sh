@@ -99,7 +99,25 @@ python3 - "$tmp/eval.json" <<'PY' || fail "eval JSON lacks the documented fields
 import json, sys
 r = json.load(open(sys.argv[1]))[0]
 assert r["episodes"] == 2 and r["mean_length"] == 200 and "mean_return" in r and "std_return" in r, r
+assert len(r["returns"]) == 2 and r["successes"] is None, r  # Pendulum defines no success
 PY
+# An env with a success criterion: eval counts it, --option changes the env, summary.json records it.
+piv="$tmp/piv"
+"$koop" train --env Pivoting --policy mlp --steps 2048 --set ppo.num_steps=256 --set ppo.num_minibatches=8 \
+  --set train.eval_episodes=2 --out "$piv" >"$tmp/piv.out" 2>&1 || fail "a tiny Pivoting run failed: $(cat "$tmp/piv.out")"
+grep -q '"eval_successes": [0-9]' "$piv/summary.json" || fail "summary.json lacks eval_successes: $(cat "$piv/summary.json")"
+"$koop" eval --checkpoint "$piv/checkpoints/latest.koop" --episodes 3 --option start_deg=-40 --json "$tmp/piv.json" \
+  >"$tmp/piv-eval.out" || fail "eval with --option failed: $(cat "$tmp/piv-eval.out")"
+grep -q "^success: [0-3] of 3 episodes" "$tmp/piv-eval.out" || fail "eval does not report success: $(cat "$tmp/piv-eval.out")"
+python3 - "$tmp/piv.json" <<'PY' || fail "eval JSON of Pivoting lacks successes or returns"
+import json, sys
+r = json.load(open(sys.argv[1]))[0]
+assert len(r["returns"]) == 3 and 0 <= r["successes"] <= 3, r
+PY
+expect_error 2 "eval --option without =" -- eval --checkpoint "$piv/checkpoints/latest.koop" --option start_deg
+expect_error 2 "eval --option with an unknown key" -- eval --checkpoint "$piv/checkpoints/latest.koop" --option tilt=3
+grep -q "known: max_episode_steps, start_deg" "$tmp/err" || fail "unknown --option: the message does not list the options"
+expect_error 2 "eval --option out of range" -- eval --checkpoint "$piv/checkpoints/latest.koop" --option start_deg=400
 expect_error 2 "eval of a missing file" -- eval --checkpoint "$tmp/none.koop"
 printf 'not a checkpoint' >"$tmp/junk.koop"
 expect_error 2 "eval of a junk file" -- eval --checkpoint "$tmp/junk.koop"
