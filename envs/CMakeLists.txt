@@ -7,6 +7,8 @@ add_library(koop_envs
   pendulum.cpp
   pivoting.cpp
   block2d.cpp
+  button_cloth.cpp
+  button.cpp
   inverted_pendulum.cpp
   walker_terrain.cpp
   walker_world.cpp

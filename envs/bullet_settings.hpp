@@ -1,15 +1,16 @@
 #pragma once
 // Internal to envs/ (includes Bullet): the solver settings pybullet's physics server gives every world, shared by
-// the Bullet envs so that they cannot drift apart (specs/envs.md §2.2; the contact ERP is pybullet_envs' 0.9).
+// the Bullet envs so that they cannot drift apart (specs/envs.md §2.2). pybullet_envs' scenes then set 5
+// iterations and a contact ERP of 0.9 (the defaults here); DEDO keeps the server's own 50 and 0.08.
 
 #include <btBulletDynamicsCommon.h>
 
 namespace koop::envs {
 
-/// pybullet's solver settings: 5 iterations, contact ERP 0.9, friction ERP 0.2, slop 1e-5, warm start 0.1.
-inline void use_pybullet_solver(btContactSolverInfo& info) {
-  info.m_numIterations = 5;
-  info.m_erp2 = 0.9;
+/// pybullet's solver settings: friction ERP 0.2, slop 1e-5, warm start 0.1, and the given iterations and contact ERP.
+inline void use_pybullet_solver(btContactSolverInfo& info, int iterations = 5, double contact_erp = 0.9) {
+  info.m_numIterations = iterations;
+  info.m_erp2 = contact_erp;
   info.m_frictionERP = 0.2;
   info.m_linearSlop = 1e-5;
   info.m_warmstartingFactor = 0.1;

@@ -8,6 +8,7 @@
 #include "envs/ant.hpp"
 #include "envs/bipedal_walker.hpp"
 #include "envs/block2d.hpp"
+#include "envs/button.hpp"
 #include "envs/half_cheetah.hpp"
 #include "envs/inverted_pendulum.hpp"
 #include "envs/pendulum.hpp"
@@ -137,6 +138,13 @@ const std::map<std::string, Entry>& registry() {
       {"Hopper", {{}, [](OptionReader&) { return std::make_unique<Hopper>(); }}},
       {"Pivoting", {{{"start_deg", "random"}}, make_pivoting}},
       {"Block2D", {{}, [](OptionReader&) { return std::make_unique<Block2D>(); }}},
+      {"Button",
+       {{{"release_at_end", "false"}},
+        [](OptionReader& o) {
+          ButtonDef d;
+          d.release_at_end = o.boolean("release_at_end", d.release_at_end);
+          return std::make_unique<Button>(d);
+        }}},
   };
   return entries;
 }

@@ -67,3 +67,22 @@ TEST_CASE("Walker2D: random and saturating steps") { soak_3d("Walker2D"); }
 TEST_CASE("Hopper: random and saturating steps") { soak_3d("Hopper"); }
 TEST_CASE("Block2D: random and saturating steps") { soak_3d("Block2D"); }
 TEST_CASE("Pivoting: 1e5 random steps") { soak("Pivoting", {}, 4, 25000); }
+// Button's steps cost milliseconds: 2 envs, 150 steps each, random and saturating velocity commands.
+TEST_CASE("Button: random and saturating steps") {
+  VecEnv v(VecEnvDef{"Button", {}, 2, 2});
+  REQUIRE(v.reset(99).allFinite());
+  EnvRng rng(7);
+  Eigen::MatrixXd a(2, 6);
+  bool finite = true;
+  long physics_errors = 0;
+  for (int s = 0; s < 150; ++s) {
+    for (Eigen::Index j = 0; j < a.cols(); ++j)
+      for (Eigen::Index i = 0; i < a.rows(); ++i)
+        a(i, j) = s >= 75 ? (rng.uniform() < 0.5 ? -1.0 : 1.0) : rng.uniform(-1.5, 1.5);
+    const VecStep& out = v.step(a);
+    finite = finite && out.observations.allFinite() && out.rewards.allFinite();
+    physics_errors += out.physics_error.count();
+  }
+  CHECK(finite);
+  CHECK(physics_errors == 0);
+}

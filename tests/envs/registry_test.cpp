@@ -23,9 +23,9 @@ std::string message_of(const std::string& name, const EnvOptions& options) {
 
 TEST_CASE("every registered name makes an env with that spec name") {
   const std::vector<std::string> names = env_names();
-  CHECK(names == std::vector<std::string>{"Ant", "BipedalWalker", "BipedalWalkerHardcore", "Block2D", "HalfCheetah",
-                                          "Hopper", "InvertedPendulum", "InvertedPendulumSwingup", "MpcPendulum",
-                                          "Pendulum", "Pivoting", "Walker2D"});
+  CHECK(names == std::vector<std::string>{"Ant", "BipedalWalker", "BipedalWalkerHardcore", "Block2D", "Button",
+                                          "HalfCheetah", "Hopper", "InvertedPendulum", "InvertedPendulumSwingup",
+                                          "MpcPendulum", "Pendulum", "Pivoting", "Walker2D"});
   for (const std::string& n : names) {
     CAPTURE(n);
     auto env = make_env(n);
@@ -46,7 +46,8 @@ TEST_CASE("sizes, time limits and time steps") {
                           Expect{"BipedalWalker", 24, 4, 1600, 0.02}, Expect{"BipedalWalkerHardcore", 24, 4, 2000, 0.02},
                           Expect{"HalfCheetah", 26, 6, 1000, 0.0165}, Expect{"Ant", 28, 8, 1000, 0.0165},
                           Expect{"Walker2D", 22, 6, 1000, 0.0165}, Expect{"Hopper", 15, 3, 1000, 0.0165},
-                          Expect{"Block2D", 4, 2, 200, 0.0165}, Expect{"Pivoting", 5, 2, 1000, 0.01}}) {
+                          Expect{"Block2D", 4, 2, 200, 0.0165}, Expect{"Pivoting", 5, 2, 1000, 0.01},
+                          Expect{"Button", 12, 6, 200, 0.016}}) {
     CAPTURE(x.name);
     const EnvSpec s = make_env(x.name)->spec();
     CHECK(s.obs_dim == x.obs);
@@ -75,8 +76,8 @@ TEST_CASE("options: hardcore, gravity, time limit") {
 
 TEST_CASE("unknown names and options list the known ones; bad values are named") {
   CHECK(message_of("Walker", {}) ==
-        "unknown env 'Walker' (known: Ant, BipedalWalker, BipedalWalkerHardcore, Block2D, HalfCheetah, Hopper, "
-        "InvertedPendulum, InvertedPendulumSwingup, MpcPendulum, Pendulum, Pivoting, Walker2D)");
+        "unknown env 'Walker' (known: Ant, BipedalWalker, BipedalWalkerHardcore, Block2D, Button, HalfCheetah, "
+        "Hopper, InvertedPendulum, InvertedPendulumSwingup, MpcPendulum, Pendulum, Pivoting, Walker2D)");
   CHECK(message_of("Ant", {{"legs", "6"}}) == "Ant: unknown option 'legs' (known: max_episode_steps)");
   CHECK(make_env("HalfCheetah", {{"max_episode_steps", "77"}})->spec().max_episode_steps == 77);
   CHECK(message_of("BipedalWalker", {{"hardcor", "true"}}) ==

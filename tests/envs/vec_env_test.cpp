@@ -72,6 +72,12 @@ TEST_CASE("identical results for 1, 2 and 3 threads") {
   VecEnvDef pend2 = pend;
   pend2.num_threads = 2;
   check_same(run(pend, 40, 3), run(pend2, 40, 3));
+
+  // Bullet's deformable world keeps no state between worlds: two cloths stepping at once on two threads.
+  const VecEnvDef button{"Button", {{"max_episode_steps", "12"}}, 2, 1};
+  VecEnvDef button2 = button;
+  button2.num_threads = 2;
+  check_same(run(button, 15, 5), run(button2, 15, 5));
 }
 
 TEST_CASE("env i follows stream_seed(seed, i); finished envs restart and keep their final observation") {
