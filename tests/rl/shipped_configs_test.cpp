@@ -53,6 +53,15 @@ void train_every_config(const std::string& tag, bool kinds_in_turn, const std::f
 
 TEST_CASE("every shipped config trains one iteration with every policy kind, and its checkpoint acts") {
   train_every_config("ppo", false, [](TrainConfig& c) {
+    if (c.env == "Button") {
+      // A cloth step costs milliseconds (a shipped batch, minutes): one minibatch of the shipped size instead, and
+      // a short evaluation episode.
+      c.env_options["max_episode_steps"] = "20";
+      const int minibatch = c.ppo.num_envs * c.ppo.num_steps / c.ppo.num_minibatches;
+      REQUIRE(minibatch % c.ppo.num_envs == 0);
+      c.ppo.num_steps = minibatch / c.ppo.num_envs;
+      c.ppo.num_minibatches = 1;
+    }
     c.ppo.total_steps = std::int64_t{c.ppo.num_envs} * c.ppo.num_steps;  // one iteration of the shipped size
     c.ppo.update_epochs = 1;  // the sizes are what is checked; more epochs only cost time
   });
@@ -64,7 +73,8 @@ TEST_CASE("every shipped config trains SAC updates with a policy kind (each kind
     c.algo = "sac";
     c.sac.learning_starts = 32;  // the shipped networks and env, with a few updates on a small batch
     c.sac.batch_size = 16;
-    c.sac.steps_per_iteration = 64 * c.sac.num_envs;
+    if (c.env == "Button") c.env_options["max_episode_steps"] = "20";  // see above
+    c.sac.steps_per_iteration = (c.env == "Button" ? 40 : 64) * c.sac.num_envs;
     c.sac.total_steps = c.sac.steps_per_iteration;
   });
 }

@@ -125,8 +125,10 @@ grep -q '"iterations": 0,' "$tmp/diverged/summary.json" || fail "summary.json co
 grep -q "diverged at iteration 1" "$tmp/div-stop.out" || fail "on_divergence = stop: no word of the divergence"
 
 # ----- every env under random, saturating and extreme actions: no exception, no non-finite output -----
-"$koop" envcheck --steps 2000 >"$tmp/envcheck.out" 2>&1 || fail "envcheck failed: $(cat "$tmp/envcheck.out")"
+# --seconds bounds the cloth, whose steps cost milliseconds; the other envs finish their 2000 steps well within it.
+"$koop" envcheck --steps 2000 --seconds 3 >"$tmp/envcheck.out" 2>&1 || fail "envcheck failed: $(cat "$tmp/envcheck.out")"
 grep -q "BipedalWalker .* ok" "$tmp/envcheck.out" || fail "envcheck does not cover BipedalWalker: $(cat "$tmp/envcheck.out")"
+grep -q "Button .* ok" "$tmp/envcheck.out" || fail "envcheck does not cover Button: $(cat "$tmp/envcheck.out")"
 expect_error 2 "envcheck of an unknown env" -- envcheck --env NoSuchEnv
 
 finish "run safety"

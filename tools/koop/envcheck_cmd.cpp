@@ -23,6 +23,7 @@ namespace {
 struct EnvCheckArgs {
   std::vector<std::string> envs;
   std::int64_t steps = 1000000;
+  double seconds = 0;  // > 0: each env and stream stops after this much time (the cloth steps in milliseconds)
   int copies = 4, threads = 2;
   std::int64_t seed = 1;
 };
@@ -40,7 +41,7 @@ struct Tally {
   double seconds = 0;
 };
 
-/// Runs `steps` steps (over all copies) of one env under one action stream.
+/// Runs `steps` steps (over all copies) of one env under one action stream, or fewer if `seconds` runs out.
 Tally drive(const std::string& env, const EnvCheckArgs& a, Stream stream) {
   Tally t;
   const auto t0 = std::chrono::steady_clock::now();
@@ -51,7 +52,8 @@ Tally drive(const std::string& env, const EnvCheckArgs& a, Stream stream) {
     if (!v.reset(static_cast<std::uint64_t>(a.seed)).allFinite()) ++t.non_finite;
     Eigen::MatrixXd action = Eigen::MatrixXd::Zero(a.copies, spec.act_dim);
     Eigen::ArrayXXi hold = Eigen::ArrayXXi::Zero(a.copies, spec.act_dim);  // saturating: steps left at this sign
-    while (t.steps < a.steps) {
+    while (t.steps < a.steps &&
+           (a.seconds <= 0 || std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count() < a.seconds)) {
       for (Eigen::Index i = 0; i < action.rows(); ++i)
         for (Eigen::Index j = 0; j < action.cols(); ++j) {
           const double high = spec.act_high[j], low = spec.act_low[j];
@@ -117,6 +119,9 @@ void add_envcheck(CLI::App& app, Runner& run) {
   sub->add_option("--env", a->envs, "env to check (repeatable; default: every registered env)");
   sub->add_option("--steps", a->steps, "steps per env and action stream (default 1000000)")
       ->check(CLI::Range(std::int64_t{1}, std::int64_t{1} << 40));
+  sub->add_option("--seconds", a->seconds,
+                  "stop each env and action stream after this many seconds, steps done or not (default: no limit)")
+      ->check(CLI::PositiveNumber);
   sub->add_option("--envs", a->copies, "parallel copies (default 4)")->check(CLI::Range(1, 256));
   sub->add_option("--threads", a->threads, "stepping threads (default 2)")->check(CLI::Range(1, 256));
   sub->add_option("--seed", a->seed, "seed of the episodes and the actions")->check(CLI::NonNegativeNumber);
