@@ -16,11 +16,11 @@ namespace koop::envs {
 
 namespace {
 
-using M = Block2DModel;
+using BM = Block2DModel;  // a name of its own: the unity build joins every env file into one unit
 
-constexpr double kMargin = 0.001;         // the importer's collision margin, inside a box's half-extents
-constexpr double kFrameHalf = 0.001;      // the x slide's own tiny box (framex)
-constexpr double kRunawaySpeed = 1e3;     // far beyond what 10 N gives a 1 kg block in an episode
+constexpr double kBoxMargin = 0.001;          // the importer's collision margin, inside a box's half-extents
+constexpr double kFrameHalf = 0.001;          // the x slide's own tiny box (framex)
+constexpr double kBlockRunawaySpeed = 1e3;    // far beyond what 10 N gives a 1 kg block in an episode
 constexpr double kSlideX[2] = {0, 1.0}, kSlideY[2] = {-1.0, 0.5};
 // Collision groups as pybullet's OR filter resolves the MJCF's contype/conaffinity: the block meets the walls and
 // nothing else (not the floor, which it is filtered from and which is therefore left out, nor the x slide's frame).
@@ -42,7 +42,7 @@ EnvSpec block_spec(const Block2DDef& d) {
   s.act_low = constant_bounds(2, -1);
   s.act_high = constant_bounds(2, 1);
   s.max_episode_steps = d.max_episode_steps;
-  s.dt = M::kDt;
+  s.dt = BM::kDt;
   return s;
 }
 
@@ -55,11 +55,11 @@ struct Block2D::Bullet {
   btDbvtBroadphase broadphase;
   btMultiBodyConstraintSolver solver;
   btMultiBodyDynamicsWorld world{&dispatcher, &broadphase, &solver, &config};
-  btBoxShape block_shape{btVector3(M::kHalfX, M::kHalfY, M::kHalfZ)};
+  btBoxShape block_shape{btVector3(BM::kHalfX, BM::kHalfY, BM::kHalfZ)};
   btBoxShape frame_shape{btVector3(kFrameHalf, kFrameHalf, kFrameHalf)};
-  std::array<btBoxShape, 3> wall_shapes{btBoxShape(btVector3(kWalls[0].half_x, kWalls[0].half_y, M::kHalfZ)),
-                                        btBoxShape(btVector3(kWalls[1].half_x, kWalls[1].half_y, M::kHalfZ)),
-                                        btBoxShape(btVector3(kWalls[2].half_x, kWalls[2].half_y, M::kHalfZ))};
+  std::array<btBoxShape, 3> wall_shapes{btBoxShape(btVector3(kWalls[0].half_x, kWalls[0].half_y, BM::kHalfZ)),
+                                        btBoxShape(btVector3(kWalls[1].half_x, kWalls[1].half_y, BM::kHalfZ)),
+                                        btBoxShape(btVector3(kWalls[2].half_x, kWalls[2].half_y, BM::kHalfZ))};
   std::array<btCollisionObject, 3> walls;
   std::unique_ptr<btMultiBody> body;
   std::unique_ptr<btMultiBodyLinkCollider> frame_collider, block_collider;
@@ -69,9 +69,9 @@ struct Block2D::Bullet {
   double frame_mass = 0, block_mass = 0;
 
   Bullet() {
-    for (btBoxShape* s : {&block_shape, &frame_shape}) s->setMargin(kMargin);
-    block_mass = M::kDensity * 8 * M::kHalfX * M::kHalfY * M::kHalfZ;
-    frame_mass = M::kDensity * 8 * kFrameHalf * kFrameHalf * kFrameHalf;
+    for (btBoxShape* s : {&block_shape, &frame_shape}) s->setMargin(kBoxMargin);
+    block_mass = BM::kDensity * 8 * BM::kHalfX * BM::kHalfY * BM::kHalfZ;
+    frame_mass = BM::kDensity * 8 * kFrameHalf * kFrameHalf * kFrameHalf;
     btVector3 block_inertia, frame_inertia;
     block_shape.calculateLocalInertia(block_mass, block_inertia);
     frame_shape.calculateLocalInertia(frame_mass, frame_inertia);
@@ -82,7 +82,7 @@ struct Block2D::Bullet {
     const btVector3 zero(0, 0, 0);
     const btQuaternion same = btQuaternion::getIdentity();
     body->setupPrismatic(0, frame_mass, frame_inertia, -1, same, btVector3(1, 0, 0), zero, zero, true);
-    body->setupPrismatic(1, block_mass, block_inertia, 0, same, btVector3(0, 1, 0), zero, btVector3(0, 0, M::kHalfZ),
+    body->setupPrismatic(1, block_mass, block_inertia, 0, same, btVector3(0, 1, 0), zero, btVector3(0, 0, BM::kHalfZ),
                          true);
     body->finalizeMultiDof();
     world.addMultiBody(body.get());
@@ -94,16 +94,16 @@ struct Block2D::Bullet {
     body->getLink(0).m_collider = frame_collider.get();
     block_collider = std::make_unique<btMultiBodyLinkCollider>(body.get(), 1);
     block_collider->setCollisionShape(&block_shape);
-    block_collider->setFriction(M::kBlockFriction);
+    block_collider->setFriction(BM::kBlockFriction);
     block_collider->setRestitution(0);
     world.addCollisionObject(block_collider.get(), kBlockGroup, kWallGroup);
     body->getLink(1).m_collider = block_collider.get();
 
     for (std::size_t i = 0; i < walls.size(); ++i) {
-      wall_shapes[i].setMargin(kMargin);
+      wall_shapes[i].setMargin(kBoxMargin);
       walls[i].setCollisionShape(&wall_shapes[i]);
-      walls[i].setWorldTransform(btTransform(same, btVector3(kWalls[i].x, kWalls[i].y, M::kHalfZ)));
-      walls[i].setFriction(M::kWallFriction);
+      walls[i].setWorldTransform(btTransform(same, btVector3(kWalls[i].x, kWalls[i].y, BM::kHalfZ)));
+      walls[i].setFriction(BM::kWallFriction);
       walls[i].setRestitution(0);
       world.addCollisionObject(&walls[i], kWallGroup, kBlockGroup);
     }
@@ -133,7 +133,7 @@ struct Block2D::Bullet {
   void step(double fx, double fy) {
     body->addJointTorque(0, fx);
     body->addJointTorque(1, fy);
-    world.stepSimulation(M::kDt, 1, M::kDt);
+    world.stepSimulation(BM::kDt, 1, BM::kDt);
   }
 };
 
@@ -183,13 +183,13 @@ double Block2D::reward(double dx, double dy, double vx, double vy, double fx, do
 
 std::optional<bool> Block2D::success() const {
   const State s = state();
-  return std::hypot(s.x - M::kGoalX, s.y - M::kGoalY) < M::kInsertedTolerance;
+  return std::hypot(s.x - BM::kGoalX, s.y - BM::kGoalY) < BM::kInsertedTolerance;
 }
 
 void Block2D::on_reset(Eigen::Ref<Eigen::VectorXd> obs) {
   // One draw moves the start along a segment, as the official reset does.
   const double u = rng().uniform(-1.0, 1.0);
-  set_state({M::kStartX + u * M::kStartShiftX, M::kStartY + u * M::kStartShiftY, 0, 0});
+  set_state({BM::kStartX + u * BM::kStartShiftX, BM::kStartY + u * BM::kStartShiftY, 0, 0});
   observe(obs);
 }
 
@@ -197,7 +197,7 @@ namespace {
 
 /// False for a non-finite or runaway state.
 bool sane(const Block2D::State& s) {
-  return std::abs(s.x_dot) < kRunawaySpeed && std::abs(s.y_dot) < kRunawaySpeed && std::isfinite(s.x) &&
+  return std::abs(s.x_dot) < kBlockRunawaySpeed && std::abs(s.y_dot) < kBlockRunawaySpeed && std::isfinite(s.x) &&
          std::isfinite(s.y);
 }
 
@@ -210,24 +210,24 @@ Env::Transition Block2D::on_step(const Eigen::VectorXd& action, Eigen::Ref<Eigen
     observe(obs);
     return t;
   }
-  const double fx = M::kMaxForce * action[0], fy = M::kMaxForce * action[1];
+  const double fx = BM::kMaxForce * action[0], fy = BM::kMaxForce * action[1];
   bullet_->step(fx, fy);
   const State s = state();
   t.physics_error = !sane(s);
   const bool last = elapsed_steps() + 1 >= spec().max_episode_steps;
-  t.reward = reward(s.x - M::kGoalX, s.y - M::kGoalY, s.x_dot, s.y_dot, fx, fy, last);
+  t.reward = reward(s.x - BM::kGoalX, s.y - BM::kGoalY, s.x_dot, s.y_dot, fx, fy, last);
   t.terminated = last;
   observe(obs);
   return t;
 }
 
 void Block2D::step_physics_only(const Eigen::Ref<const Eigen::VectorXd>& action) {
-  bullet_->step(M::kMaxForce * action[0], M::kMaxForce * action[1]);
+  bullet_->step(BM::kMaxForce * action[0], BM::kMaxForce * action[1]);
 }
 
 void Block2D::observe(Eigen::Ref<Eigen::VectorXd> obs) const {
   const State s = state();
-  obs << s.x - M::kGoalX, s.y - M::kGoalY, s.x_dot, s.y_dot;
+  obs << s.x - BM::kGoalX, s.y - BM::kGoalY, s.x_dot, s.y_dot;
 }
 
 Scene Block2D::scene() const {
@@ -238,17 +238,17 @@ Scene Block2D::scene() const {
   sc.camera = {-0.02, 0.6, -0.4, 0.38};
   sc.background = {0.96, 0.96, 0.94, 1};
   // The start segment, faint.
-  sc.shapes.push_back(Line{{{M::kStartX - M::kStartShiftX, M::kStartY - M::kStartShiftY},
-                            {M::kStartX + M::kStartShiftX, M::kStartY + M::kStartShiftY}},
+  sc.shapes.push_back(Line{{{BM::kStartX - BM::kStartShiftX, BM::kStartY - BM::kStartShiftY},
+                            {BM::kStartX + BM::kStartShiftX, BM::kStartY + BM::kStartShiftY}},
                            {0.8, 0.8, 0.8, 1},
                            0.004});
   for (const Wall& w : kWalls)
     sc.shapes.push_back(Polygon{box(w.x, w.y, w.half_x, w.half_y), {0.45, 0.45, 0.5, 1}, {0.25, 0.25, 0.3, 1}});
-  sc.shapes.push_back(Polygon{box(M::kGoalX, M::kGoalY, M::kHalfX, M::kHalfY), kNoColour, {0.2, 0.6, 0.3, 1}});
+  sc.shapes.push_back(Polygon{box(BM::kGoalX, BM::kGoalY, BM::kHalfX, BM::kHalfY), kNoColour, {0.2, 0.6, 0.3, 1}});
   const State s = state();
   const bool inserted = success().value_or(false);
   const Colour block = inserted ? Colour{0.2, 0.65, 0.3, 1} : Colour{0.2, 0.4, 0.8, 1};
-  sc.shapes.push_back(Polygon{box(s.x, s.y, M::kHalfX, M::kHalfY), block, {0.1, 0.2, 0.4, 1}});
+  sc.shapes.push_back(Polygon{box(s.x, s.y, BM::kHalfX, BM::kHalfY), block, {0.1, 0.2, 0.4, 1}});
   return sc;
 }
 
