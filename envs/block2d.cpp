@@ -169,9 +169,14 @@ std::array<double, 4> Block2D::joint_ranges() const {
           b.limit_y->getUpperBound()};
 }
 
-double Block2D::combined_friction() const {
-  // Bullet's default combiner (btManifoldResult::calculateCombinedFriction): the product, capped at 10.
-  return std::min(bullet_->block_collider->getFriction() * bullet_->walls[0].getFriction(), 10.0);
+double Block2D::contact_friction() const {
+  const btCollisionDispatcher& d = bullet_->dispatcher;
+  for (int m = 0; m < d.getNumManifolds(); ++m) {
+    const btPersistentManifold* pm = d.getManifoldByIndexInternal(m);
+    for (int k = 0; k < pm->getNumContacts(); ++k)
+      if (pm->getContactPoint(k).getDistance() <= 0) return pm->getContactPoint(k).m_combinedFriction;
+  }
+  return NAN;
 }
 
 double Block2D::reward(double dx, double dy, double vx, double vy, double fx, double fy, bool last) {

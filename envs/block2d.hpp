@@ -47,14 +47,15 @@ class Block2D final : public Env {
   State state() const;
   /// Sets the state directly (tests, constructed states); the episode continues from it.
   void set_state(const State& s);
-  /// The mass moved along x (the block and the x slide's tiny frame) and along y (the block), in kg.
+  /// The mass moved along x: the block and the x slide's tiny frame (kg).
   double mass_x() const;
   /// The block's mass (kg).
   double mass_y() const;
   /// The joint range of the x slide, then of the y slide (m), as the world's limit constraints hold them.
   std::array<double, 4> joint_ranges() const;
-  /// The contact friction between the block and a wall, as Bullet combines it.
-  double combined_friction() const;
+  /// The friction of the block's contact with a wall as Bullet combined it in the last step (NaN when it touches
+  /// none).
+  double contact_friction() const;
   /// The per-step reward at position error (dx, dy), velocity (vx, vy) and force (fx, fy) N; `last` counts the
   /// position term ten times.
   static double reward(double dx, double dy, double vx, double vy, double fx, double fy, bool last);

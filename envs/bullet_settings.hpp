@@ -1,9 +1,11 @@
 #pragma once
-// Internal to envs/ (includes Bullet): the solver settings pybullet's physics server gives every world, shared by
-// the Bullet envs so that they cannot drift apart (specs/envs.md §2.2). pybullet_envs' scenes then set 5
+// Internal to envs/ (includes Bullet): what the Bullet envs share — the solver settings pybullet's physics server
+// gives every world, so that they cannot drift apart, and vector conversions (specs/envs.md §2.2). pybullet_envs' scenes then set 5
 // iterations and a contact ERP of 0.9 (the defaults here); DEDO keeps the server's own 50 and 0.08.
 
 #include <btBulletDynamicsCommon.h>
+
+#include "core/eigen.hpp"
 
 namespace koop::envs {
 
@@ -17,5 +19,11 @@ inline void use_pybullet_solver(btContactSolverInfo& info, int iterations = 5, d
   info.m_minimumSolverBatchSize = 0;
   info.m_leastSquaresResidualThreshold = 1e-7;
 }
+
+/// A Bullet vector as an Eigen one.
+inline Eigen::Vector3d eigen(const btVector3& v) { return {v.x(), v.y(), v.z()}; }
+
+/// An Eigen vector as a Bullet one.
+inline btVector3 bt(const Eigen::Vector3d& v) { return {v.x(), v.y(), v.z()}; }
 
 }  // namespace koop::envs

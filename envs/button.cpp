@@ -23,13 +23,16 @@ namespace {
 
 using M = ButtonModel;
 
-constexpr double kGravity = 9.8;
+constexpr double kClothGravity = 9.8;       // gravity on the cloth (its own force) and on the anchors
 constexpr double kRigidFriction = 0.5;      // the URDF default: the torso, the buttons and the anchors
 constexpr double kFloorFriction = 1.0;      // pybullet_data's plane
 constexpr double kClothFriction = 0.1;      // kDF; Bullet multiplies it by the rigid body's friction
 constexpr double kClothMargin = 0.02;       // pybullet's deformable default (DEDO leaves it unset)
 constexpr double kHullMargin = 0.001;
-constexpr double kMaxNodeSpeed = 100;       // far beyond what 10 m/s anchors give; past it the cloth has blown up
+// A cloth node this far out or this fast has blown up: the anchors end the episode at 20 m and 20 m/s, and what
+// they drag stays near them.
+constexpr double kBlowUpDistance = 5 * ButtonModel::kWorkspace, kBlowUpSpeed = 1e3;
+constexpr double kLostClothReward = -800;  // DEDO's reward for a hole loop lost to NaN: a blow-up is never a prize
 constexpr int kCylinderSides = 32;          // pybullet builds URDF cylinders as 32-sided hulls
 const btVector3 kGoals[2] = {btVector3(1.95, 0, 2.70), btVector3(2.25, 0, 1.40)};
 const btVector3 kButtonBases[2] = {btVector3(1.95, 0.20, 2.70), btVector3(2.25, 0.20, 1.40)};
@@ -60,12 +63,10 @@ std::unique_ptr<btConvexHullShape> cylinder_hull(double radius, double length) {
       const double a = 2 * std::numbers::pi * k / kCylinderSides;
       hull->addPoint(btVector3(radius * std::cos(a), y, radius * std::sin(a)), false);
     }
-  hull->recalcLocalAabb();
   hull->setMargin(kHullMargin);
+  hull->recalcLocalAabb();
   return hull;
 }
-
-Eigen::Vector3d eigen(const btVector3& v) { return {v.x(), v.y(), v.z()}; }
 
 }  // namespace
 
@@ -90,9 +91,9 @@ struct Button::Bullet {
 
   Bullet() {
     solver.setDeformableSolver(&deformable_solver);
-    world.setGravity(btVector3(0, 0, -kGravity));
+    world.setGravity(btVector3(0, 0, -kClothGravity));
     btSoftBodyWorldInfo& info = world.getWorldInfo();
-    info.m_gravity = btVector3(0, 0, -kGravity);
+    info.m_gravity = btVector3(0, 0, -kClothGravity);
     info.m_sparsesdf.Initialize();
     info.m_sparsesdf.setDefaultVoxelsz(0.25);  // DEDO's voxel size
     info.m_sparsesdf.Reset();
@@ -100,18 +101,19 @@ struct Button::Bullet {
     // pybullet's physics-server defaults (not pybullet_envs' 5 iterations at ERP 0.9).
     use_pybullet_solver(world.getSolverInfo(), /*iterations=*/50, /*contact_erp=*/0.08);
 
+    // In DEDO's order: the floor, the cloth with its pinned edge, then the torso and the buttons.
     add_static(std::make_unique<btBoxShape>(btVector3(100, 100, 5)), btVector3(0, 0, -5), kFloorFriction);
+    build_cloth();
+    // The pinned edge: each node attached to a static body that collides with nothing, as pybullet anchors a
+    // node to a fixed base without a collision shape (the node keeps its mass).
+    pin_holder = add_static(std::make_unique<btSphereShape>(0.01), btVector3(0, 0, 0), 0, /*collides=*/false);
+    for (int n : mesh.pinned) cloth->appendDeformableAnchor(n, pin_holder);
     add_static(std::make_unique<btBoxShape>(btVector3(1.5, 1.5, 2)), btVector3(1.5, -1.5, 2), kRigidFriction);
     for (const btVector3& b : kButtonBases) {
       // Stem (radius 0.035, 0.35 long) and head (radius 0.105, 0.035 thick) along +y, 7 cm above the base.
       add_static(cylinder_hull(0.035, 0.35), b + btVector3(0, 0, 0.07), kRigidFriction);
       add_static(cylinder_hull(0.105, 0.035), btVector3(b.x(), 0.375, b.z() + 0.07), kRigidFriction);
     }
-    build_cloth();
-    // The pinned edge: each node attached to a static body that collides with nothing, as pybullet anchors a
-    // node to a fixed base without a collision shape (the node keeps its mass).
-    pin_holder = add_static(std::make_unique<btSphereShape>(0.01), btVector3(0, 0, 0), 0, /*collides=*/false);
-    for (int n : mesh.pinned) cloth->appendDeformableAnchor(n, pin_holder);
   }
 
   ~Bullet() {
@@ -166,7 +168,7 @@ struct Button::Bullet {
     // Mass-spring links of stiffness 10 (bending links 10 as well), damping 0.1 along every direction.
     springs = std::make_unique<btDeformableMassSpringForce>(10, 0.1, /*conserve_angular=*/false, /*bending_k=*/10);
     world.addForce(cloth.get(), springs.get());
-    cloth_gravity = std::make_unique<btDeformableGravityForce>(btVector3(0, 0, -kGravity));
+    cloth_gravity = std::make_unique<btDeformableGravityForce>(btVector3(0, 0, -kClothGravity));
     world.addForce(cloth.get(), cloth_gravity.get());
   }
 
@@ -256,11 +258,9 @@ bool Button::cloth_sane() const {
   const btSoftBody& c = *bullet_->cloth;
   for (int i = 0; i < c.m_nodes.size(); ++i) {
     const btVector3& x = c.m_nodes[i].m_x;
-    const btVector3& v = c.m_nodes[i].m_v;
-    // Written so that a NaN fails every comparison and so the test.
-    const bool inside = std::abs(x.x()) < M::kWorkspace && std::abs(x.y()) < M::kWorkspace &&
-                        std::abs(x.z()) < M::kWorkspace;
-    if (!inside || !(v.length2() < kMaxNodeSpeed * kMaxNodeSpeed)) return false;
+    // Written so that a NaN fails the comparisons.
+    if (!(x.length2() < kBlowUpDistance * kBlowUpDistance && c.m_nodes[i].m_v.length2() < kBlowUpSpeed * kBlowUpSpeed))
+      return false;
   }
   return true;
 }
@@ -291,35 +291,35 @@ bool Button::observe(Eigen::Ref<Eigen::VectorXd> obs) const {
 
 double Button::release() {
   for (int k = 0; k < M::kReleaseSubsteps && cloth_sane(); ++k) bullet_->substep(nullptr);
-  return 400 * state_reward();
+  return cloth_sane() ? 400 * state_reward() : kLostClothReward;
 }
 
 Env::Transition Button::on_step(const Eigen::VectorXd& action, Eigen::Ref<Eigen::VectorXd> obs) {
   Transition t;
-  if (!cloth_sane()) {  // a broken cloth is not handed to Bullet again
+  // A blown-up cloth ends the episode flagged and at DEDO's worst reward (0, the base class's stand-in for a
+  // non-finite reward, would be the best there is); it is never handed to Bullet again.
+  const auto blown_up = [&] {
     t.physics_error = true;
+    t.reward = kLostClothReward;
     observe(obs);
     return t;
-  }
+  };
+  if (!cloth_sane()) return blown_up();
   Button::step_physics_only(action);
-  if (!cloth_sane()) {
-    t.physics_error = true;
-    observe(obs);
-    return t;
-  }
+  if (!cloth_sane()) return blown_up();
   t.reward = state_reward();
   const bool inside = observe(obs);
-  const bool last = elapsed_steps() + 1 >= spec().max_episode_steps;
   if (!inside) {
-    // DEDO's early end: the step's reward counted for every step left, then the release and its penalty.
+    // DEDO's early end (an anchor left the box): the step's reward counted for every step left, then the
+    // unpowered anchors and the cloth settle for a second and 400 times the reward there is added.
     t.reward *= spec().max_episode_steps - elapsed_steps();
     t.reward += release();
     t.terminated = true;
-  } else if (last && def_.release_at_end) {
+  } else if (def_.release_at_end && elapsed_steps() + 1 >= spec().max_episode_steps) {
     t.reward += release();
     t.terminated = true;
   }
-  if (t.terminated && !cloth_sane()) t.physics_error = true;
+  t.physics_error = t.terminated && !cloth_sane();
   return t;
 }
 

@@ -14,9 +14,10 @@ namespace koop::envs {
 /// Button settings.
 struct ButtonDef {
   int max_episode_steps = 200;
-  /// DEDO's own episode end at the last step as well: release the anchors, let the cloth settle for 1 s and add
-  /// 400 times the reward there. Off by default: under the official 200-step time limit it never runs (§0.4); an
-  /// episode that ends early (an anchor leaves the workspace) always gets it, as in DEDO.
+  /// DEDO's own episode end at the last step as well: the anchors go unpowered (still holding their corners), the
+  /// cloth settles for 1 s, and 400 times the reward there is added. Off by default: under the official 200-step
+  /// time limit it never runs (§0.4); an episode that ends early (an anchor leaves the workspace) always gets it, as
+  /// in DEDO.
   bool release_at_end = false;
 };
 
@@ -30,7 +31,7 @@ struct ButtonModel {
   static constexpr double kAnchorMass = 0.1, kAnchorRadius = 0.05;
   static constexpr double kWorkspace = 20;         ///< positions beyond ±20 m end the episode (DEDO's box)
   static constexpr double kVelocityScale = 20;     ///< observed velocities are divided by this
-  static constexpr int kReleaseSubsteps = 500;     ///< DEDO's final settling (1 s) after an early end
+  static constexpr int kReleaseSubsteps = 500;     ///< DEDO's final settling (1 s, anchors unpowered) after an early end
   static constexpr double kSuccessDistance = 0.125;  ///< success: mean hole-to-goal distance below this (m)
   static constexpr double kClothMass = 1.0;
 };
@@ -38,9 +39,10 @@ struct ButtonModel {
 /// Observation (12): both anchors' positions (m) and velocities ÷ 20. Action [v0, v1] in [−1, 1]⁶: the anchors'
 /// target velocities, ×10 m/s, reached by a force of 50·(target − v) clipped to ±10 N per axis before each of the
 /// 8 substeps. Reward −(mean distance of the two holes' centres to their goals) ÷ 20 per step. 200-step episodes;
-/// an anchor leaving the ±20 m box (or a speed beyond 20 m/s) ends the episode as DEDO does: that step's reward
-/// ×(200 − t), then the release and 400× the settled reward. A cloth node that turns non-finite or leaves the box
-/// ends the episode flagged as a physics error.
+/// an anchor leaving the ±20 m box (or a velocity component beyond ±20 m/s) ends the episode as DEDO does: that
+/// step's reward ×(200 − t), then a second with the anchors unpowered and 400× the settled reward. A cloth node that
+/// turns non-finite or runs away (100 m out, 1000 m/s) ends the episode flagged as a physics error, with DEDO's
+/// reward for a lost cloth, −800.
 class Button final : public Env {
  public:
   /// A Button task; its Bullet world is built at each reset.
@@ -82,9 +84,9 @@ class Button final : public Env {
   Transition on_step(const Eigen::VectorXd& action, Eigen::Ref<Eigen::VectorXd> obs) override;
   /// Writes the observation; false if an entry left its bound (the entries are clipped).
   bool observe(Eigen::Ref<Eigen::VectorXd> obs) const;
-  /// True while every node is finite and inside the workspace.
+  /// True while every node is finite and has not run away.
   bool cloth_sane() const;
-  /// DEDO's end: the anchors released for 1 s; returns 400 × the reward then.
+  /// DEDO's end: 1 s with the anchors unpowered; returns 400 × the reward then (−800 if the cloth blew up).
   double release();
 
   ButtonDef def_;

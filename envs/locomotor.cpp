@@ -3,6 +3,7 @@
 #include <algorithm>
 #include <cmath>
 
+#include "envs/bullet_settings.hpp"
 #include "envs/locomotor_world.hpp"
 
 namespace koop::envs {
@@ -32,8 +33,6 @@ EnvSpec locomotor_spec(const std::string& name, const locomotor::Robot& robot, i
   return s;
 }
 
-Eigen::Vector3d eigen(const btVector3& v) { return {v.x(), v.y(), v.z()}; }
-btVector3 bt(const Eigen::Vector3d& v) { return {v.x(), v.y(), v.z()}; }
 
 }  // namespace
 

@@ -16,8 +16,6 @@ constexpr double kMargin = 0.001;   // the importer's default collision margin
 constexpr double kFloorFriction = 0.8, kFloorRestitution = 0.5;
 constexpr int kRobotGroup = 1, kFloorGroup = 2;  // robot shapes meet the floor, never each other
 
-btVector3 bt(const Eigen::Vector3d& v) { return {v.x(), v.y(), v.z()}; }
-
 double capsule_volume(double r, double segment) {
   return 4.0 / 3.0 * std::numbers::pi * r * r * r + std::numbers::pi * r * r * segment;
 }

@@ -43,7 +43,7 @@ struct PivotingModel {
 /// Observation [θ̃, 0, φ, φ̇, 0.02]: θ̃ is the pole angle measured every third step and held between, plus fresh
 /// U(±1°) noise each step; the pole's rate and the finger distance are not observed (constant entries, as in the
 /// official env). Action [a, b] in [−1, 1]²: gripper acceleration 18·a rad/s², commanded finger distance
-/// 0.017 + 0.002·(b + 1) m, applied 36–86 steps later (garage's normalize() folded in, as the official training
+/// 0.017 + 0.002·(b + 1) m, applied 37–85 steps after it is taken (garage's normalize() folded in, as the official training
 /// used it). Reward −|θ|/(2π), plus 1 while |θ| < 3°. 1000-step episodes, no termination.
 class Pivoting final : public Env {
  public:

@@ -71,7 +71,12 @@ TEST_CASE("Block2D: masses, joint ranges and friction as the importer makes them
   CHECK(r[1] == 1.0);
   CHECK(r[2] == -1.0);
   CHECK(r[3] == 0.5);
-  CHECK(env.combined_friction() == doctest::Approx(0.05));
+  // Bullet's combined friction of a real contact: the block pressed against fl1's face.
+  CHECK(std::isnan(env.contact_friction()));
+  env.reset(0);
+  env.set_state({0.29, 0.05, 0.5, 0});
+  for (int k = 0; k < 5; ++k) env.step(force(1, 0));
+  CHECK(env.contact_friction() == doctest::Approx(0.05));
   CHECK(env.spec().obs_dim == 4);
   CHECK(env.spec().act_dim == 2);
   CHECK(env.spec().max_episode_steps == 200);

@@ -86,26 +86,44 @@ TEST_CASE("Button: with the anchors idle the flap sags, its hinge stays, and the
   CHECK(total / 20 == doctest::Approx(-0.153).epsilon(0.01));
 }
 
-TEST_CASE("Button: an anchor leaving the workspace ends the episode as DEDO does") {
-  // The anchors' own control cannot fling them out (10 m/s, held by the cloth); an unstable contact can. Here an
-  // anchor is given 40 m/s: past the observation's 20 m/s bound within the step.
-  Button b;
+TEST_CASE("Button: the anchors move at 10 m/s per unit action, through a force clipped at 10 N") {
+  // Gain 50 on a 0.1 kg anchor over a 2 ms substep closes a small speed error in one substep: a 0.2 m/s command
+  // moves the anchor 3.2 mm in a step. A 10 m/s command would move it 16 cm; the clipped force allows a few cm.
+  Button slow, fast;
+  slow.reset(0);
+  fast.reset(0);
+  const double x0 = slow.anchor_position(0).x();
+  slow.step(velocities(0.02, 0, 0, 0, 0, 0));
+  fast.step(velocities(1, 0, 0, 0, 0, 0));
+  CHECK((slow.anchor_position(0).x() - x0) / 0.016 == doctest::Approx(0.2).epsilon(0.1));
+  CHECK(fast.anchor_position(0).x() - x0 < 0.05);
+  CHECK(fast.anchor_position(0).x() - x0 > 0.01);
+  CHECK(slow.anchor_position(1).x() == doctest::Approx(x0).epsilon(1e-3));  // the other anchor holds still
+}
+
+TEST_CASE("Button: an anchor leaving the observation box ends the episode as DEDO does") {
+  // An anchor flung out (an unstable contact can do it; here it is kicked to 40 m/s) leaves the box: the step's
+  // reward counts for every step left, plus 400 times the reward after a second with the anchors unpowered. A twin
+  // env, stepped alike, gives the step's own reward.
+  Button b, twin;
   b.reset(0);
+  twin.reset(0);
   b.step(Eigen::VectorXd::Zero(6));
-  const double ordinary = b.step(Eigen::VectorXd::Zero(6)).reward;
+  twin.step(Eigen::VectorXd::Zero(6));
   b.set_anchor_velocity(1, Eigen::Vector3d(0, 0, 40));
+  twin.set_anchor_velocity(1, Eigen::Vector3d(0, 0, 40));
+  twin.step_physics_only(Eigen::VectorXd::Zero(6));
+  const double step_reward = twin.state_reward();
   const StepResult r = b.step(Eigen::VectorXd::Zero(6));
   CHECK(r.terminated);
   CHECK_FALSE(r.truncated);
   CHECK_FALSE(r.physics_error);
-  CHECK(r.observation[11] == 1.0);  // clipped to the box
-  // The step's reward for each of the 198 steps left, plus 400 times the reward after the release: far below any
-  // ordinary step's.
-  CHECK(r.reward < 198 * ordinary * 0.9);
+  CHECK(r.observation[11] == 1.0);  // anchor 1's scaled vertical speed, clipped to the box
+  CHECK(r.reward == doctest::Approx(199 * step_reward + 400 * b.state_reward()));  // t = 1: 200 − 1 steps left
   CHECK(b.needs_reset());
 }
 
-TEST_CASE("Button: DEDO's release at the end, as an option") {
+TEST_CASE("Button: DEDO's end at the last step, as an option") {
   auto plain = make_env("Button", {{"max_episode_steps", "3"}});
   auto dedo = make_env("Button", {{"max_episode_steps", "3"}, {"release_at_end", "true"}});
   plain->reset(0);
@@ -118,7 +136,8 @@ TEST_CASE("Button: DEDO's release at the end, as an option") {
   CHECK(a.truncated);
   CHECK_FALSE(a.terminated);
   CHECK(d.terminated);
-  CHECK(d.reward < a.reward + 400 * -0.1);  // 400 × the reward after a second of falling
+  // The two envs were alike until the last step's release: its reward is the plain one plus 400 × the settled one.
+  CHECK(d.reward == doctest::Approx(a.reward + 400 * dynamic_cast<Button&>(*dedo).state_reward()));
 }
 
 TEST_CASE("Button: a blown-up cloth node ends the episode flagged, with a finite observation") {
@@ -132,7 +151,7 @@ TEST_CASE("Button: a blown-up cloth node ends the episode flagged, with a finite
     CHECK(r.physics_error);
     CHECK(r.terminated);
     CHECK(r.observation.allFinite());
-    CHECK(std::isfinite(r.reward));
+    CHECK(r.reward == -800.0);  // DEDO's reward for a lost cloth: a blow-up is never better than trying
   }
 }
 

@@ -5,6 +5,7 @@
 
 #include <cmath>
 #include <numbers>
+#include <set>
 
 #include "envs/pivoting.hpp"
 #include "envs/registry.hpp"
@@ -100,8 +101,12 @@ TEST_CASE("Pivoting: a slipping pole is braked by viscous and Coulomb friction")
 }
 
 TEST_CASE("Pivoting: the gripper's speed limit and range") {
-  // Past 2.1 rad/s the gripper is not accelerated further.
-  CHECK(step_from({0, 0, 0, 2.2, M::kRestDistance}, 18).phi_dot == doctest::Approx(2.2));
+  // Past 2.1 rad/s the gripper is not accelerated further, but the pole's equation still takes the commanded
+  // acceleration (free pole, fingers open: θ̈ = −(M sin θ φ̇² + (J + M cos θ)·a) / J with the old φ̇).
+  const State fast = step_from({0.2, 0, 0, 2.2, M::kRestDistance}, 18);
+  CHECK(fast.phi_dot == doctest::Approx(2.2));
+  const double theta_accel = -(kCoupling * std::sin(0.2) * 2.2 * 2.2 + (kJ + kCoupling * std::cos(0.2)) * 18) / kJ;
+  CHECK(fast.omega == doctest::Approx(theta_accel * 0.01));
   // At the edge of its range the gripper stops and its rate passes to the pole.
   const State s = step_from({0, 0, M::kGripperRange - 0.001, 1.0, 0.018}, 0);
   CHECK(s.phi == doctest::Approx(M::kGripperRange));
@@ -113,11 +118,13 @@ TEST_CASE("Pivoting: the gripper's speed limit and range") {
 }
 
 TEST_CASE("Pivoting: a finger command lands after the episode's latency; commands meanwhile are dropped") {
+  std::set<int> latencies;
   for (std::uint64_t seed : {0u, 1u, 2u, 3u, 4u}) {
     CAPTURE(seed);
     Pivoting p;
     p.reset(seed);
     const int latency = p.latency_steps();
+    latencies.insert(latency);
     CHECK(latency >= 35);
     CHECK(latency <= 84);
     p.step(act(0, 0.018));  // taken
@@ -128,6 +135,7 @@ TEST_CASE("Pivoting: a finger command lands after the episode's latency; command
     p.step(act(0, 0.020));
     CHECK(p.state().distance == doctest::Approx(0.018));
   }
+  CHECK(latencies.size() > 1);  // redrawn per episode
 }
 
 TEST_CASE("Pivoting: the pole angle is measured every third step, with ±1° noise; the rest is observed exactly") {
@@ -135,15 +143,18 @@ TEST_CASE("Pivoting: the pole angle is measured every third step, with ±1° noi
   p.reset(7);
   double measured = p.state().theta;  // the reset's observation was a measurement
   p.set_state({0.5, 0, 0, 0, M::kRestDistance});
+  double widest_noise = 0;
   for (int k = 1; k <= 30; ++k) {
     const Eigen::VectorXd obs = p.step(act(5, M::kRestDistance)).observation;
     if (k % 3 == 0) measured = p.state().theta;
     CHECK(std::abs(obs[0] - measured) <= 1 * kDeg);
+    widest_noise = std::max(widest_noise, std::abs(obs[0] - measured));
     CHECK(obs[1] == 0.0);
     CHECK(obs[2] == p.state().phi);
     CHECK(obs[3] == p.state().phi_dot);
     CHECK(obs[4] == 0.02);
   }
+  CHECK(widest_noise > 0.5 * kDeg);  // the noise is there, and spans most of its ±1°
 }
 
 TEST_CASE("Pivoting: reward -|θ|/2π, plus 1 within 3°") {
