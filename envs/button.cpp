@@ -333,13 +333,13 @@ Scene Button::scene() const {
   Scene sc;
   sc.background = {0.93, 0.94, 0.96, 1};
   if (!bullet_) return sc;
-  // An orthographic view from the front left and a little above: the torso's front face (y = 0), the buttons on it
-  // and the flap in the plane x = 0 are all in sight. Faces are drawn far to near, shaded by a light over the
-  // camera's shoulder.
-  const Eigen::Vector3d view = Eigen::Vector3d(0.55, -1.0, -0.35).normalized();
+  // An orthographic view from the front right and a little above: the torso's front face (y = 0) with its buttons,
+  // and the flap hinged at its left edge (the plane x = 0, swinging towards the face) are both in sight. Faces are
+  // drawn far to near, shaded by a light over the camera's shoulder.
+  const Eigen::Vector3d view = Eigen::Vector3d(-0.6, -1.0, -0.35).normalized();
   const Eigen::Vector3d right = view.cross(Eigen::Vector3d::UnitZ()).normalized();
   const Eigen::Vector3d up = right.cross(view);
-  const Eigen::Vector3d light = Eigen::Vector3d(-0.3, 1.0, 0.8).normalized();
+  const Eigen::Vector3d light = Eigen::Vector3d(0.8, 1.0, 0.9).normalized();
   const auto project = [&](const Eigen::Vector3d& p) { return Point{p.dot(right), p.dot(up)}; };
   struct Face {
     double depth;
@@ -362,10 +362,10 @@ Scene Button::scene() const {
     poly.fill = shade(colour, normal);
     faces.push_back({centre.dot(view), std::move(poly)});
   };
-  // The torso's three faces in sight: front (y = 0), left (x = 0) and top (z = 4).
+  // The torso's three faces in sight: front (y = 0), right (x = 3) and top (z = 4).
   const Colour torso{0.72, 0.66, 0.58, 1};
   add_face({{0, 0, 0}, {3, 0, 0}, {3, 0, 4}, {0, 0, 4}}, torso);
-  add_face({{0, -3, 0}, {0, 0, 0}, {0, 0, 4}, {0, -3, 4}}, torso);
+  add_face({{3, 0, 0}, {3, -3, 0}, {3, -3, 4}, {3, 0, 4}}, torso);
   add_face({{0, -3, 4}, {0, 0, 4}, {3, 0, 4}, {3, -3, 4}}, torso);
   // The buttons' heads as 16-gons facing +y, and the goals as small squares on the face.
   for (int h = 0; h < 2; ++h) {
@@ -388,7 +388,7 @@ Scene Button::scene() const {
              fabric);
   std::stable_sort(faces.begin(), faces.end(), [](const Face& a, const Face& b) { return a.depth > b.depth; });
   // The floor's edge in the picture's depth order is behind everything: a line at z = 0.
-  sc.shapes.push_back(Line{{project({-1, 4, 0}), project({4, 4, 0}), project({4, -3, 0})}, {0.6, 0.6, 0.6, 1}, 0.02});
+  sc.shapes.push_back(Line{{project({-1, -3, 0}), project({-1, 4, 0}), project({4, 4, 0})}, {0.6, 0.6, 0.6, 1}, 0.02});
   for (Face& f : faces) sc.shapes.push_back(std::move(f.polygon));
   for (int a = 0; a < 2; ++a)
     sc.shapes.push_back(Circle{project(anchor_position(a)), M::kAnchorRadius, {0.85, 0.3, 0.2, 1}});
