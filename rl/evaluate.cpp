@@ -23,6 +23,7 @@ EvalResult evaluate(envs::Env& env, ActorCritic<float>& policy, const ObsNormali
   const Index n = env.spec().obs_dim, m = env.spec().act_dim;
   Rng rng(seed);
   EvalResult r;
+  r.seed = seed;
   PolicyActor actor(policy, norm, n, m);
   Eigen::VectorXd obs(n), action(m);
   for (int e = 0; e < episodes; ++e) {

@@ -2,6 +2,7 @@
 // Running a policy for whole episodes, deterministically (the mean action) or sampling, through the same
 // real-time path a deployed policy uses, with the observation statistics frozen.
 
+#include <cstdint>
 #include <optional>
 #include <vector>
 
@@ -33,6 +34,8 @@ struct EvalResult {
   double mean_return = 0, std_return = 0, mean_length = 0;
   /// Episodes that ended meeting the env's success criterion (Env::success()); nullopt for envs without one.
   std::optional<int> successes;
+  /// The seed the episodes were drawn from: `koop eval --seed` with it replays them.
+  std::uint64_t seed = 0;
 };
 
 /// Runs `episodes` episodes of env (episode i reset with a seed drawn from `seed`) and summarises them.

@@ -96,11 +96,12 @@ std::string summary_json(const TrainSummary& s) {
       "  \"best_return\": {},\n  \"final_return\": {},\n  \"interrupted\": {},\n  \"skipped_updates\": {},\n"
       "  \"guard_events\": {},\n  \"non_finite_events\": {},\n"
       "  \"eval_episodes\": {},\n  \"eval_mean_return\": {},\n  \"eval_std_return\": {},\n  \"eval_mean_length\": {},\n"
-      "  \"eval_successes\": {},\n  \"diverged\": {},\n  \"divergence\": {},\n  \"checkpoints\": [{}]\n}}\n",
+      "  \"eval_successes\": {},\n  \"eval_seed\": {},\n  \"diverged\": {},\n  \"divergence\": {},\n  \"checkpoints\": [{}]\n}}\n",
       s.iterations, s.env_steps, num(s.wall_seconds), num(s.steps_per_second), num(s.best_return), num(s.final_return),
       s.interrupted ? "true" : "false", s.skipped_updates, s.guard_events, s.non_finite_events, s.eval.returns.size(),
       eval(s.eval.mean_return), eval(s.eval.std_return), eval(s.eval.mean_length),
-      s.eval.successes ? std::to_string(*s.eval.successes) : std::string("null"), s.diverged ? "true" : "false",
+      s.eval.successes ? std::to_string(*s.eval.successes) : std::string("null"),
+      s.eval.returns.empty() ? std::string("null") : std::to_string(s.eval.seed), s.diverged ? "true" : "false",
       json_string(s.divergence),
       [&] {
         std::string list;

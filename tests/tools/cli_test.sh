@@ -101,6 +101,15 @@ r = json.load(open(sys.argv[1]))[0]
 assert r["episodes"] == 2 and r["mean_length"] == 200 and "mean_return" in r and "std_return" in r, r
 assert len(r["returns"]) == 2 and r["successes"] is None, r  # Pendulum defines no success
 PY
+# summary.json names its final evaluation's seed: koop eval with it replays those episodes.
+python3 - "$run/summary.json" "$koop" "$run/checkpoints/latest.koop" "$tmp/replay.json" <<'PY' || fail "koop eval --seed does not replay the final evaluation"
+import json, subprocess, sys
+s = json.load(open(sys.argv[1]))
+subprocess.run([sys.argv[2], "eval", "--checkpoint", sys.argv[3], "--episodes", str(s["eval_episodes"]), "--deterministic",
+                "--seed", str(s["eval_seed"]), "--json", sys.argv[4]], check=True, stdout=subprocess.DEVNULL)
+r = json.load(open(sys.argv[4]))[0]
+assert abs(r["mean_return"] - s["eval_mean_return"]) <= 1e-5 * max(1, abs(r["mean_return"])), (r, s)
+PY
 # An env with a success criterion: eval counts it, --option changes the env, summary.json records it.
 piv="$tmp/piv"
 "$koop" train --env Pivoting --policy mlp --steps 2048 --set ppo.num_steps=256 --set ppo.num_minibatches=8 \
