@@ -1,6 +1,10 @@
 #include "envs/button.hpp"
 
 #include <btBulletDynamicsCommon.h>
+// Bullet's deformable solver headers (btModifiedGramSchmidt copying btAlignedObjectArrays) trip GCC 12's
+// -Wmaybe-uninitialized in their own code once inlined; the warning is about Bullet, not koop.
+#pragma GCC diagnostic push
+#pragma GCC diagnostic ignored "-Wmaybe-uninitialized"
 #include <BulletSoftBody/btDeformableBodySolver.h>
 #include <BulletSoftBody/btDeformableGravityForce.h>
 #include <BulletSoftBody/btDeformableMassSpringForce.h>
@@ -8,6 +12,7 @@
 #include <BulletSoftBody/btDeformableMultiBodyDynamicsWorld.h>
 #include <BulletSoftBody/btSoftBodyHelpers.h>
 #include <BulletSoftBody/btSoftBodyRigidBodyCollisionConfiguration.h>
+#pragma GCC diagnostic pop
 #include <Eigen/Geometry>
 
 #include <algorithm>

@@ -1,5 +1,5 @@
 // Block2D: the model as specified (masses, joint ranges, friction), the reward's worked values, a PD controller that
-// inserts the block, walls that hold under full force, the start distribution, determinism and clean resets.
+// inserts the block, walls that hold under full block_force, the start distribution, determinism and clean resets.
 
 #include <doctest/doctest.h>
 
@@ -13,30 +13,30 @@ using namespace koop::envs;
 
 namespace {
 
-using State = Block2D::State;
-using M = Block2DModel;
+using BlockState = Block2D::State;
+using BM = Block2DModel;
 
-Eigen::VectorXd force(double a, double b) { return Eigen::VectorXd{{a, b}}; }
+Eigen::VectorXd block_force(double a, double b) { return Eigen::VectorXd{{a, b}}; }
 
 /// The scripted controller of the spec's probe: line the block up with the slot short of the walls, then push it
 /// in along +x, aiming 2 mm past the slot's end so that it presses there (PD on the position error, in action
 /// units). Once the block is in the slot's mouth it keeps pushing in.
-Eigen::VectorXd insert_controller(const State& s) {
+Eigen::VectorXd block_insert_controller(const BlockState& s) {
   const double kp = 4, kd = 2;
-  const bool aligned = std::abs(s.y - M::kGoalY) < 2e-4 || s.x > 0.29;
-  const double ax = kp * ((aligned ? M::kGoalX + 2e-3 : 0.25) - s.x) - kd * s.x_dot;
-  const double ay = 8 * kp * (M::kGoalY - s.y) - 2 * kd * s.y_dot;
-  return force(std::clamp(ax, -1.0, 1.0), std::clamp(ay, -1.0, 1.0));
+  const bool aligned = std::abs(s.y - BM::kGoalY) < 2e-4 || s.x > 0.29;
+  const double ax = kp * ((aligned ? BM::kGoalX + 2e-3 : 0.25) - s.x) - kd * s.x_dot;
+  const double ay = 8 * kp * (BM::kGoalY - s.y) - 2 * kd * s.y_dot;
+  return block_force(std::clamp(ax, -1.0, 1.0), std::clamp(ay, -1.0, 1.0));
 }
 
 /// How deep the block overlaps a wall (m): 0 when it touches none.
-double wall_overlap(const State& s) {
+double block_wall_overlap(const BlockState& s) {
   struct Box {
     double x, y, hx, hy;
   };
   double worst = 0;
   for (const Box w : {Box{0.4, 0.05, 0.05, 0.1}, Box{0.4, -0.25, 0.05, 0.1}, Box{0.5, -0.1, 0.05, 0.25}}) {
-    const double ox = M::kHalfX + w.hx - std::abs(s.x - w.x), oy = M::kHalfY + w.hy - std::abs(s.y - w.y);
+    const double ox = BM::kHalfX + w.hx - std::abs(s.x - w.x), oy = BM::kHalfY + w.hy - std::abs(s.y - w.y);
     worst = std::max(worst, std::min(ox, oy));
   }
   return worst;
@@ -46,16 +46,16 @@ double wall_overlap(const State& s) {
 /// overlapped a wall after a step beyond that step's own travel. Bullet's box-box contacts appear once the boxes
 /// overlap, so a block arriving at speed sinks in for one step (by at most what it moved), then is pushed out; an
 /// overlap past that would mean the wall let it through.
-std::pair<State, double> push_from(const State& start, const Eigen::VectorXd& action, int steps) {
+std::pair<BlockState, double> push_block_from(const BlockState& start, const Eigen::VectorXd& action, int steps) {
   Block2D env;
   env.reset(0);
   env.set_state(start);
   double excess = 0;
   for (int k = 0; k < steps && !env.needs_reset(); ++k) {
-    const State before = env.state();
+    const BlockState before = env.state();
     env.step(action);
-    const State after = env.state();
-    excess = std::max(excess, wall_overlap(after) - std::hypot(after.x - before.x, after.y - before.y));
+    const BlockState after = env.state();
+    excess = std::max(excess, block_wall_overlap(after) - std::hypot(after.x - before.x, after.y - before.y));
   }
   return {env.state(), excess};
 }
@@ -75,7 +75,7 @@ TEST_CASE("Block2D: masses, joint ranges and friction as the importer makes them
   CHECK(std::isnan(env.contact_friction()));
   env.reset(0);
   env.set_state({0.29, 0.05, 0.5, 0});
-  for (int k = 0; k < 5; ++k) env.step(force(1, 0));
+  for (int k = 0; k < 5; ++k) env.step(block_force(1, 0));
   CHECK(env.contact_friction() == doctest::Approx(0.05));
   CHECK(env.spec().obs_dim == 4);
   CHECK(env.spec().act_dim == 2);
@@ -94,12 +94,12 @@ TEST_CASE("Block2D: the reward at the start is the spec's -0.198, a do-nothing e
 
   Block2D env;
   env.reset(0);
-  env.set_state({M::kStartX, M::kStartY, 0, 0});  // the start with u = 0
+  env.set_state({BM::kStartX, BM::kStartY, 0, 0});  // the start with u = 0
   double total = 0;
   int steps = 0;
   StepResult r;
   do {
-    r = env.step(force(0, 0));
+    r = env.step(block_force(0, 0));
     total += r.reward;
     ++steps;
   } while (!r.done());
@@ -107,7 +107,7 @@ TEST_CASE("Block2D: the reward at the start is the spec's -0.198, a do-nothing e
   CHECK(r.terminated);  // the task's own end, with its terminal cost
   CHECK(r.truncated);
   CHECK(total == doctest::Approx(-41.33).epsilon(1e-3));
-  CHECK(env.state().x == M::kStartX);  // nothing moves it: no gravity, no contact
+  CHECK(env.state().x == BM::kStartX);  // nothing moves it: no gravity, no contact
 }
 
 TEST_CASE("Block2D: a PD controller inserts the block within the episode") {
@@ -119,23 +119,23 @@ TEST_CASE("Block2D: a PD controller inserts the block within the episode") {
     int inserted_at = -1;
     StepResult r;
     do {
-      r = env.step(insert_controller(env.state()));
+      r = env.step(block_insert_controller(env.state()));
       total += r.reward;
       if (inserted_at < 0 && env.success().value()) inserted_at = env.elapsed_steps();
     } while (!r.done());
     CHECK(inserted_at > 0);
     CHECK(inserted_at < 200);
     CHECK(env.success().value());
-    const State s = env.state();
-    CHECK(std::abs(s.x - M::kGoalX) < 1e-3);
-    CHECK(std::abs(s.y - M::kGoalY) < 1e-3);
+    const BlockState s = env.state();
+    CHECK(std::abs(s.x - BM::kGoalX) < 1e-3);
+    CHECK(std::abs(s.y - BM::kGoalY) < 1e-3);
     CHECK(total > -20);  // the spec's probe returns -13.7; doing nothing returns about -41
   }
 }
 
-TEST_CASE("Block2D: the walls hold under full force") {
+TEST_CASE("Block2D: the walls hold under full block_force") {
   struct Push {
-    State start;
+    BlockState start;
     double ax, ay;
   };
   const Push pushes[] = {
@@ -143,10 +143,10 @@ TEST_CASE("Block2D: the walls hold under full force") {
       {{0.25, -0.25, 0, 0}, 1, 0},               // into fl2's face
       {{0.2, 0.25, 0, 0}, 1, -1},                // diagonally onto fl1, sliding down its face to the mouth
       {{0.2, -0.4, 0, 0}, 1, 1},                 // diagonally onto fl2 from below
-      {{M::kGoalX, M::kGoalY, 0, 0}, 1, 0},      // inside the slot: into its end (fl3)...
-      {{M::kGoalX, M::kGoalY, 0, 0}, 0, 1},      // ...and into either side, with 0.25 mm of play
-      {{M::kGoalX, M::kGoalY, 0, 0}, 0, -1},
-      {{M::kGoalX, M::kGoalY, 0, 0}, 1, 1},
+      {{BM::kGoalX, BM::kGoalY, 0, 0}, 1, 0},      // inside the slot: into its end (fl3)...
+      {{BM::kGoalX, BM::kGoalY, 0, 0}, 0, 1},      // ...and into either side, with 0.25 mm of play
+      {{BM::kGoalX, BM::kGoalY, 0, 0}, 0, -1},
+      {{BM::kGoalX, BM::kGoalY, 0, 0}, 1, 1},
       {{0.25, 0.05, 1.5, 0}, 1, 0},              // arriving fast
   };
   for (const Push& p : pushes) {
@@ -154,15 +154,15 @@ TEST_CASE("Block2D: the walls hold under full force") {
     CAPTURE(p.start.y);
     CAPTURE(p.ax);
     CAPTURE(p.ay);
-    const auto [end, excess] = push_from(p.start, force(p.ax, p.ay), 200);
+    const auto [end, excess] = push_block_from(p.start, block_force(p.ax, p.ay), 200);
     CHECK(excess < 1e-4);
-    CHECK(wall_overlap(end) < 1e-4);  // at rest against a wall, the contact has resolved the overlap
+    CHECK(block_wall_overlap(end) < 1e-4);  // at rest against a wall, the contact has resolved the overlap
   }
-  CHECK(push_from({0.25, 0.05, 0, 0}, force(1, 0), 200).first.x == doctest::Approx(0.30).epsilon(1e-3));
-  CHECK(std::abs(push_from({M::kGoalX, M::kGoalY, 0, 0}, force(0, 1), 200).first.y - M::kGoalY) < 3e-4);
+  CHECK(push_block_from({0.25, 0.05, 0, 0}, block_force(1, 0), 200).first.x == doctest::Approx(0.30).epsilon(1e-3));
+  CHECK(std::abs(push_block_from({BM::kGoalX, BM::kGoalY, 0, 0}, block_force(0, 1), 200).first.y - BM::kGoalY) < 3e-4);
   // The joint limits: the x slide stops at 0 and the y slide at 0.5.
-  CHECK(push_from({0.1, 0.2, 0, 0}, force(-1, 0), 200).first.x > -1e-3);
-  CHECK(push_from({0.1, 0.2, 0, 0}, force(0, 1), 200).first.y < 0.5 + 1e-3);
+  CHECK(push_block_from({0.1, 0.2, 0, 0}, block_force(-1, 0), 200).first.x > -1e-3);
+  CHECK(push_block_from({0.1, 0.2, 0, 0}, block_force(0, 1), 200).first.y < 0.5 + 1e-3);
 }
 
 TEST_CASE("Block2D: the start lies on the official segment, at rest") {
@@ -170,9 +170,9 @@ TEST_CASE("Block2D: the start lies on the official segment, at rest") {
   double lowest = 1, highest = -1;
   for (std::uint64_t seed = 0; seed < 200; ++seed) {
     const Eigen::VectorXd obs = env.reset(seed);
-    const State s = env.state();
-    const double u = (s.x - M::kStartX) / M::kStartShiftX;
-    CHECK((s.y - M::kStartY) / M::kStartShiftY == doctest::Approx(u));
+    const BlockState s = env.state();
+    const double u = (s.x - BM::kStartX) / BM::kStartShiftX;
+    CHECK((s.y - BM::kStartY) / BM::kStartShiftY == doctest::Approx(u));
     CHECK(std::abs(u) <= 1);
     lowest = std::min(lowest, u);
     highest = std::max(highest, u);
@@ -191,7 +191,7 @@ TEST_CASE("Block2D: determined by its seed; a reset leaves nothing of the last e
     Eigen::VectorXd obs = env.reset(seed);
     Eigen::VectorXd trace(0);
     for (int k = 0; k < 150; ++k) {
-      obs = env.step(force(actions.uniform(-1, 1), actions.uniform(-1, 1))).observation;
+      obs = env.step(block_force(actions.uniform(-1, 1), actions.uniform(-1, 1))).observation;
       trace.conservativeResize(trace.size() + 4);
       trace.tail(4) = obs;
     }
@@ -201,6 +201,6 @@ TEST_CASE("Block2D: determined by its seed; a reset leaves nothing of the last e
   // Leave `used` mid-episode, pressed against a wall, before the same seeded episode.
   used.reset(5);
   used.set_state({0.3, 0.05, 0.5, 0});
-  for (int k = 0; k < 30; ++k) used.step(force(1, 0));
+  for (int k = 0; k < 30; ++k) used.step(block_force(1, 0));
   CHECK_MAT_NEAR(run(fresh, 11), run(used, 11), 0.0);
 }

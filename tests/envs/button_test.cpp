@@ -18,7 +18,7 @@ using namespace koop::envs;
 
 namespace {
 
-Eigen::VectorXd velocities(double x0, double y0, double z0, double x1, double y1, double z1) {
+Eigen::VectorXd anchor_velocities(double x0, double y0, double z0, double x1, double y1, double z1) {
   return Eigen::VectorXd{{x0, y0, z0, x1, y1, z1}};
 }
 
@@ -93,8 +93,8 @@ TEST_CASE("Button: the anchors move at 10 m/s per unit action, through a force c
   slow.reset(0);
   fast.reset(0);
   const double x0 = slow.anchor_position(0).x();
-  slow.step(velocities(0.02, 0, 0, 0, 0, 0));
-  fast.step(velocities(1, 0, 0, 0, 0, 0));
+  slow.step(anchor_velocities(0.02, 0, 0, 0, 0, 0));
+  fast.step(anchor_velocities(1, 0, 0, 0, 0, 0));
   CHECK((slow.anchor_position(0).x() - x0) / 0.016 == doctest::Approx(0.2).epsilon(0.1));
   CHECK(fast.anchor_position(0).x() - x0 < 0.05);
   CHECK(fast.anchor_position(0).x() - x0 > 0.01);
@@ -171,6 +171,6 @@ TEST_CASE("Button: the same actions give the same episode; a reset leaves nothin
   };
   Button fresh, used;
   used.reset(3);
-  for (int k = 0; k < 10; ++k) used.step(velocities(1, -1, 0, 1, -1, 0));
+  for (int k = 0; k < 10; ++k) used.step(anchor_velocities(1, -1, 0, 1, -1, 0));
   CHECK_MAT_NEAR(run(fresh), run(used), 0.0);
 }
