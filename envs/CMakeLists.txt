@@ -27,6 +27,7 @@ add_library(koop_envs
 # stays private to this target; Box2D's by the walker's .cpp files only.
 target_link_libraries(koop_envs PUBLIC koop_core Threads::Threads PRIVATE box2d::box2d koop::bullet_float64)
 koop_library(koop_envs envs)
-# Bullet's deformable solver headers (btModifiedGramSchmidt) trip GCC 12's -Wmaybe-uninitialized once inlined into
-# the unity file beside the other Bullet envs; compiled on its own, button.cpp is clean.
+# Bullet's deformable solver headers (btModifiedGramSchmidt) trip GCC 12's -Wmaybe-uninitialized once inlined.
+# button.cpp silences it around its Bullet includes, which only works where it includes them first: on its own,
+# not in the unity file after the other Bullet envs.
 set_source_files_properties(button.cpp PROPERTIES SKIP_UNITY_BUILD_INCLUSION ON)
