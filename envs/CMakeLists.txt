@@ -9,6 +9,7 @@ add_library(koop_envs
   block2d.cpp
   button_cloth.cpp
   button.cpp
+  deformable_world.cpp
   inverted_pendulum.cpp
   walker_terrain.cpp
   walker_world.cpp
@@ -28,6 +29,6 @@ add_library(koop_envs
 target_link_libraries(koop_envs PUBLIC koop_core Threads::Threads PRIVATE box2d::box2d koop::bullet_float64)
 koop_library(koop_envs envs)
 # Bullet's deformable solver headers (btModifiedGramSchmidt) trip GCC 12's -Wmaybe-uninitialized once inlined.
-# button.cpp silences it around its Bullet includes, which only works where it includes them first: on its own,
+# deformable_world.hpp silences it around its Bullet includes, which only works where they come first: on their own,
 # not in the unity file after the other Bullet envs.
-set_source_files_properties(button.cpp PROPERTIES SKIP_UNITY_BUILD_INCLUSION ON)
+set_source_files_properties(button.cpp deformable_world.cpp PROPERTIES SKIP_UNITY_BUILD_INCLUSION ON)

@@ -1,18 +1,8 @@
 #include "envs/button.hpp"
 
-#include <btBulletDynamicsCommon.h>
-// Bullet's deformable solver headers (btModifiedGramSchmidt copying btAlignedObjectArrays) trip GCC 12's
-// -Wmaybe-uninitialized in their own code once inlined; the warning is about Bullet, not koop.
-#pragma GCC diagnostic push
-#pragma GCC diagnostic ignored "-Wmaybe-uninitialized"
-#include <BulletSoftBody/btDeformableBodySolver.h>
-#include <BulletSoftBody/btDeformableGravityForce.h>
-#include <BulletSoftBody/btDeformableMassSpringForce.h>
-#include <BulletSoftBody/btDeformableMultiBodyConstraintSolver.h>
-#include <BulletSoftBody/btDeformableMultiBodyDynamicsWorld.h>
-#include <BulletSoftBody/btSoftBodyHelpers.h>
-#include <BulletSoftBody/btSoftBodyRigidBodyCollisionConfiguration.h>
-#pragma GCC diagnostic pop
+// First: its Bullet includes silence a warning of Bullet's own that later includes would trip first.
+#include "envs/deformable_world.hpp"
+
 #include <Eigen/Geometry>
 
 #include <algorithm>
@@ -82,7 +72,7 @@ struct Button::Bullet {
   btDbvtBroadphase broadphase;
   btDeformableBodySolver deformable_solver;
   btDeformableMultiBodyConstraintSolver solver;
-  btDeformableMultiBodyDynamicsWorld world{&dispatcher, &broadphase, &solver, &config, &deformable_solver};
+  DeformableWorld world{&dispatcher, &broadphase, &solver, &config, &deformable_solver};
   ButtonCloth mesh = button_cloth();
   std::vector<std::unique_ptr<btCollisionShape>> shapes;
   std::vector<std::unique_ptr<btRigidBody>> statics;  // floor, torso, button stems and heads, the pin holder
@@ -149,9 +139,11 @@ struct Button::Bullet {
     for (const Eigen::Vector3d& p : mesh.nodes) xyz.insert(xyz.end(), {p.x(), p.y(), p.z()});
     std::vector<int> tri;
     for (const auto& t : mesh.triangles) tri.insert(tri.end(), t.begin(), t.end());
+    // The links in the mesh's order: Bullet's shuffle of them draws its process-wide generator (deformable_world.hpp),
+    // and their order only changes the rounding of the spring sums.
     cloth.reset(btSoftBodyHelpers::CreateFromTriMesh(world.getWorldInfo(), xyz.data(), tri.data(),
                                                      static_cast<int>(mesh.triangles.size()),
-                                                     /*randomizeConstraints=*/true));
+                                                     /*randomizeConstraints=*/false));
     btSoftBody& c = *cloth;
     c.m_cfg.kKHR = 1;
     c.m_cfg.kCHR = 1;
@@ -222,6 +214,8 @@ Button::~Button() = default;
 int Button::node_count() const { return bullet_ ? bullet_->cloth->m_nodes.size() : 0; }
 
 double Button::cloth_mass() const { return bullet_ ? bullet_->cloth->getTotalMass() : 0; }
+
+int Button::self_contacts() const { return bullet_ ? bullet_->cloth->m_faceNodeContacts.size() : 0; }
 
 Eigen::Vector3d Button::node_position(int i) const { return eigen(bullet_->cloth->m_nodes[i].m_x); }
 

@@ -53,6 +53,8 @@ class Button final : public Env {
   int node_count() const;
   /// The sum of the cloth's node masses (kg).
   double cloth_mass() const;
+  /// The cloth's face-node self-contacts at the last Bullet step (diagnostics: where self-collision starts).
+  int self_contacts() const;
   /// Node i's position (m).
   Eigen::Vector3d node_position(int i) const;
   /// Sets node i's velocity (tests: a blown-up node, constructed states); the episode continues from it.

@@ -174,3 +174,29 @@ TEST_CASE("Button: the same actions give the same episode; a reset leaves nothin
   for (int k = 0; k < 10; ++k) used.step(anchor_velocities(1, -1, 0, 1, -1, 0));
   CHECK_MAT_NEAR(run(fresh), run(used), 0.0);
 }
+
+// Bullet shuffles the order of a cloth's self-collision impulses with a generator shared by the whole process; the
+// world Button steps keeps its own, so an episode through self-contact is the same whatever ran before it.
+TEST_CASE("Button: an episode through self-contact is the same whatever ran before it") {
+  const auto run = [](Button& b) {
+    b.reset(0);
+    Eigen::VectorXd trace(0);
+    int contact_steps = 0;
+    for (int k = 0; k < 40; ++k) {
+      // Both anchors out from the torso and down: the flap folds onto itself from step 21.
+      const Eigen::VectorXd obs = b.step(anchor_velocities(0.05 * std::sin(k), 0.3, -0.6, 0, 0.3, -0.6)).observation;
+      contact_steps += b.self_contacts() > 0;
+      trace.conservativeResize(trace.size() + 12);
+      trace.tail(12) = obs;
+    }
+    CHECK(contact_steps > 10);
+    return trace;
+  };
+  Button first;
+  const Eigen::VectorXd once = run(first);
+  CHECK_MAT_NEAR(run(first), once, 0.0);
+  Button other;
+  run(other);
+  Button third;
+  CHECK_MAT_NEAR(run(third), once, 0.0);
+}

@@ -2,6 +2,8 @@
 
 #include <doctest/doctest.h>
 
+#include <cmath>
+
 #include "envs/vec_env.hpp"
 
 using namespace koop::envs;
@@ -42,6 +44,29 @@ TEST_CASE("a VecEnv restored from its state continues exactly like the original"
         CHECK(a.finished[k].length == b.finished[k].length);
       }
     }
+  }
+}
+
+// The cloth's replay runs through self-contact (from step 21 with these actions) on two threads at once.
+TEST_CASE("a Button VecEnv restored mid-episode, past self-contact, continues exactly like the original") {
+  const VecEnvDef def{"Button", {{"max_episode_steps", "40"}}, 2, 2};
+  const auto act = [](int t) {
+    Eigen::MatrixXd a(2, 6);
+    for (int i = 0; i < 2; ++i) a.row(i) << 0.05 * std::sin(t + i), 0.3, -0.6, 0, 0.3, -0.6;
+    return a;
+  };
+  VecEnv original(def);
+  original.reset(3);
+  for (int t = 0; t < 35; ++t) original.step(act(t));
+  VecEnv restored(def);
+  restored.restore(original.state());
+  CHECK(restored.last().observations == original.last().observations);
+  for (int t = 35; t < 45; ++t) {  // across the episode end at 40
+    const VecStep& a = original.step(act(t));
+    const VecStep& b = restored.step(act(t));
+    REQUIRE(a.observations == b.observations);
+    REQUIRE(a.rewards == b.rewards);
+    REQUIRE(a.finished.size() == b.finished.size());
   }
 }
 
