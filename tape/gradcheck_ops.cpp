@@ -70,6 +70,10 @@ void register_tape_cases(GradcheckRegistry& r) {
   check("div[scalar]", {P(1, 1), N(5, 3)}, [](Tape<double>&, Vs x) { return div(x[0], x[1] * x[1] + 0.5); });
   check("minimum", {N(5, 3), N(5, 3)}, [](Tape<double>&, Vs x) { return minimum(x[0], x[1]); });
   check("maximum", {N(5, 3), N(1, 3)}, [](Tape<double>&, Vs x) { return maximum(x[0], x[1]); });
+  check("broadcast_to[row]", {N(1, 3)}, [](Tape<double>&, Vs x) { return broadcast_to(x[0], 5, 3); });
+  check("broadcast_to[col]", {N(4, 1)}, [](Tape<double>&, Vs x) { return broadcast_to(x[0], 4, 2); });
+  check("broadcast_to[outer]", {N(4, 1), N(1, 3)},
+        [](Tape<double>&, Vs x) { return mul(broadcast_to(x[0], 4, 3), x[1]); });
 
   // unary
   check("scale", {N(4, 3)}, [](Tape<double>&, Vs x) { return scale(x[0], -1.7); });

@@ -5,6 +5,8 @@
 //
 // Binary elementwise ops broadcast like NumPy in two dimensions: each operand's rows (cols) either match the
 // result's or are 1. So a 1 x n bias adds to every row, an N x 1 column scales every column, a 1 x 1 scales all.
+// One operand at most may stretch: an N x 1 against a 1 x M (an outer sum or product, what a column of predictions
+// against a row of targets gives by mistake) is refused; spell it out with broadcast_to.
 
 #include <initializer_list>
 #include <type_traits>
@@ -121,6 +123,8 @@ template <class S> Var<S> concat(const std::vector<Var<S>>& parts, Dim d);
 template <class S> Var<S> concat(std::initializer_list<Var<S>> parts, Dim d);
 /// The rows x cols block of x starting at (row, col).
 template <class S> Var<S> slice(Var<S> x, Index row, Index col, Index rows, Index cols);
+/// x repeated to rows x cols: each of its dimensions equals the target's or is 1 (an explicit broadcast).
+template <class S> Var<S> broadcast_to(Var<S> x, Index rows, Index cols);
 
 // ----- probability and losses -----
 /// Log-density of x under a diagonal Gaussian, one value per row (N x 1). mean N x m; log_std 1 x m or N x m.

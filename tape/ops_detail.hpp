@@ -48,6 +48,15 @@ inline Shape broadcast_shape(const char* op, Shape a, Shape b) {
   return {dim(a.rows, b.rows), dim(a.cols, b.cols)};
 }
 
+/// Throws, naming op, when neither a nor b already has the broadcast shape s (an outer sum, product or difference).
+inline void check_one_stretches(const char* op, Shape a, Shape b, Shape s) {
+  const auto same = [](Shape x, Shape y) { return x.rows == y.rows && x.cols == y.cols; };
+  if (same(a, s) || same(b, s)) return;
+  throw Error(fmt::format("{}: a is {}x{} and b {}x{}: both would stretch to {}x{}; give them one shape, or one a row "
+                          "or column of the other (broadcast_to makes an outer one explicit)",
+                          op, a.rows, a.cols, b.rows, b.cols, s.rows, s.cols));
+}
+
 /// Calls f with x as an array expression broadcast to rows x cols.
 template <class S, class F>
 void broadcast(ConstMatMap<S> x, Index rows, Index cols, F&& f) {

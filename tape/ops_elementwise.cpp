@@ -13,11 +13,13 @@ using detail::unary;
 
 namespace {
 
-/// Records a binary elementwise node with the broadcast shape of a and b.
+/// Records a binary elementwise node with the broadcast shape of a and b; refuses both stretching.
 template <class S>
 Var<S> binary_node(const char* op, Var<S> a, Var<S> b) {
   OpBuilder<S> t = detail::builder_of(a, b, op);
-  detail::Shape s = detail::broadcast_shape(op, detail::shape(t, a, op), detail::shape(t, b, op));
+  const detail::Shape sa = detail::shape(t, a, op), sb = detail::shape(t, b, op);
+  const detail::Shape s = detail::broadcast_shape(op, sa, sb);
+  detail::check_one_stretches(op, sa, sb, s);
   return t.make(op, s.rows, s.cols, {a, b});
 }
 

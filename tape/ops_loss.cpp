@@ -54,11 +54,7 @@ Var<S> mse(Var<S> a, Var<S> b) {
   const Shape s = detail::broadcast_shape("mse", sa, sb);
   // One side may stretch to the other (a target row for every sample); both stretching is an outer difference, which
   // is what a prediction N x 1 against a target 1 x N gives: a plausible number that is not the loss.
-  const auto same = [](Shape x, Shape y) { return x.rows == y.rows && x.cols == y.cols; };
-  if (!same(sa, s) && !same(sb, s))
-    throw Error(fmt::format("mse: a is {}x{} and b {}x{}: both would stretch to {}x{}; give them one shape (or one a "
-                            "row or column of the other)",
-                            sa.rows, sa.cols, sb.rows, sb.cols, s.rows, s.cols));
+  detail::check_one_stretches("mse", sa, sb, s);
   Var<S> y = t.make("mse", 1, 1, {a, b});
   const S inv = S(1) / static_cast<S>(s.rows * s.cols);
   broadcast<S>(t.val(a), s.rows, s.cols, [&](const auto& A) {

@@ -128,6 +128,19 @@ Var<S> slice(Var<S> x, Index row, Index col, Index rows, Index cols) {
   });
 }
 
+template <class S>
+Var<S> broadcast_to(Var<S> x, Index rows, Index cols) {
+  OpBuilder<S> t(x);
+  const Shape s = shape(t, x, "broadcast_to");
+  const auto fits = [](Index from, Index to) { return from == to || from == 1; };
+  if (rows < 1 || cols < 1 || !fits(s.rows, rows) || !fits(s.cols, cols))
+    throw Error(fmt::format("broadcast_to: a {}x{} input does not stretch to {}x{} (each dimension must match or be 1)",
+                            s.rows, s.cols, rows, cols));
+  Var<S> y = t.make("broadcast_to", rows, cols, {x});
+  t.out(y) = t.val(x).replicate(rows / s.rows, cols / s.cols);
+  return t.rule(y, [x, y](OpBuilder<S>& t) { detail::add_reduced(t, x, t.adj(y).array()); });
+}
+
 #define KOOP_REDUCE(S)                                                   \
   template Var<S> sum(Var<S>);                                           \
   template Var<S> sum(Var<S>, Dim);                                      \
@@ -135,7 +148,8 @@ Var<S> slice(Var<S> x, Index row, Index col, Index rows, Index cols) {
   template Var<S> mean(Var<S>, Dim);                                     \
   template Var<S> concat(const std::vector<Var<S>>&, Dim);               \
   template Var<S> concat(std::initializer_list<Var<S>>, Dim);            \
-  template Var<S> slice(Var<S>, Index, Index, Index, Index);
+  template Var<S> slice(Var<S>, Index, Index, Index, Index);            \
+  template Var<S> broadcast_to(Var<S>, Index, Index);
 KOOP_REDUCE(float)
 KOOP_REDUCE(double)
 

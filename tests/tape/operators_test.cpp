@@ -38,8 +38,8 @@ TEST_CASE_TEMPLATE("a * b and a / b are mul and div, with their broadcasting", S
   CHECK(identical<S>((A / R).value(), div(A, R).value()));
   CHECK(identical<S>((A / C).value(), div(A, C).value()));
   CHECK(identical<S>((one / A).value(), div(one, A).value()));
-  CHECK((C * R).rows() == 5);
-  CHECK((C * R).cols() == 3);
+  CHECK_THROWS_AS(C * R, Error);  // an outer product only through broadcast_to
+  CHECK((broadcast_to(C, 5, 3) * R).cols() == 3);
   const M a = A.value(), r = R.value();
   CHECK_MAT_NEAR((A * R).value(), M(a.array().rowwise() * r.row(0).array()), 0);
   CHECK_THROWS_WITH_AS(A * t.constant(M::Ones(2, 3)), doctest::Contains("mul: shapes 5x3 and 2x3"), Error);

@@ -6,7 +6,10 @@
 #include <Eigen/LU>
 
 #include <numbers>
+#include <string>
 #include <tuple>
+#include <utility>
+#include <vector>
 
 #include "approx.hpp"
 #include "tape/ops.hpp"
@@ -124,8 +127,8 @@ TEST_CASE_TEMPLATE("binary ops broadcast rows, columns and scalars", S, float, d
   CHECK_MAT_NEAR(mul(A, C).value(), a_times_col, tol<S>());
   M a_div_row = a.array().rowwise() / row.row(0).array();
   CHECK_MAT_NEAR(div(A, R).value(), a_div_row, tol<S>());
-  M outer = col * row;  // 5x1 * 1x3 broadcasts to 5x3
-  CHECK_MAT_NEAR(mul(C, R).value(), outer, tol<S>());
+  M outer = col * row;  // 5x1 * 1x3: an outer product only when asked for
+  CHECK_MAT_NEAR(mul(broadcast_to(C, 5, 3), R).value(), outer, tol<S>());
   CHECK_MAT_NEAR(add(A, t.scalar(S(2))).value(), M(a.array() + S(2)), tol<S>());
 }
 
@@ -217,9 +220,32 @@ TEST_CASE_TEMPLATE("mse takes one operand broadcast to the other and refuses an 
   CHECK(static_cast<double>(mse(t.constant(target.transpose().eval()), t.constant(u)).item()) == doctest::Approx(4.0));
   // A behaviour-cloning loss with the target transposed by mistake: refused, not a 4 x 4 mean.
   CHECK_THROWS_WITH_AS(mse(t.constant(u), t.constant(target)),
-                       "mse: a is 4x1 and b 1x4: both would stretch to 4x4; give them one shape (or one a row or "
-                       "column of the other)",
+                       "mse: a is 4x1 and b 1x4: both would stretch to 4x4; give them one shape, or one a row or "
+                       "column of the other (broadcast_to makes an outer one explicit)",
                        Error);
+}
+
+TEST_CASE_TEMPLATE("binary ops refuse an outer broadcast unless it is spelled out with broadcast_to", S, float, double) {
+  using M = Matrix<S>;
+  Tape<S> t;
+  const Var<S> col = t.constant(M::Constant(4, 1, S(2))), row = t.constant(M::Constant(1, 3, S(5)));
+  const Var<S> one = t.scalar(S(1));
+  // A 1 x 1 stretches both ways but never makes an outer result: it is always allowed.
+  CHECK(add(col, one).value().rows() == 4);
+  for (const auto& [name, op] : std::vector<std::pair<std::string, Var<S> (*)(Var<S>, Var<S>)>>{
+           {"add", add<S>}, {"sub", sub<S>}, {"mul", mul<S>}, {"div", div<S>}, {"minimum", minimum<S>},
+           {"maximum", maximum<S>}}) {
+    CAPTURE(name);
+    CHECK_THROWS_WITH_AS(op(col, row),
+                         (name + ": a is 4x1 and b 1x3: both would stretch to 4x3; give them one shape, or one a row "
+                                 "or column of the other (broadcast_to makes an outer one explicit)")
+                             .c_str(),
+                         Error);
+    CHECK(op(broadcast_to(col, 4, 3), row).value().rows() == 4);
+  }
+  CHECK_MAT_NEAR(broadcast_to(row, 2, 3).value(), M::Constant(2, 3, S(5)), 0);
+  CHECK_THROWS_WITH_AS(broadcast_to(row, 2, 4),
+                       "broadcast_to: a 1x3 input does not stretch to 2x4 (each dimension must match or be 1)", Error);
 }
 
 TEST_CASE_TEMPLATE("solves and inverses match Eigen on well-conditioned inputs", S, float, double) {
