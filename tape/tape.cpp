@@ -4,6 +4,7 @@
 
 #include <atomic>
 #include <cstring>
+#include <iostream>
 #include <ostream>
 #include <sstream>
 
@@ -97,6 +98,9 @@ const detail::Node<S>& Tape<S>::node(Var<S> x) const {
 
 template <class S>
 Var<S> Tape<S>::push(detail::Node<S> n) {
+  // The node list grows (doubling) only while a tape records more than ever before: the moment to look at its size.
+  if (nodes_.size() == nodes_.capacity()) [[unlikely]]
+    check_size();
   auto id = static_cast<std::uint32_t>(nodes_.size());
   nodes_.push_back(n);
   return Var<S>(this, id, generation_);
@@ -191,6 +195,19 @@ template <class S>
 void Tape<S>::destroy_rules() {
   for (const Rule& r : rules_)
     if (r.destroy) r.destroy(r.self);
+}
+
+template <class S>
+void Tape<S>::check_size() {
+  if (size_warned_ || size_warning_bytes_ == 0) return;
+  const std::size_t bytes = reserved_bytes() + nodes_.capacity() * sizeof(detail::Node<S>) +
+                            inputs_.capacity() * sizeof(std::uint32_t) + rules_.capacity() * sizeof(Rule);
+  if (bytes <= size_warning_bytes_) return;
+  size_warned_ = true;
+  std::cerr << fmt::format(
+      "koop: warning: a tape holds {:.0f} MB in {} nodes recorded since its last reset(); call reset() after each "
+      "backward, or the tape grows every iteration (warned once per tape; Tape::set_size_warning sets the limit)\n",
+      static_cast<double>(bytes) / 1e6, nodes_.size());
 }
 
 template <class S>

@@ -205,6 +205,11 @@ class Tape {
   std::uint64_t uid() const { return uid_; }
   /// Bytes the arenas hold from the heap.
   std::size_t reserved_bytes() const { return values_.reserved_bytes() + closures_.reserved_bytes(); }
+  /// Sets the size (bytes, checked as the node list grows) past which the tape warns once on stderr that it is
+  /// never reset; 0 never warns. 1 GiB unless set.
+  void set_size_warning(std::size_t bytes) { size_warning_bytes_ = bytes; }
+  /// Whether this tape has printed its size warning.
+  bool size_warned() const { return size_warned_; }
   /// Writes one line per node: id, op, shape, inputs, parameter name, guard lambda.
   void print(std::ostream& os) const;
   /// The printout as a string.
@@ -224,6 +229,7 @@ class Tape {
   void begin_backward(Var<S> y);
   void walk_back(Var<S> y);
   void destroy_rules();
+  void check_size();
   [[noreturn]] void anomaly_forward(std::uint32_t id) const;
   void anomaly_backward(std::uint32_t id) const;
 
@@ -236,6 +242,8 @@ class Tape {
   GuardStats stats_;
   std::uint32_t generation_ = 1;
   std::uint64_t uid_;
+  std::size_t size_warning_bytes_ = std::size_t{1} << 30;
+  bool size_warned_ = false;
   bool grad_enabled_ = true;
   bool anomaly_ = false;
 };

@@ -1,6 +1,12 @@
-// The tape itself: recording, backward, accumulation, no-grad, stale handles, anomaly mode, printing, custom ops.
+// The tape itself: recording, backward, accumulation, no-grad, stale handles, anomaly mode, printing, custom ops,
+// the size warning.
 
 #include <doctest/doctest.h>
+
+#include <algorithm>
+#include <iostream>
+#include <sstream>
+#include <string>
 
 #include "approx.hpp"
 #include "tape/custom_op.hpp"
@@ -221,4 +227,27 @@ TEST_CASE("operators read like the math") {
   CHECK_MAT_NEAR((2.0 * a + 1.0).value(), (Md{{3.0, 5.0}}), 0);
   CHECK_MAT_NEAR((a * 2 - 1).value(), (Md{{1.0, 3.0}}), 0);
   CHECK_MAT_NEAR((b / 2).value(), (Md{{1.5, 2.5}}), 0);
+}
+
+TEST_CASE("a tape never reset warns once on stderr past its size limit; one reset each iteration never does") {
+  std::ostringstream captured;
+  std::streambuf* const old = std::cerr.rdbuf(captured.rdbuf());
+  const Eigen::MatrixXd m = Eigen::MatrixXd::Ones(8, 8);
+  Tape<double> kept, reset;
+  kept.set_size_warning(std::size_t{1} << 20);
+  reset.set_size_warning(std::size_t{1} << 20);
+  for (int iteration = 0; iteration < 200; ++iteration) {
+    for (Tape<double>* t : {&kept, &reset}) {
+      Var<double> x = t->constant(m);
+      for (int k = 0; k < 20; ++k) x = tanh(x);
+      if (t == &reset) t->reset();
+    }
+  }
+  std::cerr.rdbuf(old);
+  CHECK(kept.size_warned());
+  CHECK_FALSE(reset.size_warned());
+  const std::string text = captured.str();
+  CHECK(text.find("koop: warning: a tape holds") == 0);
+  CHECK(text.find("call reset() after each backward") != std::string::npos);
+  CHECK(std::count(text.begin(), text.end(), '\n') == 1);  // once, for the one tape
 }
