@@ -1,6 +1,7 @@
 #include "tape/gradcheck.hpp"
 
 #include <cmath>
+#include <ostream>
 
 #include <fmt/format.h>
 
@@ -28,6 +29,8 @@ void check(const std::vector<Param<double>*>& params, const GradFunction& f, con
            GradcheckResult& r) {
   Tape<double> tape;
   Var<double> y = f(tape);
+  for (const Param<double>* p : params) r.shapes += fmt::format("{}x{} ", p->value.rows(), p->value.cols());
+  r.shapes += fmt::format("-> {}x{}", y.rows(), y.cols());
   if (!y.value().allFinite()) throw Error("the function's value is not finite at the test point");
   Rng rng(o.seed);
   const Matrix<double> w = rng.normal_matrix<double>(y.rows(), y.cols());
@@ -104,6 +107,19 @@ GradcheckResult gradcheck(const std::vector<Param<double>*>& params, const GradF
   return r;
 }
 
+std::string to_string(const GradcheckResult& r) {
+  std::string s = fmt::format("{}{}{}: {} ({} elements, max abs err {:.2e}, max rel err {:.2e})", r.name,
+                              r.name.empty() || r.shapes.empty() ? "" : " ", r.shapes, r.pass ? "pass" : "FAIL",
+                              r.elements, r.max_abs_err, r.max_rel_err);
+  if (!r.pass && !r.worst.empty()) s += "; worst element " + r.worst;
+  if (!r.repeat_ok) s += "; backward run twice disagrees";
+  if (!r.linear_ok) s += "; a doubled seed does not double the gradient";
+  if (!r.error.empty()) s += "; error: " + r.error;
+  return s;
+}
+
+std::ostream& operator<<(std::ostream& os, const GradcheckResult& r) { return os << to_string(r); }
+
 // ----- inputs and cases -----
 
 namespace {
@@ -158,18 +174,13 @@ GradcheckCase op_case(std::string name, std::vector<InputSpec> inputs, OpFunctio
       params.emplace_back(fmt::format("in{}", i), inputs[i].draw(rng, inputs[i].rows, inputs[i].cols));
     std::vector<Param<double>*> ptrs;
     for (Param<double>& p : params) ptrs.push_back(&p);
-    std::string out_shape = "?";
     GradFunction g = [&](Tape<double>& t) {
       std::vector<Var<double>> vars;
       for (Param<double>& p : params) vars.push_back(t.param(p));
-      Var<double> y = f(t, vars);
-      out_shape = fmt::format("{}x{}", y.rows(), y.cols());
-      return y;
+      return f(t, vars);
     };
     GradcheckResult r = gradcheck(ptrs, g, o);
     r.name = name;
-    for (const InputSpec& in : inputs) r.shapes += fmt::format("{}x{} ", in.rows, in.cols);
-    r.shapes += "-> " + out_shape;
     return r;
   };
   return c;

@@ -3,6 +3,7 @@
 // differences, in double. Usable on any function of parameters: a user's own op, layer or whole model.
 
 #include <functional>
+#include <iosfwd>
 #include <string>
 #include <string_view>
 #include <vector>
@@ -20,8 +21,8 @@ struct GradcheckOptions {
 };
 
 struct GradcheckResult {
-  std::string name;
-  std::string shapes;        ///< e.g. "4x3 3x5 -> 4x5"
+  std::string name;          ///< set by registered cases; empty from gradcheck()
+  std::string shapes;        ///< the parameters' shapes and the output's, e.g. "4x3 3x5 -> 4x5"
   double max_abs_err = 0;    ///< max |analytic - numeric| over all elements
   double max_rel_err = 0;    ///< max |analytic - numeric| / (|numeric| + atol)
   std::string worst;         ///< the element with the largest violation, with both values
@@ -40,6 +41,11 @@ using GradFunction = std::function<Var<double>(Tape<double>&)>;
 /// requires_grad off are skipped. Parameter values and gradients are restored afterwards.
 GradcheckResult gradcheck(const std::vector<Param<double>*>& params, const GradFunction& f,
                           const GradcheckOptions& options = {});
+
+/// One line: name, shapes, pass or FAIL, the errors, and on failure the worst element and what else failed.
+std::string to_string(const GradcheckResult& r);
+/// Writes to_string(r).
+std::ostream& operator<<(std::ostream& os, const GradcheckResult& r);
 
 /// A named check that `koop gradcheck` and the tests run.
 struct GradcheckCase {

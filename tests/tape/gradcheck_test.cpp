@@ -2,6 +2,9 @@
 
 #include <doctest/doctest.h>
 
+#include <sstream>
+#include <string>
+
 #include "tape/custom_op.hpp"
 #include "tape/gradcheck.hpp"
 #include "tape/ops.hpp"
@@ -41,6 +44,19 @@ TEST_CASE("gradcheck catches a wrong backward rule and names the element") {
   CHECK(r.max_abs_err > 1e-3);
   CHECK(r.worst.find("x[") == 0);
   CHECK(r.repeat_ok);
+  // A user's own check names its shapes and prints as one line.
+  CHECK(r.shapes == "2x2 -> 2x2");
+  std::ostringstream line;
+  line << r;
+  CHECK(line.str().find("2x2 -> 2x2: FAIL (4 elements, max abs err ") == 0);
+  CHECK(line.str().find("; worst element x[") != std::string::npos);
+}
+
+TEST_CASE("a passing user check prints its shapes and pass") {
+  Param<double> w("w", Md::Constant(3, 2, 0.5));
+  GradcheckResult r = gradcheck({&w}, [&](Tape<double>& t) { return tanh(matmul(t.constant(Md::Ones(4, 3)), t.param(w))); });
+  CHECK(r.pass);
+  CHECK(to_string(r).find("3x2 -> 4x2: pass (6 elements") == 0);
 }
 
 TEST_CASE("gradcheck catches a backward rule that is not linear in the seed") {
