@@ -1,5 +1,7 @@
 #include "nn/archive.hpp"
 
+#include <limits>
+
 #include <cstring>
 #include <filesystem>
 #include <fstream>
@@ -128,6 +130,19 @@ const Matrix<S>& Archive::get(const std::string& name) const {
   }
 }
 
+template <class S>
+Matrix<S> Archive::get_as(const std::string& name) const {
+  const Entry& e = find(name);
+  if (e.kind == Kind::F32) return e.f32.template cast<S>();
+  if (e.kind != Kind::F64) throw Error(fmt::format("archive entry '{}' is not a matrix", name));
+  if constexpr (std::is_same_v<S, float>) {
+    const double most = static_cast<double>(std::numeric_limits<float>::max());
+    if ((e.f64.array().abs() > most).any())
+      throw Error(fmt::format("archive entry '{}' holds a value beyond float's range", name));
+  }
+  return e.f64.template cast<S>();
+}
+
 std::int64_t Archive::get_int(const std::string& name) const {
   const Entry& e = find(name);
   if (e.kind != Kind::Int) throw Error(fmt::format("archive entry '{}' is not an integer", name));
@@ -232,5 +247,7 @@ template bool Archive::has_matrix<float>(const std::string&) const;
 template bool Archive::has_matrix<double>(const std::string&) const;
 template const Matrix<float>& Archive::get<float>(const std::string&) const;
 template const Matrix<double>& Archive::get<double>(const std::string&) const;
+template Matrix<float> Archive::get_as<float>(const std::string&) const;
+template Matrix<double> Archive::get_as<double>(const std::string&) const;
 
 }  // namespace koop::nn

@@ -35,6 +35,10 @@ class Archive {
   /// The matrix `name`; throws koop::Error if missing or stored with another scalar type.
   template <class S>
   const Matrix<S>& get(const std::string& name) const;
+  /// The matrix `name` as scalar type S, converted if it was stored as the other one (double to float rounds to
+  /// nearest); throws koop::Error if missing, not a matrix, or a double beyond float's range.
+  template <class S>
+  Matrix<S> get_as(const std::string& name) const;
   /// The integer `name`; throws if missing.
   std::int64_t get_int(const std::string& name) const;
   /// The text `name`; throws if missing.

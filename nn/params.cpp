@@ -1,6 +1,8 @@
 #include "nn/params.hpp"
 
 #include <cmath>
+#include <type_traits>
+#include <vector>
 
 #include <fmt/format.h>
 
@@ -12,18 +14,29 @@ void save_params(Archive& a, const ParamList<S>& params, const std::string& pref
 }
 
 template <class S>
-void load_params(const Archive& a, const ParamList<S>& params, const std::string& prefix) {
+void load_params(const Archive& a, const ParamList<S>& params, const std::string& prefix,
+                 ScalarConversion conversion) {
+  constexpr const char* kMine = std::is_same_v<S, float> ? "float" : "double";
+  constexpr const char* kOther = std::is_same_v<S, float> ? "double" : "float";
+  using Other = std::conditional_t<std::is_same_v<S, float>, double, float>;
+  std::vector<Matrix<S>> values;
+  values.reserve(params.size());
   for (const Param<S>* p : params) {
     const std::string key = prefix + p->name;
     if (!a.has(key)) throw Error(fmt::format("parameter '{}' is missing from the file", p->name));
-    const Matrix<S>& m = a.get<S>(key);
+    if (!a.has_matrix<S>(key) && a.has_matrix<Other>(key) && conversion == ScalarConversion::Refuse)
+      throw Error(fmt::format("parameter '{}' is {} in the file but {} in the model (load it with "
+                              "ScalarConversion::Convert to convert)",
+                              p->name, kOther, kMine));
+    values.push_back(conversion == ScalarConversion::Convert ? a.get_as<S>(key) : a.get<S>(key));
+    const Matrix<S>& m = values.back();
     if (m.rows() != p->value.rows() || m.cols() != p->value.cols())
       throw Error(fmt::format("parameter '{}' is {}x{} in the file but {}x{} in the model", p->name, m.rows(), m.cols(),
                               p->value.rows(), p->value.cols()));
   }
-  for (Param<S>* p : params) {
-    p->value = a.get<S>(prefix + p->name);
-    p->touch();
+  for (std::size_t k = 0; k < params.size(); ++k) {
+    params[k]->value = std::move(values[k]);
+    params[k]->touch();
   }
 }
 
@@ -69,7 +82,7 @@ GradNorm clip_grad_norm(const ParamList<S>& params, double max_norm, double norm
 
 #define KOOP_PARAMS(S)                                                                   \
   template void save_params<S>(Archive&, const ParamList<S>&, const std::string&);       \
-  template void load_params<S>(const Archive&, const ParamList<S>&, const std::string&); \
+  template void load_params<S>(const Archive&, const ParamList<S>&, const std::string&, ScalarConversion); \
   template GradNorm clip_grad_norm<S>(const ParamList<S>&, double);                      \
   template GradNorm clip_grad_norm<S>(const ParamList<S>&, double, double);
 KOOP_PARAMS(float)

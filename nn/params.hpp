@@ -11,10 +11,16 @@ namespace koop::nn {
 /// Stores each parameter's value under prefix + its name.
 template <class S>
 void save_params(Archive& a, const ParamList<S>& params, const std::string& prefix = "param/");
+/// Whether load_params takes values stored with the other scalar type (float into a double model or back).
+enum class ScalarConversion { Refuse, Convert };
+
 /// Loads every parameter from prefix + its name. Checks all names, scalar types and shapes first and throws
 /// koop::Error naming the first mismatch, leaving every parameter unchanged; on success bumps their versions.
+/// ScalarConversion::Convert loads a float file into a double model exactly, and a double one into a float model
+/// rounded to nearest.
 template <class S>
-void load_params(const Archive& a, const ParamList<S>& params, const std::string& prefix = "param/");
+void load_params(const Archive& a, const ParamList<S>& params, const std::string& prefix = "param/",
+                 ScalarConversion conversion = ScalarConversion::Refuse);
 
 /// What clip_grad_norm found.
 struct GradNorm {

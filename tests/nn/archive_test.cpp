@@ -99,7 +99,10 @@ TEST_CASE("loading parameters checks everything first and leaves the model uncha
   CHECK(w2.value.isZero());
 
   Param<float> wf("w", Matrix<float>::Zero(2, 3));
-  CHECK_THROWS_WITH_AS(load_params<float>(a, {&wf}), doctest::Contains("not a float"), Error);
+  CHECK_THROWS_WITH_AS(load_params<float>(a, {&wf}),
+                       "parameter 'w' is double in the file but float in the model (load it with "
+                       "ScalarConversion::Convert to convert)",
+                       Error);
 
   Param<double> w3("w", Matrix<double>::Zero(2, 3)), b3("b", Matrix<double>::Zero(1, 3));
   load_params<double>(a, {&w3, &b3});
@@ -117,4 +120,28 @@ TEST_CASE("a failed save leaves the previous file intact and no temporary behind
   CHECK_THROWS_WITH_AS(sample().save(path), doctest::Contains("cannot write"), Error);
   CHECK(read(path) == before);
   CHECK_THROWS_AS(sample().save(dir.file("no/such/dir/x.koop")), Error);
+}
+
+TEST_CASE("a float checkpoint loads into a double model and back when conversion is asked for") {
+  Rng rng(5);
+  Param<float> wf("w", rng.normal_matrix<float>(3, 2));
+  Archive floats;
+  save_params<float>(floats, {&wf});
+  Param<double> wd("w", Matrix<double>::Zero(3, 2));
+  load_params<double>(floats, {&wd}, "param/", ScalarConversion::Convert);
+  CHECK(wd.value == wf.value.cast<double>());  // exact: every float is a double
+
+  Archive doubles;
+  wd.value(0, 0) = 0.1;  // not a float: rounds to the nearest one
+  save_params<double>(doubles, {&wd});
+  Param<float> back("w", Matrix<float>::Zero(3, 2));
+  load_params<float>(doubles, {&back}, "param/", ScalarConversion::Convert);
+  CHECK(back.value(0, 0) == 0.1f);
+  CHECK(back.value(1, 1) == wf.value(1, 1));
+
+  wd.value(2, 1) = 1e300;  // beyond float: refused, the model unchanged
+  save_params<double>(doubles, {&wd});
+  CHECK_THROWS_WITH_AS(load_params<float>(doubles, {&back}, "param/", ScalarConversion::Convert),
+                       "archive entry 'param/w' holds a value beyond float's range", Error);
+  CHECK(back.value(0, 0) == 0.1f);
 }
