@@ -53,39 +53,43 @@ struct KoopmanForward {
   RiccatiTerms<S> lqr;   ///< K0, k0, S0, s0
 };
 
+/// KoopmanLqr<S>::Def: the sizes, networks and dynamics of a Koopman-LQR module, for either scalar type.
+struct KoopmanLqrDef {
+  Index state_dim = 0;   ///< n
+  Index action_dim = 0;  ///< m
+  Index latent_dim = 4;  ///< k
+  int horizon = 5;       ///< T
+  std::vector<Index> phi_hidden = {32, 32};
+  nn::Activation activation = nn::Activation::Tanh;
+  bool decoder = true;  ///< a decoder k -> n for the reconstruction loss
+  std::vector<Index> decoder_hidden = {32, 32};
+  GoalMode goal = GoalMode::Latent;
+  bool learn_r = false;  ///< R is frozen by default (the paper: learning it makes the problem ill-posed)
+  bool full_q = false;   ///< Q = L L^T + eps I from a learned lower-triangular L, instead of exp(q) on the diagonal
+  bool least_squares = false;  ///< A, B from a regularised least-squares fit of each batch instead of parameters
+  double least_squares_reg = 1e-3;
+  /// Dense, or BlockDiagonal: A from the eigenvalues of its blocks, its recursion O(k^2) per step (not with
+  /// least_squares, whose fit is a dense A).
+  Dynamics dynamics = Dynamics::Dense;
+  /// BlockDiagonal: how many 1 x 1 blocks (real eigenvalues) follow the 2 x 2 ones; < 0 means k % 2. k minus it
+  /// must be even.
+  Index real_eigenvalues = -1;
+  /// BlockDiagonal: > 0 keeps every eigenvalue magnitude below it (rho = max tanh(raw)); 0 leaves rho = raw free.
+  double max_eigen_magnitude = 0;
+  /// A ~ N(0, std^2); < 0 means 1/sqrt(k), which keeps its spectral radius near 1. BlockDiagonal draws its
+  /// eigenvalues uniformly from the disc of the same radius, std sqrt(k) (capped by max_eigen_magnitude).
+  double a_init_std = -1;
+  double b_init_std = -1;  ///< B ~ N(0, std^2); < 0 means 1/sqrt(k)
+  double log_q_init = 0;   ///< initial log diag Q
+  double log_r_init = 0;   ///< initial log diag R
+  GuardConfig guard;       ///< the guarded solves of the recursion, in training and in act() alike
+};
+
 template <class S>
 class KoopmanLqr {
  public:
-  struct Def {
-    Index state_dim = 0;   ///< n
-    Index action_dim = 0;  ///< m
-    Index latent_dim = 4;  ///< k
-    int horizon = 5;       ///< T
-    std::vector<Index> phi_hidden = {32, 32};
-    nn::Activation activation = nn::Activation::Tanh;
-    bool decoder = true;  ///< a decoder k -> n for the reconstruction loss
-    std::vector<Index> decoder_hidden = {32, 32};
-    GoalMode goal = GoalMode::Latent;
-    bool learn_r = false;  ///< R is frozen by default (the paper: learning it makes the problem ill-posed)
-    bool full_q = false;   ///< Q = L L^T + eps I from a learned lower-triangular L, instead of exp(q) on the diagonal
-    bool least_squares = false;  ///< A, B from a regularised least-squares fit of each batch instead of parameters
-    double least_squares_reg = 1e-3;
-    /// Dense, or BlockDiagonal: A from the eigenvalues of its blocks, its recursion O(k^2) per step (not with
-    /// least_squares, whose fit is a dense A).
-    Dynamics dynamics = Dynamics::Dense;
-    /// BlockDiagonal: how many 1 x 1 blocks (real eigenvalues) follow the 2 x 2 ones; < 0 means k % 2. k minus it
-    /// must be even.
-    Index real_eigenvalues = -1;
-    /// BlockDiagonal: > 0 keeps every eigenvalue magnitude below it (rho = max tanh(raw)); 0 leaves rho = raw free.
-    double max_eigen_magnitude = 0;
-    /// A ~ N(0, std^2); < 0 means 1/sqrt(k), which keeps its spectral radius near 1. BlockDiagonal draws its
-    /// eigenvalues uniformly from the disc of the same radius, std sqrt(k) (capped by max_eigen_magnitude).
-    double a_init_std = -1;
-    double b_init_std = -1;  ///< B ~ N(0, std^2); < 0 means 1/sqrt(k)
-    double log_q_init = 0;   ///< initial log diag Q
-    double log_r_init = 0;   ///< initial log diag R
-    GuardConfig guard;       ///< the guarded solves of the recursion, in training and in act() alike
-  };
+  /// The module's settings; none depends on the scalar type, so float and double modules share one Def.
+  using Def = KoopmanLqrDef;
 
   /// What the cached recursion says about the current parameters (for logs).
   struct Diagnostics {
@@ -176,6 +180,12 @@ class KoopmanLqr {
   /// u = -K0 phi(x) + k0 for one state with no tape and, once warm, no heap allocation. Refreshes a stale cache
   /// first (call refresh() outside a real-time loop to keep that out of it). Throws on wrong sizes or NaN/Inf.
   void act(std::span<const S> x, std::span<S> u);
+  /// act() on Eigen vectors (x of n, u of m entries), e.g. an Eigen::VectorXd state.
+  void act(const Eigen::Ref<const Eigen::Matrix<S, Eigen::Dynamic, 1>>& x,
+           Eigen::Ref<Eigen::Matrix<S, Eigen::Dynamic, 1>> u) {
+    act(std::span<const S>(x.data(), static_cast<std::size_t>(x.size())),
+        std::span<S>(u.data(), static_cast<std::size_t>(u.size())));
+  }
   /// act() for a batch of states (N x n) into u (N x m), as rollouts of many envs need; allocation-free once warm
   /// for a given N.
   void act_batch(const Eigen::Ref<const Matrix<S>>& x, Eigen::Ref<Matrix<S>> u);

@@ -6,15 +6,19 @@
 
 namespace koop::koopman {
 
+/// KoopmanResidual<S>::Def: the Koopman part's settings and the residual MLP's, for either scalar type.
+struct KoopmanResidualDef {
+  KoopmanLqrDef koopman;
+  std::vector<Index> hidden = {64, 64};
+  nn::Activation activation = nn::Activation::Tanh;
+  double output_gain = 0.01;  ///< small, so training starts from the Koopman policy
+};
+
 template <class S>
 class KoopmanResidual {
  public:
-  struct Def {
-    typename KoopmanLqr<S>::Def koopman;
-    std::vector<Index> hidden = {64, 64};
-    nn::Activation activation = nn::Activation::Tanh;
-    double output_gain = 0.01;  ///< small, so training starts from the Koopman policy
-  };
+  /// Shared by float and double modules.
+  using Def = KoopmanResidualDef;
 
   /// A Koopman module `name`.koopman and a residual MLP `name`.residual.
   KoopmanResidual(const std::string& name, const Def& def, Rng& rng);
@@ -25,6 +29,12 @@ class KoopmanResidual {
   Var<S> policy(Tape<S>& t, Var<S> x) { return forward(t, x).u; }
   /// Both parts for one state, tape-free and allocation-free once warm.
   void act(std::span<const S> x, std::span<S> u);
+  /// act() on Eigen vectors (x of n, u of m entries).
+  void act(const Eigen::Ref<const Eigen::Matrix<S, Eigen::Dynamic, 1>>& x,
+           Eigen::Ref<Eigen::Matrix<S, Eigen::Dynamic, 1>> u) {
+    act(std::span<const S>(x.data(), static_cast<std::size_t>(x.size())),
+        std::span<S>(u.data(), static_cast<std::size_t>(u.size())));
+  }
 
   /// act() for a batch of states (N x n) into u (N x m).
   void act_batch(const Eigen::Ref<const Matrix<S>>& x, Eigen::Ref<Matrix<S>> u);

@@ -5,6 +5,7 @@
 #include <cmath>
 #include <filesystem>
 #include <functional>
+#include <type_traits>
 #include <vector>
 
 #include "approx.hpp"
@@ -171,14 +172,13 @@ TEST_CASE("wrong sizes and non-finite states give clear errors") {
   CHECK_THROWS_WITH_AS(p2.recons_loss(t, t.constant(Md::Ones(1, 5))), doctest::Contains("decoder"), Error);
 }
 
-TEST_CASE("float training matches double to float precision") {
+TEST_CASE("float training matches double to float precision, from one Def") {
+  static_assert(std::is_same_v<KoopmanLqr<float>::Def, KoopmanLqr<double>::Def>);
+  static_assert(std::is_same_v<KoopmanResidual<float>::Def, KoopmanResidual<double>::Def>);
   Rng rng_d(9), rng_f(9);
-  KoopmanLqr<double>::Def dd = def_for(GoalMode::Latent);
-  KoopmanLqr<float>::Def df;
-  df.state_dim = dd.state_dim;
-  df.action_dim = dd.action_dim;
-  KoopmanLqr<double> pd("k", dd, rng_d);
-  KoopmanLqr<float> pf("k", df, rng_f);
+  const KoopmanLqrDef def = def_for(GoalMode::Latent);
+  KoopmanLqr<double> pd("k", def, rng_d);
+  KoopmanLqr<float> pf("k", def, rng_f);
   Md x = Rng(10).normal_matrix<double>(3, 5);
   Tape<double> td;
   Tape<float> tf;
@@ -207,12 +207,22 @@ TEST_CASE("the residual policy adds an MLP to the Koopman output, on the tape an
   CHECK(policy.params().size() == policy.network_params().size() + policy.koopman_params().size());
 }
 
-TEST_CASE("act_batch equals act row by row") {
+TEST_CASE("act_batch equals act row by row; act takes Eigen vectors as well as spans") {
   Rng rng(12);
   KoopmanLqr<double> policy("k", def_for(GoalMode::Latent), rng);
   Md xs = rng.normal_matrix<double>(7, 5), u(7, 2);
   policy.act_batch(xs, u);
-  CHECK_MAT_NEAR(u, act_batch(policy, xs), 1e-14);
+  const Md by_span = act_batch(policy, xs);
+  CHECK_MAT_NEAR(u, by_span, 1e-14);
+  const Eigen::VectorXd x0 = xs.row(0).transpose();
+  Eigen::VectorXd u0(2);
+  policy.act(x0, u0);
+  CHECK(u0 == by_span.row(0).transpose());
+  Md us(2, 7);
+  policy.act(xs.row(3).transpose(), us.col(3));  // a column of a matrix takes the action in place
+  CHECK(us.col(3) == by_span.row(3).transpose());
+  Eigen::VectorXd short_u(1);
+  CHECK_THROWS_AS(policy.act(x0, short_u), Error);
   Md wrong(6, 2);
   CHECK_THROWS_AS(policy.act_batch(xs, wrong), Error);
 }
