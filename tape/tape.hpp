@@ -170,7 +170,9 @@ class Tape {
   /// A leaf that reads the parameter's value in place and adds its adjoint into p.grad during backward.
   Var<S> param(Param<S>& p);
 
-  /// Seeds the 1x1 node y with 1 and walks the tape backwards; throws koop::Error if y needs no gradient.
+  /// Seeds the 1x1 node y with 1 and walks the tape backwards; throws koop::Error if y needs no gradient. Each call
+  /// adds into the parameters' `grad` (a second backward doubles it, where PyTorch would refuse): zero_grad() between
+  /// steps. The nodes' own adjoints (Var::grad) start from zero at every call.
   void backward(Var<S> y);
   /// Seeds y with `seed` (same shape as y) and walks the tape backwards; throws as backward(y) does.
   void backward(Var<S> y, const Eigen::Ref<const Matrix<S>>& seed);
