@@ -32,6 +32,9 @@ if(NOT KOOP_BULLET_FOUND)
   message(FATAL_ERROR "koop: Bullet's double-precision libraries were not found (Debian: apt-get install libbullet-dev)")
 endif()
 
+# What the ABI flags make of Eigen (core/abi_config.hpp), and the allocator setting every koop user shares.
+include(cmake/KoopAbi.cmake)
+
 # Each library folder is a target; they are added in dependency order (DESIGN.md section 2).
 foreach(dir core tape nn koopman envs rl il)
   add_subdirectory(${dir})

@@ -1,6 +1,4 @@
 # koop::core — what every layer shares: the error type, the seeded RNG, atomic files, and Eigen with the ABI check.
-include(${PROJECT_SOURCE_DIR}/cmake/KoopAbi.cmake)
-
 add_library(koop_core atomic_file.cpp memory.cpp)
 target_link_libraries(koop_core PUBLIC Eigen3::Eigen)
 target_compile_options(koop_core PUBLIC ${KOOP_ABI_FLAGS})
