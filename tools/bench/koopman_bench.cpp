@@ -20,6 +20,7 @@
 #include <cmath>
 #include <regex>
 #include <sstream>
+#include <string>
 
 #include <fmt/format.h>
 
@@ -67,15 +68,16 @@ void forward_case(benchmark::State& state, Index latent, int horizon, Index hidd
   }
 }
 
-/// The real-time path: K0 and k0 cached, then phi and one matvec per call.
+/// The real-time path: K0 and k0 cached, then phi and one matvec per call, in float or double.
+template <class S>
 void act_case(benchmark::State& state, Index hidden) {
   Rng rng(12);
-  KoopmanLqr<float> policy("policy", policy_def(4, 5, hidden), rng);
+  KoopmanLqr<S> policy("policy", policy_def(4, 5, hidden), rng);
   policy.refresh();
-  const Mf x = rng.normal_matrix<float>(1, kStateDim);
-  std::array<float, kActionDim> u{};
+  const Matrix<S> x = rng.normal_matrix<S>(1, kStateDim);
+  std::array<S, kActionDim> u{};
   for (auto _ : state) {
-    policy.act(std::span<const float>(x.data(), kStateDim), u);
+    policy.act(std::span<const S>(x.data(), kStateDim), u);
     benchmark::DoNotOptimize(u.data());
   }
 }
@@ -145,7 +147,14 @@ std::vector<RiccatiCase> register_riccati_cases() {
     reg(fmt::format("forward_k4_T5_h256_b{}", batch), batch == 1 ? 100 : 0,
         [batch](benchmark::State& s) { forward_case(s, 4, 5, 256, batch); });
   for (Index hidden : {32, 256})
-    reg(fmt::format("act_h{}", hidden), 50, [hidden](benchmark::State& s) { act_case(s, hidden); });
+    reg(fmt::format("act_h{}", hidden), 50, [hidden](benchmark::State& s) { act_case<float>(s, hidden); });
+  for (Index hidden : {32, 256}) {  // double: no PyTorch twin (the PyTorch side is float)
+    const std::string name = fmt::format("act_h{}_f64", hidden);
+    benchmark::RegisterBenchmark(("koopman/" + name).c_str(), [hidden](benchmark::State& s) {
+      act_case<double>(s, hidden);
+    })->Unit(benchmark::kMicrosecond);
+    cases.push_back({name, 0, "", 0});
+  }
   benchmark::RegisterBenchmark("koopman/l2_read_256KB", l2_read_case)->Unit(benchmark::kMicrosecond);
   cases.push_back({"l2_read_256KB", 0, "", 0});  // no PyTorch twin
   for (Index batch : {64, 4096})
