@@ -35,7 +35,7 @@ endif()
 # What the ABI flags make of Eigen (core/abi_config.hpp), and the allocator setting every koop user shares.
 include(cmake/KoopAbi.cmake)
 
-# Each library folder is a target; they are added in dependency order (DESIGN.md section 2).
+# Each library folder is a target; they are added in dependency order (docs/design.md §2).
 foreach(dir core tape nn koopman envs rl il)
   add_subdirectory(${dir})
 endforeach()

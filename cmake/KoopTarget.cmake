@@ -1,5 +1,5 @@
 # Settings shared by every koop target: warnings (errors with KOOP_WERROR), the flags that fix the ABI, include
-# roots that make the layering of DESIGN.md section 2 real, and the install rules of the library folders.
+# roots that make the layering of docs/design.md §2 real, and the install rules of the library folders.
 include(GNUInstallDirs)
 
 if(KOOP_SANITIZE)

@@ -1,5 +1,5 @@
 #pragma once
-// The Gymnasium-style environment interface (DESIGN.md section 8). An env has a spec, reset(seed) and step(action);
+// The Gymnasium-style environment interface (docs/design.md §8). An env has a spec, reset(seed) and step(action);
 // the time limit sets `truncated`, the task sets `terminated`. The base class does everything every env needs —
 // validating and clipping actions, counting steps, catching physics blow-ups — so a concrete env only writes its
 // dynamics in on_reset/on_step.

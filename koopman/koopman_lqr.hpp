@@ -1,5 +1,5 @@
 #pragma once
-// The Koopman LQR policy (paper Eq. 14-20, DESIGN.md section 6): an MLP observable phi lifts the state to k
+// The Koopman LQR policy (paper Eq. 14-20, docs/design.md §6): an MLP observable phi lifts the state to k
 // dimensions, where phi(x') ~ A phi(x) + B u; the action is the first control of the T-step LQR in that space,
 // u = -K0 phi(x) + k0. Everything is differentiable; the real-time path caches K0 and k0 and runs phi alone.
 

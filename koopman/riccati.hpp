@@ -1,5 +1,5 @@
 #pragma once
-// The finite-horizon LQR backward recursion (DESIGN.md section 6), recorded on a tape:
+// The finite-horizon LQR backward recursion (docs/design.md §6), recorded on a tape:
 //
 //   S_T = Q, s_T = Q g
 //   M   = B^T S B + R                      (guarded SPD solve)

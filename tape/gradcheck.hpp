@@ -1,5 +1,5 @@
 #pragma once
-// Gradient checking (DESIGN.md section 4): analytic vector-Jacobian products from backward() against central
+// Gradient checking (docs/design.md §4): analytic vector-Jacobian products from backward() against central
 // differences, in double. Usable on any function of parameters: a user's own op, layer or whole model.
 
 #include <functional>

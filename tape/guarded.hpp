@@ -1,5 +1,5 @@
 #pragma once
-// Guarded factorisations for op authors (DESIGN.md section 3, "Guarded solve / inverse"): the pieces solve_spd and
+// Guarded factorisations for op authors (docs/design.md §3, "Guarded solve / inverse"): the pieces solve_spd and
 // solve are made of, for ops that solve many small systems inside one node (the fused Riccati node of
 // koopman/riccati.cpp). They read the guard settings and update the guard counters of the builder's tape.
 //

@@ -1,7 +1,7 @@
 #pragma once
 // The reverse-mode tape as a training program sees it: one node per matrix, nodes recorded in creation order (a
 // topological order), storage from an arena that reset() rewinds. Ops are in tape/ops.hpp; the op author's side
-// of the tape is OpBuilder in tape/op_builder.hpp. See DESIGN.md section 3 and tape/README.md.
+// of the tape is OpBuilder in tape/op_builder.hpp. See docs/design.md §3 and tape/README.md.
 
 #include "core/eigen.hpp"
 

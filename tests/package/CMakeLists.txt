@@ -1,4 +1,4 @@
-# The layering of DESIGN.md section 2, enforced: a library folder sees only the folders it links, so each probe
+# The layering of docs/design.md §2, enforced: a library folder sees only the folders it links, so each probe
 # below, which includes a header of a folder its target does not link, must fail to compile (ctest WILL_FAIL). A
 # control probe per target includes what it may, so a failure means the include and nothing else.
 function(koop_layering_probe name target header expect_failure)

@@ -1,6 +1,6 @@
 #!/usr/bin/env python3
 """The PyTorch side of `koop bench koopman`: the same Koopman LQR cases, written from the paper's equations
-(Yin, Welle, Kragic, IROS 2022, Eq. 14-20, with the consistent Riccati forms of DESIGN.md section 6).
+(Yin, Welle, Kragic, IROS 2022, Eq. 14-20, with the consistent Riccati forms of docs/design.md §6).
 
 float32, one thread. Prints `case NAME MICROSECONDS` lines on stdout (after one `blas TEXT` line) for the C++ side
 to parse, and the BLAS in use on stderr. Run it alone with `python3 tools/bench/koopman_torch.py [--filter RE]`;
