@@ -1,7 +1,12 @@
 #pragma once
-// Output that appears whole or not at all: bytes go to a temporary name beside the target ("NAME.tmp.PID", the pid
-// keeps two processes writing one target apart), and only commit() renames them onto it, so a failed or interrupted
-// write never leaves a half-written checkpoint, log, result, plot or video.
+// Output that appears whole or not at all: bytes go to a temporary file beside the target, created exclusively
+// under an unguessable name ("NAME.tmp.XXXXXX", never following a link), and only commit() renames it onto the
+// target, so a failed or interrupted write never leaves a half-written checkpoint, log, result, plot or video.
+//
+// What the target really is decides how it is written: a symbolic link is followed first (the link survives and
+// its target is replaced); a character device or a FIFO (/dev/null, a named pipe) is written through, never
+// replaced by a file; /dev/stdout, /dev/stderr and /dev/fd/N write to that descriptor of this process; a directory,
+// socket or block device is refused with one line.
 
 #include <cstdio>
 #include <string>
@@ -12,23 +17,28 @@ namespace koop {
 /// A file written under a temporary name in its target's directory; commit() moves it onto the target.
 class AtomicFile {
  public:
-  /// Creates the temporary file; throws koop::Error naming `path` if its directory cannot be written.
+  /// Creates the temporary file (or opens a device or FIFO to write through); throws koop::Error naming `path` if
+  /// it cannot be written or is not something koop writes.
   explicit AtomicFile(std::string path);
   /// Removes the temporary file unless commit() ran.
   ~AtomicFile();
   AtomicFile(const AtomicFile&) = delete;
   AtomicFile& operator=(const AtomicFile&) = delete;
 
-  /// The open temporary file.
+  /// The open temporary file (or the device or FIFO written through).
   std::FILE* stream() { return file_; }
-  /// The temporary file's name (for programs that write it themselves).
+  /// The name to write (for programs that write it themselves): the temporary file's, or the target's own name when
+  /// it is written through.
   const std::string& temp_path() const { return temp_; }
+  /// True when the target is a device, a FIFO or a descriptor, written through rather than replaced.
+  bool writes_through() const { return through_; }
   /// Closes the stream, checks it, and renames the temporary file onto the target; throws koop::Error on failure.
   void commit();
 
  private:
-  std::string path_, temp_;
+  std::string path_, target_, temp_;
   std::FILE* file_ = nullptr;
+  bool through_ = false;
   bool committed_ = false;
 };
 
@@ -37,6 +47,7 @@ class AtomicFile {
 void write_file_atomically(const std::string& path, std::string_view bytes);
 
 /// A directory that appears whole or not at all: filled under a temporary name, renamed onto `path` by commit().
+/// A `path` that is a symbolic link to a directory is followed: the link survives.
 class AtomicDir {
  public:
   /// Creates the temporary directory; throws koop::Error if `path` exists and is not an empty directory, or if
@@ -53,9 +64,13 @@ class AtomicDir {
   void commit();
 
  private:
-  std::string path_, temp_;
+  std::string path_, target_, temp_;
   bool committed_ = false;
 };
+
+/// True if `file` is a temporary name AtomicFile gives a write of `name` in the same directory ("NAME.tmp.X..."):
+/// what a write killed before its commit leaves behind.
+bool is_atomic_temp_of(std::string_view file, std::string_view name);
 
 /// The message of `errno` (strerror).
 std::string errno_text();

@@ -5,6 +5,7 @@
 #include <functional>
 #include <numbers>
 
+#include "core/text.hpp"
 #include "envs/ant.hpp"
 #include "envs/bipedal_walker.hpp"
 #include "envs/block2d.hpp"
@@ -155,7 +156,7 @@ const Entry& find(const std::string& name) {
   if (it == r.end()) {
     std::string list;
     for (const auto& [n, e] : r) list += (list.empty() ? "" : ", ") + n;
-    throw EnvError("unknown env '" + name + "' (known: " + list + ")");
+    throw EnvError("unknown env '" + shown(name) + "' (known: " + list + ")");
   }
   return it->second;
 }

@@ -2,13 +2,15 @@
 
 #include <fmt/format.h>
 
+#include "core/text.hpp"
+
 namespace koop::rl {
 
 PolicyKind policy_kind_from_name(const std::string& name) {
   if (name == "mlp") return PolicyKind::Mlp;
   if (name == "koopman") return PolicyKind::Koopman;
   if (name == "koopman-residual") return PolicyKind::KoopmanResidual;
-  throw Error(fmt::format("unknown policy '{}' (known: mlp, koopman, koopman-residual)", name));
+  throw Error(fmt::format("unknown policy '{}' (known: mlp, koopman, koopman-residual)", shown(name)));
 }
 
 std::string policy_kind_name(PolicyKind k) {

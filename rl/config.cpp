@@ -14,6 +14,9 @@
 
 #include <fmt/format.h>
 
+#include "core/text.hpp"
+#include "rl/run_dir.hpp"
+
 namespace koop::rl {
 
 namespace {
@@ -215,7 +218,7 @@ Field widths_field(std::string key, std::vector<Index>& ref) {
 OnDivergence on_divergence_from_name(const std::string& s) {
   if (s == "fail") return OnDivergence::Fail;
   if (s == "stop") return OnDivergence::Stop;
-  throw Error(fmt::format("unknown divergence handling '{}' (known: fail, stop)", s));
+  throw Error(fmt::format("unknown divergence handling '{}' (known: fail, stop)", shown(s)));
 }
 
 std::string on_divergence_name(OnDivergence d) { return d == OnDivergence::Fail ? "fail" : "stop"; }
@@ -271,7 +274,7 @@ std::vector<Field> fields(TrainConfig& c) {
       enum_field<std::string>(
           "train.algo", c.algo, "one of ppo, sac",
           [](const std::string& s) {
-            if (s != "ppo" && s != "sac") throw Error(fmt::format("unknown algo '{}' (known: ppo, sac)", s));
+            if (s != "ppo" && s != "sac") throw Error(fmt::format("unknown algo '{}' (known: ppo, sac)", shown(s)));
             return s;
           },
           [](std::string s) { return s; }),
@@ -357,7 +360,7 @@ Field* find_field(std::vector<Field>& fs, const std::string& key) {
     if (k.rfind(section + ".", 0) == 0) known += (known.empty() ? "" : ", ") + k;
   if (known.empty())
     known = "sections: env, policy, koopman, train, ppo, sac";
-  throw Error(fmt::format("{}unknown key '{}' (known: {})", where, key, known));
+  throw Error(fmt::format("{}unknown key '{}' (known: {})", where, shown(key), known));
 }
 
 /// A TOML value as a Raw, or nullopt-like failure via the Text kind with an explanation.
@@ -490,7 +493,7 @@ void apply_toml_file(TrainConfig& c, const std::string& path) {
 void apply_override(TrainConfig& c, const std::string& assignment) {
   const auto eq = assignment.find('=');
   if (eq == std::string::npos || eq == 0)
-    throw Error(fmt::format("--set '{}': expected key=value, e.g. ppo.num_envs=8", assignment));
+    throw Error(fmt::format("--set '{}': expected key=value, e.g. ppo.num_envs=8", shown(assignment)));
   std::string key = assignment.substr(0, eq);
   const std::string value = assignment.substr(eq + 1);
   if (key.rfind("env.options.", 0) == 0) {
@@ -503,14 +506,14 @@ void apply_override(TrainConfig& c, const std::string& assignment) {
   try {
     f->set(parse_text_value(value));
   } catch (const Error& e) {
-    throw Error(fmt::format("--set {}: '{}' {}", assignment, key, e.what()));
+    throw Error(fmt::format("--set {}: '{}' {}", shown(assignment), shown(key), e.what()));
   }
 }
 
 std::string to_toml(const TrainConfig& c) {
   TrainConfig copy = c;
   std::vector<Field> fs = fields(copy);
-  std::string out = "# The fully resolved configuration of this run: koop train --config this-file reproduces it.\n";
+  std::string out = std::string(kConfigTomlHeader) + "\n";
   std::string section;
   for (const Field& f : fs) {
     const std::string s = f.key.substr(0, f.key.find('.'));

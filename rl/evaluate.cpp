@@ -19,7 +19,7 @@ void PolicyActor::act(const Eigen::VectorXd& obs, bool deterministic, Rng& rng, 
 }
 
 EvalResult evaluate(envs::Env& env, ActorCritic<float>& policy, const ObsNormalizer& norm, int episodes,
-                    bool deterministic, std::uint64_t seed) {
+                    bool deterministic, std::uint64_t seed, const std::atomic<bool>* stop) {
   const Index n = env.spec().obs_dim, m = env.spec().act_dim;
   Rng rng(seed);
   EvalResult r;
@@ -31,6 +31,12 @@ EvalResult evaluate(envs::Env& env, ActorCritic<float>& policy, const ObsNormali
     double total = 0;
     int length = 0;
     for (;;) {
+      if (stop && stop->load(std::memory_order_relaxed)) {
+        EvalResult stopped;
+        stopped.seed = seed;
+        stopped.stopped = true;
+        return stopped;
+      }
       actor.act(obs, deterministic, rng, action);
       const envs::StepInfo info = env.step_into(action, obs);
       total += info.reward;

@@ -2,6 +2,7 @@
 // Running a policy for whole episodes, deterministically (the mean action) or sampling, through the same
 // real-time path a deployed policy uses, with the observation statistics frozen.
 
+#include <atomic>
 #include <cstdint>
 #include <optional>
 #include <vector>
@@ -36,10 +37,13 @@ struct EvalResult {
   std::optional<int> successes;
   /// The seed the episodes were drawn from: `koop eval --seed` with it replays them.
   std::uint64_t seed = 0;
+  /// True when `stop` ended the evaluation part way: the numbers above are then empty.
+  bool stopped = false;
 };
 
-/// Runs `episodes` episodes of env (episode i reset with a seed drawn from `seed`) and summarises them.
+/// Runs `episodes` episodes of env (episode i reset with a seed drawn from `seed`) and summarises them; a `stop`
+/// that becomes true ends it within a step, with nothing summarised.
 EvalResult evaluate(envs::Env& env, ActorCritic<float>& policy, const ObsNormalizer& norm, int episodes,
-                    bool deterministic, std::uint64_t seed);
+                    bool deterministic, std::uint64_t seed, const std::atomic<bool>* stop = nullptr);
 
 }  // namespace koop::rl

@@ -4,13 +4,16 @@
 #include <sys/file.h>
 #include <unistd.h>
 
+#include <algorithm>
 #include <cerrno>
 #include <cstring>
 #include <filesystem>
 #include <fstream>
+#include <utility>
 
 #include <fmt/format.h>
 
+#include "core/atomic_file.hpp"
 #include "core/error.hpp"
 
 namespace koop::rl {
@@ -22,13 +25,6 @@ namespace {
 constexpr const char* kLockName = ".koop-lock";
 constexpr const char* kWriteProbe = ".koop-write-test";
 
-/// A temporary file that write_file_atomically leaves behind when it is killed: "NAME.tmp.PID".
-bool is_stale_temp(const std::string& file, const std::string& artefact) {
-  const std::string prefix = artefact + ".tmp.";
-  if (file.size() <= prefix.size() || file.compare(0, prefix.size(), prefix) != 0) return false;
-  return file.find_first_not_of("0123456789", prefix.size()) == std::string::npos;
-}
-
 /// The pid written into the lock file by the process that holds it, or "" if unreadable.
 std::string holder_pid(int fd) {
   char buf[32] = {};
@@ -36,6 +32,19 @@ std::string holder_pid(int fd) {
   if (n <= 0) return "";
   std::string pid(buf, static_cast<std::size_t>(n));
   return pid.find_first_not_of("0123456789") == std::string::npos ? pid : "";
+}
+
+/// The first `n` bytes of `path` (fewer if it is shorter).
+std::string head_of(const fs::path& path, std::size_t n) {
+  std::ifstream in(path, std::ios::binary);
+  std::string bytes(n, '\0');
+  in.read(bytes.data(), static_cast<std::streamsize>(n));
+  bytes.resize(static_cast<std::size_t>(std::max<std::streamsize>(in.gcount(), 0)));
+  return bytes;
+}
+
+bool starts_with(const std::string& text, std::string_view prefix) {
+  return text.size() >= prefix.size() && text.compare(0, prefix.size(), prefix) == 0;
 }
 
 bool metrics_has_rows(const fs::path& csv) {
@@ -46,8 +55,8 @@ bool metrics_has_rows(const fs::path& csv) {
 
 }  // namespace
 
-RunDirLock::RunDirLock(const std::string& dir) {
-  const std::string path = (fs::path(dir) / kLockName).string();
+RunDirLock::RunDirLock(const std::string& dir, const std::string& lock_name, const std::string& what) {
+  const std::string path = (fs::path(dir) / lock_name).string();
   fd_ = ::open(path.c_str(), O_RDWR | O_CREAT | O_CLOEXEC | O_NOFOLLOW, 0644);
   if (fd_ < 0) throw Error(fmt::format("{}: cannot create the lock file ({})", dir, std::strerror(errno)));
   if (::flock(fd_, LOCK_EX | LOCK_NB) != 0) {
@@ -56,8 +65,8 @@ RunDirLock::RunDirLock(const std::string& dir) {
     ::close(fd_);
     fd_ = -1;
     if (err == EWOULDBLOCK)
-      throw Error(fmt::format("{}: another koop run{} is using this directory; wait for it to end or choose another",
-                              dir, pid.empty() ? "" : fmt::format(" (pid {})", pid)));
+      throw Error(fmt::format("{}: another {}{} is using this directory; wait for it to end or choose another", dir,
+                              what, pid.empty() ? "" : fmt::format(" (pid {})", pid)));
     throw Error(fmt::format("{}: cannot lock the directory ({})", dir, std::strerror(err)));
   }
   const std::string pid = std::to_string(static_cast<long>(::getpid()));
@@ -67,6 +76,24 @@ RunDirLock::RunDirLock(const std::string& dir) {
 
 RunDirLock::~RunDirLock() {
   if (fd_ >= 0) ::close(fd_);  // closing the last descriptor releases the lock
+}
+
+std::string file_koop_did_not_write(const std::string& dir) {
+  const fs::path d(dir);
+  // What each file koop writes begins with; a file koop is killed while creating is empty or a temporary name.
+  const std::pair<const char*, std::string_view> signatures[] = {
+      {"config.toml", kConfigTomlHeader},
+      {"metrics.csv", "iteration,env_steps,"},
+      {"summary.json", "{\n  \"iterations\": "},
+      {"checkpoints/latest.koop", "KOOPARCH"},
+      {"checkpoints/best.koop", "KOOPARCH"},
+  };
+  std::error_code ec;
+  for (const auto& [name, signature] : signatures) {
+    if (!fs::is_regular_file(d / name, ec)) continue;
+    if (!starts_with(head_of(d / name, signature.size()), signature)) return name;
+  }
+  return "";
 }
 
 const std::vector<std::string>& run_artefacts() {
@@ -106,7 +133,7 @@ RunDirLock open_run_dir(const std::string& dir, const std::string& flag, bool re
       any = true;
       const std::string name = e.path().filename().string();
       for (const std::string& a : run_artefacts())
-        if (a.find('/') == std::string::npos && (name == a || is_stale_temp(name, a))) ours = true;
+        if (a.find('/') == std::string::npos && (name == a || is_atomic_temp_of(name, a))) ours = true;
     }
     if (ec) throw Error(fmt::format("{}: cannot read the directory ({})", where, ec.message()));
     if (any && !ours)
@@ -132,6 +159,10 @@ RunDirLock open_run_dir(const std::string& dir, const std::string& flag, bool re
   }();
 
   // Only now, with the directory ours, is what it holds stable enough to judge.
+  if (const std::string foreign = file_koop_did_not_write(dir); !foreign.empty() && (resume || !force))
+    throw Error(resume ? fmt::format("{}: {} was not written by koop, so this is no koop run to resume", where, foreign)
+                       : fmt::format("{}: {} was not written by koop; move it away, or use --force to replace it",
+                                     where, foreign));
   if (resume) {
     if (!fs::is_regular_file(d / "checkpoints" / "latest.koop", ec))
       throw Error(fmt::format("{}: no checkpoint there (checkpoints/latest.koop is missing)", where));
@@ -147,7 +178,7 @@ RunDirLock open_run_dir(const std::string& dir, const std::string& flag, bool re
     for (const fs::directory_entry& e : fs::directory_iterator(sub, ec)) {
       const std::string name = e.path().filename().string();
       for (const std::string& a : run_artefacts())
-        if (is_stale_temp(name, fs::path(a).filename().string())) fs::remove(e.path(), ec);
+        if (is_atomic_temp_of(name, fs::path(a).filename().string())) fs::remove(e.path(), ec);
     }
   const fs::path probe = d / kWriteProbe;
   if (!std::ofstream(probe)) throw Error(fmt::format("{}: the directory is not writable", where));

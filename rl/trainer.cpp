@@ -70,6 +70,14 @@ std::string metrics_row(const IterationStats& s, double wall, double sps) {
   return row + "\n";
 }
 
+/// The mean of `values`, NaN if there are none.
+double mean_of(const std::vector<double>& values) {
+  if (values.empty()) return NAN;
+  double total = 0;
+  for (double v : values) total += v;
+  return total / static_cast<double>(values.size());
+}
+
 /// Keeps the header and the first `rows` data rows of metrics.csv (a resumed run continues after them).
 void truncate_metrics(const fs::path& path, int rows) {
   std::ifstream in(path);
@@ -249,6 +257,7 @@ TrainSummary train(const TrainConfig& config, const TrainerOptions& options, con
 
   TrainSummary summary;
   summary.out_dir = options.out_dir;
+  summary.final_return = mean_of(state.recent_returns);  // what a resume with only the evaluation left reports
   const auto session_start = std::chrono::steady_clock::now();
   const double elapsed_before = state.elapsed_seconds;
   const std::int64_t steps_before = learner.iteration() * learner.steps_per_iteration();
@@ -292,11 +301,7 @@ TrainSummary train(const TrainConfig& config, const TrainerOptions& options, con
     p.total_steps = std::int64_t{learner.num_iterations()} * learner.steps_per_iteration();
     p.elapsed_seconds = state.elapsed_seconds;
     p.steps_per_second = static_cast<double>(s.env_steps - steps_before) / std::max(session, 1e-9);
-    if (!state.recent_returns.empty()) {
-      double total = 0;
-      for (double r : state.recent_returns) total += r;
-      p.recent_return = total / static_cast<double>(state.recent_returns.size());
-    }
+    if (!state.recent_returns.empty()) p.recent_return = mean_of(state.recent_returns);
     csv << metrics_row(s, state.elapsed_seconds, p.steps_per_second) << std::flush;
     if (!csv) throw Error(fmt::format("cannot append to {}", metrics.string()));
 
@@ -326,11 +331,19 @@ TrainSummary train(const TrainConfig& config, const TrainerOptions& options, con
   const std::int64_t session_steps = std::max<std::int64_t>(0, summary.env_steps - steps_before);
   summary.steps_per_second = static_cast<double>(session_steps) / std::max(session, 1e-9);
   summary.best_return = std::isfinite(state.best_return) ? state.best_return : NAN;
-  const bool stop_requested = options.stop && options.stop->load();  // a signal during the last iteration: no eval
-  if (!summary.interrupted && !summary.diverged && !stop_requested && config.eval_episodes > 0) {
-    std::unique_ptr<envs::Env> eval_env = envs::make_env(config.env, config.env_options);
-    summary.eval = evaluate(*eval_env, *run->policy, learner.obs_normalizer(), config.eval_episodes, true,
-                            config.seed + 1000003);
+  // The final evaluation: a stop before or during it leaves it to the resume, which goes straight into it.
+  if (!summary.interrupted && !summary.diverged && config.eval_episodes > 0) {
+    if (options.stop && options.stop->load()) {
+      summary.interrupted = true;
+    } else {
+      std::unique_ptr<envs::Env> eval_env = envs::make_env(config.env, config.env_options);
+      summary.eval = evaluate(*eval_env, *run->policy, learner.obs_normalizer(), config.eval_episodes, true,
+                              config.seed + 1000003, options.stop);
+      if (summary.eval.stopped) {
+        summary.interrupted = true;
+        summary.eval = EvalResult{};
+      }
+    }
   }
   // Name only checkpoints that exist and that koop eval can use.
   for (const fs::path& ckpt : {latest, best}) {

@@ -1,7 +1,7 @@
-// Mutation fuzzing of the config loader and the checkpoint reader, deterministic from a fixed seed. The property
-// for every input: koop::Error or success — never another exception, a crash, a hang or undefined behaviour (the
-// sanitizer build runs this too) — and what is accepted is usable: a config reads back to itself, a checkpoint's
-// policy acts finitely and its run goes on.
+// Mutation fuzzing of the config loader, the checkpoint reader and the sweep's grid file, deterministic from a fixed
+// seed. The property for every input: koop::Error or success — never another exception, a crash, a hang or undefined
+// behaviour (the sanitizer build runs this too) — and what is accepted is usable: a config reads back to itself, a
+// checkpoint's policy acts finitely and its run goes on, a grid reads back as written.
 
 #include <doctest/doctest.h>
 
@@ -19,6 +19,7 @@
 #include "nn/archive.hpp"
 #include "rl/run.hpp"
 #include "rl/trainer.hpp"
+#include "tools/koop/sweep_grid.hpp"
 
 using namespace koop;
 using namespace koop::rl;
@@ -236,4 +237,70 @@ TEST_CASE("every field of a checkpoint, set to an absurd value, is refused or ha
       for (const nn::Archive& a : variants) check_checkpoint_bytes(a.to_bytes(), file, depth);
     }
   }
+}
+
+TEST_CASE("fuzz: the sweep grid's writer and reader round trip any strings") {
+  TempDir tmp;
+  const std::vector<std::string> seeds = {"Pendulum", "koopman", "ppo.max_grad_norm", "0.5", "[64,64]", "a\"b",
+                                          "c\\d", "\xc3\xa9\xe2\x82\xac", "", "paper/Button.toml", "x = 1"};
+  Mutator m(0x5eed, {"\"", "\\", "'''", "\"\"\"", "\n", "\\u0000", "[", "]", "=", "#", ",", "\xc3\xa9", "\xff", "\x01"},
+            4);
+  Rng pick(11);
+  const Budget budget;
+  const auto t0 = Clock::now();
+  const fs::path file = tmp.path / "grid.toml";
+  long cases = 0, written = 0;
+  auto some = [&](std::uint64_t at_most) {
+    std::vector<std::string> out(1 + pick.below(at_most));
+    for (std::string& v : out) v = m.mutate(seeds[pick.below(seeds.size())], seeds);
+    return out;
+  };
+  for (; cases < budget.iterations / 4; ++cases) {
+    if (std::chrono::duration<double>(Clock::now() - t0).count() > budget.seconds) break;
+    cli::SweepGrid g;
+    g.envs = some(2);
+    g.policies = some(2);
+    for (std::uint64_t i = 0, n = pick.below(3); i < n; ++i) g.axes.push_back({some(1).front(), some(3)});
+    g.seeds = {static_cast<std::int64_t>(pick.below(1000))};
+    g.config = pick.below(2) ? some(1).front() : "";
+    g.steps = static_cast<std::int64_t>(pick.below(3) * 4096);
+    INFO("case " << cases);
+    std::string text;
+    try {
+      text = cli::grid_toml(g);
+    } catch (const Error&) {
+      continue;  // text TOML cannot hold (not UTF-8): refused, in one line
+    } catch (const std::exception& e) {
+      FAIL("grid_toml: not a koop::Error: " << e.what());
+    }
+    INFO(text);
+    { std::ofstream(file, std::ios::binary) << text; }
+    cli::SweepGrid back;
+    try {
+      cli::apply_grid_file(back, file.string());
+    } catch (const Error& e) {
+      // Only a grid that repeats a --set key may fail to read back (TOML refuses a key twice).
+      bool repeated = false;
+      for (std::size_t i = 0; i < g.axes.size(); ++i)
+        for (std::size_t j = 0; j < i; ++j) repeated = repeated || g.axes[i].key == g.axes[j].key;
+      CHECK_MESSAGE(repeated, "a written grid does not read back: " << e.what());
+      continue;
+    } catch (const std::exception& e) {
+      FAIL("apply_grid_file: not a koop::Error: " << e.what());
+    }
+    ++written;
+    std::sort(g.axes.begin(), g.axes.end(), [](const auto& a, const auto& b) { return a.key < b.key; });
+    CHECK(back.envs == g.envs);
+    CHECK(back.policies == g.policies);
+    CHECK(back.seeds == g.seeds);
+    CHECK(back.config == g.config);
+    CHECK(back.steps == g.steps);
+    REQUIRE(back.axes.size() == g.axes.size());
+    for (std::size_t i = 0; i < g.axes.size(); ++i) {
+      CHECK(back.axes[i].key == g.axes[i].key);
+      CHECK(back.axes[i].values == g.axes[i].values);
+    }
+  }
+  MESSAGE(cases << " grid cases, " << written << " written and read back");
+  CHECK(written > cases / 4);
 }

@@ -1,4 +1,7 @@
 #include <doctest/doctest.h>
+#include <sys/resource.h>
+
+#include <csignal>
 
 #include <filesystem>
 #include <fstream>
@@ -55,7 +58,7 @@ TEST_CASE("an archive round-trips exactly through a file") {
   CHECK(b.get<double>("empty").cols() == 3);
   CHECK(b.get_int("step") == -42);
   CHECK(b.get_text("env") == "BipedalWalker");
-  CHECK_FALSE(fs::exists(dir.file("a.koop.tmp." + std::to_string(::getpid()))));
+  for (const auto& e : fs::directory_iterator(dir.path)) CHECK(e.path().filename() == "a.koop");
 }
 
 TEST_CASE("every corrupt file fails with a clear error") {
@@ -116,9 +119,19 @@ TEST_CASE("a failed save leaves the previous file intact and no temporary behind
   const std::string path = dir.file("ckpt.koop");
   sample().save(path);
   const std::string before = read(path);
-  fs::create_directory(path + ".tmp." + std::to_string(::getpid()));  // the temp name is taken by a directory
+  // The temporary file cannot be written past a few bytes (as on a full disk): the save fails part way.
+  rlimit saved{};
+  ::getrlimit(RLIMIT_FSIZE, &saved);
+  rlimit small = saved;
+  small.rlim_cur = 16;
+  const auto handler = std::signal(SIGXFSZ, SIG_IGN);
+  ::setrlimit(RLIMIT_FSIZE, &small);
   CHECK_THROWS_WITH_AS(sample().save(path), doctest::Contains("cannot write"), Error);
+  ::setrlimit(RLIMIT_FSIZE, &saved);
+  std::signal(SIGXFSZ, handler);
   CHECK(read(path) == before);
+  for (const auto& e : fs::directory_iterator(dir.path))
+    CHECK(e.path().filename().string().find(".tmp.") == std::string::npos);
   CHECK_THROWS_AS(sample().save(dir.file("no/such/dir/x.koop")), Error);
 }
 

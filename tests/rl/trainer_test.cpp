@@ -3,12 +3,16 @@
 #include <doctest/doctest.h>
 
 #include <algorithm>
+#include <cmath>
 #include <filesystem>
 #include <functional>
 #include <limits>
 #include <fstream>
 #include <sstream>
+#include <utility>
 
+#include "envs/registry.hpp"
+#include "rl/evaluate.hpp"
 #include "rl/run.hpp"
 #include "nn/archive.hpp"
 #include "rl/run_dir.hpp"
@@ -128,6 +132,44 @@ TEST_CASE("stop then resume gives the same metrics as an uninterrupted run") {
   }
 }
 
+TEST_CASE("a stop before or during the final evaluation leaves it to the resume, which writes it") {
+  const TrainConfig c = small(PolicyKind::Mlp);
+  TempDir straight("trainer-eval-straight"), split("trainer-eval-split");
+  TrainerOptions a;
+  a.out_dir = straight.str();
+  const TrainSummary whole = train(c, a, nullptr);
+
+  std::atomic<bool> stop{false};
+  TrainerOptions b;
+  b.out_dir = split.str();
+  b.stop = &stop;
+  const TrainSummary first = train(c, b, [&](const IterationStats&, const TrainProgress& p) {
+    if (p.iteration == p.num_iterations) stop = true;  // like Ctrl-C during the last iteration
+  });
+  CHECK(first.interrupted);
+  CHECK(first.iterations == whole.iterations);
+  CHECK(first.eval.returns.empty());
+  REQUIRE(read_summary(split.str()));
+  CHECK(read_summary(split.str())->interrupted);
+  TrainerOptions r;
+  r.out_dir = split.str();
+  r.resume = true;
+  const TrainSummary second = train(load_run_config(split.str()), r, nullptr);
+  CHECK_FALSE(second.interrupted);
+  CHECK(second.eval.returns.size() == static_cast<std::size_t>(c.eval_episodes));
+  CHECK(second.eval.mean_return == doctest::Approx(whole.eval.mean_return));
+  CHECK(second.final_return == doctest::Approx(whole.final_return));
+  CHECK(std::isfinite(second.final_return));
+
+  // A stop that comes while the evaluation runs ends it within a step, with no half-counted episodes.
+  std::unique_ptr<Run> run = make_run(c);
+  std::unique_ptr<envs::Env> env = envs::make_env(c.env, c.env_options);
+  const std::atomic<bool> now{true};
+  const EvalResult stopped = evaluate(*env, *run->policy, run->learner->obs_normalizer(), 1000, true, 1, &now);
+  CHECK(stopped.stopped);
+  CHECK(stopped.returns.empty());
+}
+
 TEST_CASE("a checkpoint of another env or policy is refused") {
   TempDir dir("trainer-other");
   TrainerOptions o;
@@ -192,32 +234,69 @@ TEST_CASE("every koop result counts as a run; files that hold no result do not; 
   TrainConfig c = small(PolicyKind::Mlp);
   c.ppo.total_steps = 2 * 128;
   c.eval_episodes = 0;
+  // The files of a real run, copied one at a time into an empty directory.
+  TempDir source("trainer-source");
+  TrainerOptions so;
+  so.out_dir = source.str();
+  train(c, so, nullptr);
+  fs::copy_file(source.path / "checkpoints/latest.koop", source.path / "checkpoints/best.koop");
   for (const char* result : {"metrics.csv", "summary.json", "checkpoints/latest.koop", "checkpoints/best.koop"}) {
     CAPTURE(result);
     TempDir dir("trainer-artefact");
-    touch_file(dir.path / result, "iteration\n1\n");
+    fs::create_directories((dir.path / result).parent_path());
+    fs::copy_file(source.path / result, dir.path / result);
+    const std::string before = read_file(dir.path / result);
     TrainerOptions o;
     o.out_dir = dir.str();
     CHECK_THROWS_WITH_AS(train(c, o, nullptr), doctest::Contains("holds another run"), Error);
-    CHECK(read_file(dir.path / result) == "iteration\n1\n");
+    CHECK(read_file(dir.path / result) == before);
     o.force = true;
     CHECK_NOTHROW(train(c, o, nullptr));
   }
   // A run killed before it produced anything (config, header, lock, a temporary file) restarts without --force,
   // and the temporary files of killed writes are removed.
-  for (const char* leftover : {"config.toml", "metrics.csv", ".koop-lock", "config.toml.tmp.123", "checkpoints",
-                               "checkpoints/latest.koop.tmp.99"}) {
+  const std::string metrics = read_file(source.path / "metrics.csv");
+  const std::string header = metrics.substr(0, metrics.find('\n') + 1);
+  const std::pair<const char*, std::string> leftovers[] = {
+      {"config.toml", read_file(source.path / "config.toml")}, {"metrics.csv", header}, {".koop-lock", "4242"},
+      {"config.toml.tmp.123", "half"}, {"config.toml.tmp.Ab3xY9", ""}, {"checkpoints", ""},
+      {"checkpoints/latest.koop.tmp.99", "KOOP"}};
+  for (const auto& [leftover, text] : leftovers) {
     CAPTURE(leftover);
     TempDir dir("trainer-leftover");
     if (std::string(leftover) == "checkpoints")
       fs::create_directories(dir.path / leftover);
     else
-      touch_file(dir.path / leftover, "iteration\n");
+      touch_file(dir.path / leftover, text);
     TrainerOptions o;
     o.out_dir = dir.str();
     CHECK_NOTHROW(train(c, o, nullptr));
     for (const fs::directory_entry& e : fs::recursive_directory_iterator(dir.path))
       CHECK(e.path().filename().string().find(".tmp.") == std::string::npos);
+  }
+  // A file with one of koop's names that koop did not write is never replaced without --force, nor resumed.
+  for (const char* name : {"config.toml", "metrics.csv", "summary.json", "checkpoints/latest.koop",
+                           "checkpoints/best.koop"}) {
+    CAPTURE(name);
+    TempDir dir("trainer-users-file");
+    touch_file(dir.path / name, "step,reward\n1,2\n");
+    TrainerOptions o;
+    o.out_dir = dir.str();
+    const std::string expected = std::string(name) + " was not written by koop; move it away, or use --force";
+    CHECK_THROWS_WITH_AS(train(c, o, nullptr), doctest::Contains(expected.c_str()), Error);
+    CHECK(read_file(dir.path / name) == "step,reward\n1,2\n");
+    if (std::string(name) != "checkpoints/latest.koop") {
+      fs::create_directories(dir.path / "checkpoints");
+      fs::copy_file(source.path / "checkpoints/latest.koop", dir.path / "checkpoints/latest.koop");
+      o.resume = true;
+      CHECK_THROWS_WITH_AS(train(c, o, nullptr), doctest::Contains("was not written by koop, so this is no koop run"),
+                           Error);
+      CHECK(read_file(dir.path / name) == "step,reward\n1,2\n");
+      o.resume = false;
+    }
+    o.force = true;
+    CHECK_NOTHROW(train(c, o, nullptr));
+    CHECK(read_file(dir.path / name) != "step,reward\n1,2\n");
   }
   TempDir foreign("foreign");
   touch_file(foreign.path / "notes.txt");

@@ -40,3 +40,6 @@ set_tests_properties(export_tests PROPERTIES COST 26)
 set_tests_properties(plot_render_tests PROPERTIES COST 21)
 set_tests_properties(run_safety_tests cli_tests PROPERTIES COST 20)
 set_tests_properties(sweep_tests PROPERTIES COST 19)
+
+# The sweep's grid: sweep.toml round trips, names that stay inside the sweep, repeats and collisions refused.
+koop_test(sweep_grid_tests LABEL tools SOURCES sweep_grid_test.cpp LIBS koop_sweep_grid)

@@ -75,6 +75,30 @@ printf '[ppo\n' >"$tmp/broken.toml"
 expect_error 2 "unparsable config" -- train --env Pendulum --config "$tmp/broken.toml" --out "$run"
 grep -q "broken.toml:" "$tmp/err" || fail "unparsable config: the message does not name the file"
 expect_error 2 "unreadable config" -- train --env Pendulum --config "$tmp/missing.toml" --out "$run"
+# Numbers that do not fit their flag: refused, never clamped; the range is one a person can read; the input is
+# never echoed at length.
+expect_error 2 "a seed past int64" -- train --env Pendulum --seed 99999999999999999999 --out "$run"
+grep -q -- "--seed 99999999999999999999: must be a whole number in \[0, 9223372036854775807\]" "$tmp/err" ||
+  fail "a seed past int64: $(cat "$tmp/err")"
+expect_error 2 "steps past int64" -- train --env Pendulum --steps 99999999999999999999 --out "$run"
+expect_error 2 "envs past int" -- train --env Pendulum --envs 4294967297 --out "$run"
+expect_error 2 "a fraction of an episode" -- eval --checkpoint "$tmp/none.koop" --episodes 1.5
+expect_error 2 "episodes in exponent form" -- eval --checkpoint "$tmp/none.koop" --episodes 1e3
+expect_error 2 "an infinite frame rate" -- render --env Pendulum --fps 1e400 -o "$tmp/never.gif"
+expect_error 2 "NaN seconds" -- envcheck --seconds nan
+expect_error 2 "zero jobs" -- sweep -o "$tmp/never-sweep" --env Pendulum --policy mlp -j 0
+for what in "train --env Pendulum --steps -5 --out $tmp/never" "eval --checkpoint x --episodes -1" \
+            "render --env Pendulum --fps -1 -o $tmp/never.gif" "bench mpc --min-time -1"; do
+  # shellcheck disable=SC2086
+  "$koop" $what >/dev/null 2>"$tmp/err"
+  grep -q "must be a" "$tmp/err" || fail "$what: not the range message: $(head -c 300 "$tmp/err")"
+  [ "$(wc -c <"$tmp/err")" -lt 200 ] || fail "$what: a message of $(wc -c <"$tmp/err") bytes: $(head -c 300 "$tmp/err")"
+done
+huge=$(head -c 100000 /dev/zero | tr '\0' 9)
+expect_error 2 "a 100 kB --set value" -- train --env Pendulum --set "ppo.gamma=$huge" --out "$run"
+[ "$(wc -c <"$tmp/err")" -lt 400 ] || fail "a 100 kB --set value is echoed: $(wc -c <"$tmp/err") bytes"
+expect_error 2 "a 100 kB env name" -- train --env "$huge" --out "$run"
+[ "$(wc -c <"$tmp/err")" -lt 600 ] || fail "a 100 kB env name is echoed: $(wc -c <"$tmp/err") bytes"
 [ -e "$run" ] && fail "a failed train left $run behind"
 
 # A tiny real run, then the cases that need one.

@@ -38,6 +38,20 @@ for sig in INT TERM HUP; do
     fail "SIG$sig: the saved checkpoint does not evaluate"
 done
 
+# ----- a stop during the final evaluation ends it at once: exit 128 + signal, the summary says interrupted -----
+run="$tmp/sig-eval"
+"$koop" train --env Pendulum --policy mlp --envs 1 --steps 512 --set ppo.num_steps=256 --set ppo.num_minibatches=1 \
+  --set ppo.update_epochs=1 --set train.eval_episodes=20000 --quiet --out "$run" >"$tmp/sig-eval.out" 2>&1 &
+pid=$!
+wait_rows "$run" 2
+sleep 0.5
+kill -TERM "$pid"
+wait "$pid"
+got=$?
+[ "$got" -eq 143 ] || fail "SIGTERM during the final evaluation: exit $got, expected 143: $(cat "$tmp/sig-eval.out")"
+grep -q '"interrupted": true' "$run/summary.json" || fail "a stop during the final evaluation: summary.json: $(cat "$run/summary.json")"
+grep -q "continue with: koop train --resume $run" "$tmp/sig-eval.out" || fail "a stop during the evaluation: no resume hint"
+
 # ----- a resume with a new total: finishes there, and config.toml records it -----
 run="$tmp/sig-TERM"
 done_rows=$(($(wc -l <"$run/metrics.csv") - 1))
@@ -77,6 +91,36 @@ mkdir -p "$tmp/foreign" && echo notes >"$tmp/foreign/notes.txt"
 expect_error 2 "a directory of other files" -- train --env Pendulum --out "$tmp/foreign" --force
 [ "$(ls "$tmp/foreign")" = "notes.txt" ] || fail "a refused train wrote into a foreign directory"
 expect_error 2 "a file as --out" -- train --env Pendulum --out "$tmp/foreign/notes.txt"
+
+# ----- a file with one of koop's names that koop did not write is never replaced without --force -----
+mkdir -p "$tmp/users" && printf 'step,reward\n1,2\n' >"$tmp/users/metrics.csv"
+expect_error 2 "a user's own metrics.csv in --out" -- train --env Pendulum --out "$tmp/users" --steps 256
+grep -q "metrics.csv was not written by koop" "$tmp/err" || fail "a user's metrics.csv: $(cat "$tmp/err")"
+[ "$(cat "$tmp/users/metrics.csv")" = "$(printf 'step,reward\n1,2')" ] || fail "a user's metrics.csv was replaced"
+
+# ----- outputs onto links, devices, FIFOs and descriptors: written through or refused, never replaced -----
+out_paths="$tmp/outpaths" && mkdir -p "$out_paths/real"
+ln -s real/g.json "$out_paths/link.json"
+"$koop" gradcheck --op matmul --json "$out_paths/link.json" >/dev/null || fail "gradcheck --json onto a link failed"
+[ -L "$out_paths/link.json" ] || fail "--json replaced a symbolic link with a file"
+grep -q '"op": "matmul"' "$out_paths/real/g.json" || fail "--json did not write through the link"
+"$koop" gradcheck --op matmul --json /dev/stdout >"$out_paths/stdout" 2>&1 || fail "gradcheck --json /dev/stdout failed"
+grep -q '"op": "matmul"' "$out_paths/stdout" || fail "--json /dev/stdout wrote nothing to stdout"
+# A private null device (root only), so that a regression replaces the test's node, not /dev/null.
+if mknod "$out_paths/null" c 1 3 2>/dev/null; then
+  "$koop" gradcheck --op matmul --json "$out_paths/null" >/dev/null || fail "gradcheck --json onto a null device failed"
+  [ -c "$out_paths/null" ] || fail "--json onto a character device replaced it with a file"
+fi
+mkfifo "$out_paths/fifo"
+cat "$out_paths/fifo" >"$out_paths/from-fifo" &
+"$koop" gradcheck --op matmul --json "$out_paths/fifo" >/dev/null || fail "gradcheck --json into a FIFO failed"
+wait
+[ -p "$out_paths/fifo" ] || fail "--json replaced a FIFO with a file"
+grep -q '"op": "matmul"' "$out_paths/from-fifo" || fail "--json did not write through the FIFO"
+/usr/bin/python3 -c 'import socket, sys; socket.socket(socket.AF_UNIX).bind(sys.argv[1])' "$out_paths/sock"
+expect_error 2 "--json onto a socket" -- gradcheck --op matmul --json "$out_paths/sock"
+[ -S "$out_paths/sock" ] || fail "--json replaced a socket"
+[ "$(find "$out_paths" -name '*.tmp.*')" = "" ] || fail "temporary files left: $(find "$out_paths" -name '*.tmp.*')"
 
 # ----- non-regular files where koop expects a checkpoint, a config or a run's file: one line, never a hang -----
 mkfifo "$tmp/fifo"

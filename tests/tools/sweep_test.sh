@@ -18,6 +18,31 @@ printf '[sweep]\nenv = ["Pendulum"]\ncolour = "red"\n' >"$tmp/bad.toml"
 expect_error 2 "unknown grid key" -- sweep -o "$sw" --grid "$tmp/bad.toml"
 grep -q "colour" "$tmp/err" || fail "unknown grid key: the message does not name it"
 
+# ----- hostile grids: one line and exit 2, before anything is written or started -----
+never="$tmp/never-sweep"
+one=(--env Pendulum --policy mlp)
+expect_error 2 "an env that is a path" -- sweep -o "$never" --env ../../x --policy mlp
+expect_error 2 "an unknown policy" -- sweep -o "$never" --env Pendulum --policy mlp,nope
+expect_error 2 "an unknown --set key" -- sweep -o "$never" "${one[@]}" --set ppo.colour=1,2
+expect_error 2 "a --set value out of range" -- sweep -o "$never" "${one[@]}" --set ppo.gamma=0.9,2
+grep -q "ppo.gamma" "$tmp/err" || fail "a value out of range: the message does not name the key: $(cat "$tmp/err")"
+expect_error 2 "a repeated seed" -- sweep -o "$never" "${one[@]}" --seeds 1,2,1
+expect_error 2 "a repeated policy" -- sweep -o "$never" --env Pendulum --policy mlp,mlp
+expect_error 2 "a repeated value" -- sweep -o "$never" "${one[@]}" --set ppo.gamma=0.9,0.9
+expect_error 2 "a repeated key" -- sweep -o "$never" "${one[@]}" --set ppo.gamma=0.9 --set ppo.gamma=0.99
+expect_error 2 "a control character in a value" -- sweep -o "$never" "${one[@]}" --set $'ppo.gamma=0.9\n'
+printf '[ppo]\ngamma = "x"\n' >"$tmp/badcfg.toml"
+expect_error 2 "a malformed --config" -- sweep -o "$never" "${one[@]}" --config "$tmp/badcfg.toml"
+expect_error 2 "a FIFO as --config" -- sweep -o "$never" "${one[@]}" --config /dev/zero
+mkfifo "$tmp/grid.fifo"
+expect_error 2 "a FIFO as --grid" -- sweep -o "$never" --grid "$tmp/grid.fifo"
+[ -e "$never" ] && fail "a refused sweep created its -o"
+mkdir -p "$tmp/notes" && echo notes >"$tmp/notes/notes.txt"
+expect_error 2 "-o a directory of other files" -- sweep -o "$tmp/notes" "${one[@]}"
+[ "$(ls "$tmp/notes")" = "notes.txt" ] || fail "a refused sweep wrote into a directory of other files"
+mkdir -p "$tmp/users-grid" && echo '[sweep]' >"$tmp/users-grid/sweep.toml"
+expect_error 2 "a sweep.toml koop did not write" -- sweep -o "$tmp/users-grid" "${one[@]}"
+
 "$koop" sweep -o "$sw" "${grid[@]}" --dry-run >"$tmp/dry" || fail "dry run exits non-zero"
 [ "$(wc -l <"$tmp/dry")" -eq 8 ] || fail "dry run: expected 8 commands: $(cat "$tmp/dry")"
 grep -q -- "--set ppo.max_grad_norm=5" "$tmp/dry" || fail "dry run: the axis value is not passed to koop train"
@@ -50,6 +75,58 @@ grep -q '"interrupted": false' "$victim/summary.json" || fail "resume: the run d
   fail "resume: a finished run was trained again"
 "$koop" sweep -o "$sw" --report >"$tmp/report" || fail "--report exits non-zero"
 grep -q "2 of 2" "$tmp/report" || fail "--report prints no table"
+
+# A continued sweep that would give its runs other steps is refused, from the command line or from sweep.toml.
+expect_error 2 "a continued sweep with other --steps" -- sweep -o "$sw" "${grid[@]/8192/4096}"
+grep -q "was started with --steps 8192 and this command gives --steps 4096" "$tmp/err" ||
+  fail "a changed --steps: $(cat "$tmp/err")"
+expect_error 2 "a continued sweep with --steps added" -- sweep -o "$sw" --steps 4096
+
+# ----- sweep processes: one sweep per directory, its children never outlive it, signals reported -----
+live="$tmp/live"
+long_sweep=(sweep -o "$live" --env Pendulum --policy mlp --seeds 1-2 --steps 10000000 --set ppo.num_steps=256
+            --set ppo.num_minibatches=1 --set ppo.update_epochs=1 --set train.eval_episodes=0 -j 2)
+# live_rows SEED N: waits (at most 60 s) until that run's metrics.csv holds N data rows.
+live_rows() {
+  for _ in $(seq 600); do
+    f=$(ls "$live"/runs/*-s"$1"/metrics.csv 2>/dev/null)
+    [ -n "$f" ] && [ "$(($(wc -l <"$f") - 1))" -ge "$2" ] && return 0
+    sleep 0.1
+  done
+  fail "no $2 metric rows for seed $1 after 60 s"
+}
+"$koop" "${long_sweep[@]}" >"$tmp/live.out" 2>&1 &
+sweep_pid=$!
+live_rows 1 1 && live_rows 2 1
+expect_error 2 "a second sweep into a live sweep's directory" -- "${long_sweep[@]}"
+grep -q "another koop sweep (pid $sweep_pid)" "$tmp/err" || fail "a second sweep: $(cat "$tmp/err")"
+victim=$(pgrep -P "$sweep_pid" | head -1)
+kill -9 "$victim"
+sleep 1
+kill -TERM "$sweep_pid"
+wait "$sweep_pid"
+got=$?
+[ "$got" -eq 143 ] || fail "a sweep stopped by SIGTERM exits $got, expected 143"
+grep -q "FAILED: killed by signal 9" "$tmp/live.out" || fail "a killed run is not reported with its signal: $(cat "$tmp/live.out")"
+# Killed hard itself, the sweep leaves no koop train running: each gets SIGTERM, saves and stops.
+"$koop" "${long_sweep[@]}" >"$tmp/live2.out" 2>&1 &
+sweep_pid=$!
+for _ in $(seq 600); do
+  [ "$(pgrep -P "$sweep_pid" | wc -l)" -eq 2 ] && break
+  sleep 0.1
+done
+sleep 1
+children=$(pgrep -P "$sweep_pid" | tr '\n' ' ')
+[ "$(echo $children | wc -w)" -eq 2 ] || fail "the continued sweep did not start its two runs: $(cat "$tmp/live2.out")"
+kill -9 "$sweep_pid"
+wait "$sweep_pid" 2>/dev/null
+for _ in $(seq 300); do
+  alive=0
+  for c in $children; do kill -0 "$c" 2>/dev/null && alive=1; done
+  [ "$alive" -eq 0 ] && break
+  sleep 0.1
+done
+[ "$alive" -eq 0 ] || { fail "koop train runs outlived a killed sweep"; kill -9 $children 2>/dev/null; }
 
 # The table counts the runs that diverged (train.on_divergence = stop) beside those that did not.
 "$koop" sweep -o "$tmp/div" --env Pendulum --policy koopman --seeds 1-2 --steps 4096 --set ppo.num_steps=2048 \

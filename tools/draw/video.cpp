@@ -43,7 +43,8 @@ class PngFrames final : public FrameSink {
   int count_ = 0;
 };
 
-/// Frames piped raw into ffmpeg, which encodes them into a temporary file renamed onto the target at the end.
+/// Frames piped raw into ffmpeg, which encodes them into a temporary file renamed onto the target at the end (or
+/// straight into a FIFO or device).
 class FfmpegVideo final : public FrameSink {
  public:
   /// Starts ffmpeg reading width x height raw frames at `fps` and encoding them with `encoding` (its output
@@ -75,7 +76,8 @@ class FfmpegVideo final : public FrameSink {
   void finish() override {
     if (ffmpeg_->wait() != 0) fail();
     std::error_code ec;
-    if (fs::file_size(out_.temp_path(), ec) == 0 || ec) throw Error("ffmpeg wrote nothing to " + path_);
+    if (!out_.writes_through() && (fs::file_size(out_.temp_path(), ec) == 0 || ec))
+      throw Error("ffmpeg wrote nothing to " + path_);
     out_.commit();
   }
 

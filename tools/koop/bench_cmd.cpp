@@ -9,6 +9,7 @@
 #include "tools/bench/harness.hpp"
 #include "tools/koop/bench_mpc.hpp"
 #include "tools/koop/commands.hpp"
+#include "tools/koop/flags.hpp"
 
 namespace koop::cli {
 
@@ -48,7 +49,7 @@ void add_bench(CLI::App& app, Runner& run) {
   sub->add_flag("--list", args->list, "list the suites and exit");
   sub->add_option("--json", args->options.json_path, "also write the figures to FILE as a JSON list");
   sub->add_option("--filter", args->options.filter, "run only cases whose name matches this regular expression");
-  sub->add_option("--min-time", args->options.min_time, "minimum seconds per case")->check(CLI::PositiveNumber);
+  add_number(sub, "--min-time", args->options.min_time, {0.0, 3600.0, true}, "minimum seconds per case");
   sub->add_flag("--torch", args->options.torch, "also run the PyTorch side, where the suite has one");
   sub->add_option("--plot", args->plot, "mpc suite: also draw Fig. 2 c (log-scale ms over k per T) to FILE.png|.svg");
   sub->callback([args, &run] { run = [args] { return run_bench(*args); }; });

@@ -19,6 +19,7 @@
 #include "tools/draw/heatmap.hpp"
 #include "tools/draw/picture.hpp"
 #include "tools/koop/commands.hpp"
+#include "tools/koop/flags.hpp"
 
 namespace koop::cli {
 
@@ -142,17 +143,17 @@ void add_cost_to_go(CLI::App& app, Runner& run) {
   sub->add_option("CHECKPOINT", a->checkpoint, "a Koopman checkpoint on Pendulum or MpcPendulum")->required();
   sub->add_option("-o,--out", a->out, "output FILE.png or FILE.svg (default cost_to_go.png)");
   sub->add_option("--size", a->size, "picture size WIDTHxHEIGHT in pixels (default 1000x420)");
-  sub->add_option("--resolution", a->resolution, "map cells per axis (default 101)")->check(CLI::Range(2, 2000));
-  sub->add_option("--grid", a->grid, "value-iteration grid: 201 gives 200 angles x 201 speeds (the default)")->check(CLI::Range(4, 2001));
-  sub->add_option("--torques", a->torques, "value-iteration torque levels (default 21)")->check(CLI::Range(2, 1001));
-  sub->add_option("--max-speed", a->max_speed, "the map's and the grid's speed range (default 8 rad/s)")
-      ->check(CLI::Range(0.1, 100.0));
+  add_number(sub, "--resolution", a->resolution, {2, 2000}, "map cells per axis (default 101)");
+  add_number(sub, "--grid", a->grid, {4, 2001},
+             "value-iteration grid: 201 gives 200 angles x 201 speeds (the default)");
+  add_number(sub, "--torques", a->torques, {2, 1001}, "value-iteration torque levels (default 21)");
+  add_number(sub, "--max-speed", a->max_speed, {0.1, 100.0}, "the map's and the grid's speed range (default 8 rad/s)");
   sub->add_option("--json", a->json, "also write the rank correlation to FILE");
-  sub->add_option("--seed", a->seed, "seed of the expert dataset whose cells the second correlation keeps: the one "
-                                     "koop imitate --seed N collects with the same grid, torques and speed range "
-                                     "(default 1)")->check(CLI::NonNegativeNumber);
-  sub->add_option("--rollouts", a->rollouts, "expert rollouts of that dataset (default 60)")->check(CLI::Range(1, 100000));
-  sub->add_option("--steps", a->steps, "steps per rollout (default 100)")->check(CLI::Range(1, 100000));
+  add_number(sub, "--seed", a->seed, 0,
+             "seed of the expert dataset whose cells the second correlation keeps: the one koop imitate --seed N "
+             "collects with the same grid, torques and speed range (default 1)");
+  add_number(sub, "--rollouts", a->rollouts, {1, 100000}, "expert rollouts of that dataset (default 60)");
+  add_number(sub, "--steps", a->steps, {1, 100000}, "steps per rollout (default 100)");
   sub->callback([a, &run] { run = [a] { return run_cost_to_go(*a); }; });
 }
 

@@ -11,9 +11,11 @@
 #include <fmt/format.h>
 
 #include "envs/registry.hpp"
+#include "core/text.hpp"
 #include "envs/vec_env.hpp"
 #include "core/error.hpp"
 #include "tools/koop/commands.hpp"
+#include "tools/koop/flags.hpp"
 #include "tools/koop/format.hpp"
 
 namespace koop::cli {
@@ -90,7 +92,7 @@ int run_envcheck(const EnvCheckArgs& a) {
   std::vector<std::string> names = a.envs.empty() ? known : a.envs;
   for (const std::string& n : names)
     if (std::find(known.begin(), known.end(), n) == known.end())
-      throw Error(fmt::format("envcheck: unknown env '{}' (known: {})", n, join(known)));
+      throw Error(fmt::format("envcheck: unknown env '{}' (known: {})", shown(n), join(known)));
   std::cout << fmt::format("{:<26} {:<11} {:>9} {:>9} {:>14} {:>11} {:>9}  {}\n", "env", "actions", "steps",
                            "episodes", "physics errors", "non-finite", "steps/s", "result");
   int failed = 0;
@@ -117,14 +119,12 @@ void add_envcheck(CLI::App& app, Runner& run) {
   CLI::App* sub =
       app.add_subcommand("envcheck", "drive envs with random, saturating and extreme actions; count non-finite output");
   sub->add_option("--env", a->envs, "env to check (repeatable; default: every registered env)");
-  sub->add_option("--steps", a->steps, "steps per env and action stream (default 1000000)")
-      ->check(CLI::Range(std::int64_t{1}, std::int64_t{1} << 40));
-  sub->add_option("--seconds", a->seconds,
-                  "stop each env and action stream after this many seconds, steps done or not (default: no limit)")
-      ->check(CLI::PositiveNumber);
-  sub->add_option("--envs", a->copies, "parallel copies (default 4)")->check(CLI::Range(1, 256));
-  sub->add_option("--threads", a->threads, "stepping threads (default 2)")->check(CLI::Range(1, 256));
-  sub->add_option("--seed", a->seed, "seed of the episodes and the actions")->check(CLI::NonNegativeNumber);
+  add_number(sub, "--steps", a->steps, {1, std::int64_t{1} << 40}, "steps per env and action stream (default 1000000)");
+  add_number(sub, "--seconds", a->seconds, {0.0, 86400.0, true},
+             "stop each env and action stream after this many seconds, steps done or not (default: no limit)");
+  add_number(sub, "--envs", a->copies, {1, 256}, "parallel copies (default 4)");
+  add_number(sub, "--threads", a->threads, {1, 256}, "stepping threads (default 2)");
+  add_number(sub, "--seed", a->seed, 0, "seed of the episodes and the actions");
   sub->callback([a, &run] { run = [a] { return run_envcheck(*a); }; });
 }
 

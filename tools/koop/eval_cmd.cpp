@@ -12,6 +12,7 @@
 #include "rl/run.hpp"
 #include "tools/bench/harness.hpp"
 #include "tools/koop/commands.hpp"
+#include "tools/koop/flags.hpp"
 
 namespace koop::cli {
 
@@ -64,9 +65,9 @@ void add_eval(CLI::App& app, Runner& run) {
   auto a = std::make_shared<EvalArgs>();
   CLI::App* sub = app.add_subcommand("eval", "evaluate a trained policy");
   sub->add_option("--checkpoint", a->checkpoint, "checkpoint file (RUN_DIR/checkpoints/best.koop)")->required();
-  sub->add_option("--episodes", a->episodes, "episodes to run")->check(CLI::PositiveNumber);
+  add_number(sub, "--episodes", a->episodes, {1, 1000000}, "episodes to run");
   sub->add_flag("--deterministic", a->deterministic, "use the mean action instead of sampling");
-  sub->add_option("--seed", a->seed, "seed of the episodes")->check(CLI::NonNegativeNumber);
+  add_number(sub, "--seed", a->seed, 0, "seed of the episodes");
   sub->add_option("--json", a->json, "also write the result to FILE (with every episode's return)");
   sub->add_option("--option", a->options,
                   "KEY=VALUE: an env option over the run's own (repeatable), e.g. start_deg=-40 for Pivoting");

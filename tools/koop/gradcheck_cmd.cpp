@@ -10,6 +10,7 @@
 #include "tape/gradcheck.hpp"
 #include "tools/bench/harness.hpp"
 #include "tools/koop/commands.hpp"
+#include "tools/koop/flags.hpp"
 
 namespace koop::cli {
 
@@ -82,7 +83,7 @@ void add_gradcheck(CLI::App& app, Runner& run) {
   CLI::App* sub = app.add_subcommand("gradcheck", "check every op's gradient against central differences");
   sub->add_option("--op", args->ops, "check only this op (repeatable; see --list)");
   sub->add_flag("--list", args->list, "list the registered checks and exit");
-  sub->add_option("--seed", args->seed, "seed for inputs and output seeds")->check(CLI::NonNegativeNumber);
+  add_number(sub, "--seed", args->seed, 0, "seed for inputs and output seeds");
   sub->add_option("--json", args->json, "also write the results to FILE as a JSON list");
   sub->callback([args, &run] { run = [args] { return run_gradcheck(*args); }; });
 }

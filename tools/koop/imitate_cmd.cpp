@@ -16,6 +16,7 @@
 #include "rl/run.hpp"
 #include "tools/bench/harness.hpp"
 #include "tools/koop/commands.hpp"
+#include "tools/koop/flags.hpp"
 
 namespace koop::cli {
 
@@ -142,18 +143,18 @@ void add_imitate(CLI::App& app, Runner& run) {
   sub->add_option("-o,--out", a->out, "checkpoint to write (FILE.koop)")->required();
   sub->add_option("--env", a->env, "a pendulum env: MpcPendulum (default) or Pendulum");
   sub->add_option("--policy", a->policy, "mlp or koopman (default)")->check(CLI::IsMember({"mlp", "koopman"}));
-  sub->add_option("--rollouts", a->rollouts, "expert rollouts in the dataset (default 60)")->check(CLI::Range(1, 100000));
-  sub->add_option("--steps", a->steps, "steps per rollout (default 100)")->check(CLI::Range(1, 100000));
-  sub->add_option("--iterations", a->iterations, "minibatch steps (default 4000)")->check(CLI::Range(1, 100000000));
-  sub->add_option("--batch", a->batch, "minibatch size (default 256)")->check(CLI::Range(1, 1 << 20));
-  sub->add_option("--lr", a->lr, "learning rate of the networks (default 1e-3)")->check(CLI::Range(0.0, 1.0));
-  sub->add_option("--koopman-lr", a->koopman_lr, "learning rate of A, B, Q, R, goal (default 1e-2)")
-      ->check(CLI::Range(0.0, 1.0));
-  sub->add_option("--grid", a->grid, "value-iteration grid: 201 gives 200 angles x 201 speeds (the default)")->check(CLI::Range(4, 2001));
-  sub->add_option("--torques", a->torques, "value-iteration torque levels (default 21)")->check(CLI::Range(2, 1001));
-  sub->add_option("--episodes", a->episodes, "closed-loop episodes for the returns (default 100: the cost's spread over episodes is half its mean, so 20 decide a 10 % comparison by chance)")
-      ->check(CLI::Range(1, 100000));
-  sub->add_option("--seed", a->seed, "seed of the dataset, the policy and the episodes")->check(CLI::NonNegativeNumber);
+  add_number(sub, "--rollouts", a->rollouts, {1, 100000}, "expert rollouts in the dataset (default 60)");
+  add_number(sub, "--steps", a->steps, {1, 100000}, "steps per rollout (default 100)");
+  add_number(sub, "--iterations", a->iterations, {1, 100000000}, "minibatch steps (default 4000)");
+  add_number(sub, "--batch", a->batch, {1, 1 << 20}, "minibatch size (default 256)");
+  add_number(sub, "--lr", a->lr, {0.0, 1.0}, "learning rate of the networks (default 1e-3)");
+  add_number(sub, "--koopman-lr", a->koopman_lr, {0.0, 1.0}, "learning rate of A, B, Q, R, goal (default 1e-2)");
+  add_number(sub, "--grid", a->grid, {4, 2001},
+             "value-iteration grid: 201 gives 200 angles x 201 speeds (the default)");
+  add_number(sub, "--torques", a->torques, {2, 1001}, "value-iteration torque levels (default 21)");
+  add_number(sub, "--episodes", a->episodes, {1, 100000},
+             "closed-loop episodes for the returns (default 100: the cost's spread over episodes is half its mean, so 20 decide a 10 % comparison by chance)");
+  add_number(sub, "--seed", a->seed, 0, "seed of the dataset, the policy and the episodes");
   sub->add_option("--set", a->sets, "config override KEY=VALUE (repeatable), e.g. koopman.latent_dim=8");
   sub->add_option("--json", a->json, "also write the numbers to FILE");
   sub->add_flag("--force", a->force, "replace an existing checkpoint");

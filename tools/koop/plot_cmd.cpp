@@ -19,6 +19,7 @@
 #include "tools/draw/figure.hpp"
 #include "tools/draw/picture.hpp"
 #include "tools/koop/commands.hpp"
+#include "tools/koop/flags.hpp"
 #include "tools/koop/format.hpp"
 
 namespace fs = std::filesystem;
@@ -317,8 +318,7 @@ void add_plot(CLI::App& app, Runner& run) {
   sub->add_option("--metric", a->metric, "metrics.csv column on the y axis (default return_mean)");
   sub->add_option("--x", a->x, "x axis: steps (env steps) or time (wall time)")
       ->check(CLI::IsMember({"steps", "time"}));
-  sub->add_option("--smooth", a->smooth, "moving average over N iterations (default 1: none)")
-      ->check(CLI::PositiveNumber);
+  add_number(sub, "--smooth", a->smooth, {1, 1000000}, "moving average over N iterations (default 1: none)");
   sub->add_option("--band", a->band, "spread over seeds: minmax, std or none (default minmax; std for sweeps)")
       ->check(CLI::IsMember({"minmax", "std", "none"}));
   sub->add_flag("--each", a->each, "one curve per run, also for seeds of one setting (no mean, no band)");

@@ -22,6 +22,7 @@
 #include "tools/draw/scene_painter.hpp"
 #include "tools/draw/video.hpp"
 #include "tools/koop/commands.hpp"
+#include "tools/koop/flags.hpp"
 #include "tools/koop/format.hpp"
 
 namespace koop::cli {
@@ -206,18 +207,14 @@ void add_render(CLI::App& app, Runner& run) {
                                                  "--env is rendered with --actions");
   sub->add_option("--env", a->env, "environment (default: the checkpoint's)");
   sub->add_option("-o,--out", a->out, "FILE.gif, FILE.mp4, or DIR/ for PNG frames")->required();
-  sub->add_option("--episodes", a->episodes, "episodes to render one after another (default 1)")
-      ->check(CLI::PositiveNumber);
-  sub->add_option("--seed", a->seed, "seed of the episodes, as in koop eval (default 1)")
-      ->check(CLI::NonNegativeNumber);
+  add_number(sub, "--episodes", a->episodes, {1, 10000}, "episodes to render one after another (default 1)");
+  add_number(sub, "--seed", a->seed, 0, "seed of the episodes, as in koop eval (default 1)");
   sub->add_option("--actions", a->actions, "without a checkpoint: random or zero (default random)")
       ->check(CLI::IsMember({"random", "zero"}));
   sub->add_flag("--sample", a->sample, "sample the policy's actions instead of taking its mean action");
-  sub->add_option("--max-steps", a->max_steps, "end each episode after at most N steps")->check(CLI::PositiveNumber);
-  sub->add_option("--every", a->every, "draw every K-th step (default 1; 2 halves the frames)")
-      ->check(CLI::PositiveNumber);
-  sub->add_option("--fps", a->fps, "frames per second of the video (default: real time)")
-      ->check(CLI::PositiveNumber);
+  add_number(sub, "--max-steps", a->max_steps, {1, 1000000000}, "end each episode after at most N steps");
+  add_number(sub, "--every", a->every, {1, 1000000}, "draw every K-th step (default 1; 2 halves the frames)");
+  add_number(sub, "--fps", a->fps, {0.0, 1000.0, true}, "frames per second of the video (default: real time)");
   sub->add_option("--size", a->size, "frame size WIDTHxHEIGHT in pixels (default 600x400)");
   sub->callback([a, sub, &run] {
     a->actions_given = sub->count("--actions") > 0;

@@ -4,12 +4,14 @@
 // the table once every rank is done.
 
 #include <fcntl.h>
-#include <spawn.h>
+#include <sys/prctl.h>
 #include <sys/wait.h>
 #include <unistd.h>
 
+#include <algorithm>
 #include <chrono>
 #include <csignal>
+#include <cerrno>
 #include <cstdlib>
 #include <cstring>
 #include <filesystem>
@@ -17,6 +19,8 @@
 #include <iostream>
 #include <map>
 #include <memory>
+#include <optional>
+#include <set>
 #include <sstream>
 #include <thread>
 
@@ -29,9 +33,12 @@
 #include "core/atomic_file.hpp"
 #include "core/error.hpp"
 #include "rl/config.hpp"
+#include "rl/run_dir.hpp"
 #include "tools/koop/commands.hpp"
+#include "tools/koop/flags.hpp"
 #include "tools/koop/format.hpp"
 #include "tools/koop/sweep_grid.hpp"
+#include "tools/koop/train_request.hpp"
 
 extern char** environ;
 
@@ -117,20 +124,29 @@ std::vector<std::string> train_argv(const SweepArgs& a, const SweepRun& r, const
   return argv;
 }
 
-/// Starts argv with stdout and stderr appended to `log`; returns the child's pid.
+/// Starts argv with stdout and stderr appended to `log` and stdin from /dev/null; returns the child's pid. The child
+/// gets SIGTERM, which koop train answers by saving a checkpoint, when the sweep dies, however it dies.
 pid_t spawn(const std::vector<std::string>& argv, const fs::path& log) {
-  posix_spawn_file_actions_t actions;
-  posix_spawn_file_actions_init(&actions);
-  posix_spawn_file_actions_addopen(&actions, STDOUT_FILENO, log.c_str(), O_WRONLY | O_CREAT | O_APPEND, 0644);
-  posix_spawn_file_actions_adddup2(&actions, STDOUT_FILENO, STDERR_FILENO);
-  posix_spawn_file_actions_addopen(&actions, STDIN_FILENO, "/dev/null", O_RDONLY, 0);
   std::vector<char*> args;
   for (const std::string& s : argv) args.push_back(const_cast<char*>(s.c_str()));
   args.push_back(nullptr);
-  pid_t pid = 0;
-  const int err = posix_spawn(&pid, args[0], &actions, nullptr, args.data(), environ);
-  posix_spawn_file_actions_destroy(&actions);
-  if (err != 0) throw Error(fmt::format("sweep: cannot start {}: {}", args[0], std::strerror(err)));
+  const int out = ::open(log.c_str(), O_WRONLY | O_CREAT | O_APPEND | O_CLOEXEC, 0644);
+  if (out < 0) throw Error(fmt::format("sweep: cannot write {}: {}", log.string(), std::strerror(errno)));
+  const pid_t parent = ::getpid();
+  const pid_t pid = ::fork();
+  if (pid == 0) {
+    // The child: only async-signal-safe calls until exec. A sweep that died before prctl took effect is noticed
+    // by the parent pid having changed.
+    if (::prctl(PR_SET_PDEATHSIG, SIGTERM) != 0 || ::getppid() != parent) ::_exit(127);
+    const int in = ::open("/dev/null", O_RDONLY);
+    if (in < 0 || ::dup2(in, STDIN_FILENO) < 0 || ::dup2(out, STDOUT_FILENO) < 0 || ::dup2(out, STDERR_FILENO) < 0)
+      ::_exit(127);
+    ::execve(args[0], args.data(), environ);
+    ::_exit(127);
+  }
+  const int err = errno;
+  ::close(out);
+  if (pid < 0) throw Error(fmt::format("sweep: cannot start {}: {}", args[0], std::strerror(err)));
   return pid;
 }
 
@@ -141,6 +157,13 @@ std::string last_line(const fs::path& log) {
   while (std::getline(f, line))
     if (!line.empty()) last = line;
   return last;
+}
+
+/// How a child that did not succeed ended, for its line: the signal that killed it, else its log's last line.
+std::string failure_of(int status, const fs::path& log) {
+  if (WIFSIGNALED(status))
+    return fmt::format("killed by signal {} ({})", WTERMSIG(status), ::strsignal(WTERMSIG(status)));
+  return last_line(log);
 }
 
 std::string eval_text(const SweepResult& r) {
@@ -162,8 +185,9 @@ std::string read_text_file(const std::string& path) {
 /// A --config that names a file is copied into the sweep as config.toml and every run reads the copy, so runs
 /// started later, or from another directory or machine, get the settings the sweep started with. A shipped name
 /// (paper/X.toml) resolves anywhere and is kept as it is, unless the sweep already holds a copy: then only that
-/// same file is accepted. Returns the --config to give the runs.
-std::string keep_config_copy(const fs::path& root, const std::string& config) {
+/// same file is accepted. Returns the --config to give the runs. With `write` false, only checks (nothing is written)
+/// and returns `config`.
+std::string keep_config_copy(const fs::path& root, const std::string& config, bool write) {
   std::error_code ec;
   const fs::path copy = root / kConfigCopy;
   const bool have_copy = fs::exists(copy, ec);
@@ -183,8 +207,77 @@ std::string keep_config_copy(const fs::path& root, const std::string& config) {
     throw Error(fmt::format("sweep: --config {} differs from the config {} started with ({}); start a new sweep "
                             "directory for new settings",
                             config, root.string(), copy.string()));
+  if (!write) return config;
   write_file_atomically(copy.string(), text);
   return copy.string();
+}
+
+/// What a sweep writes in its directory: anything else there, with none of these, is someone's files.
+constexpr const char* kSweepFiles[] = {"sweep.toml", kConfigCopy, "runs", "logs", "summary.md", "summary.csv",
+                                       ".koop-sweep-lock"};
+
+/// Refuses an -o that is not a directory, a directory of files that are not a sweep (as koop train --out refuses
+/// one), and a sweep.toml that koop sweep did not write.
+void check_sweep_dir(const fs::path& root, const std::string& out) {
+  std::error_code ec;
+  const fs::file_status st = fs::status(root, ec);
+  if (!fs::exists(st)) return;
+  if (!fs::is_directory(st)) throw Error(fmt::format("sweep: -o {} exists and is not a directory", out));
+  bool any = false, ours = false;
+  for (const fs::directory_entry& e : fs::directory_iterator(root, ec)) {
+    any = true;
+    const std::string name = e.path().filename().string();
+    for (const char* known : kSweepFiles) ours = ours || name == known || is_atomic_temp_of(name, known);
+  }
+  if (ec) throw Error(fmt::format("sweep: cannot read -o {} ({})", out, ec.message()));
+  if (any && !ours)
+    throw Error(fmt::format("sweep: -o {} holds files that are not a koop sweep; choose a new or empty directory", out));
+  const fs::path stored = root / "sweep.toml";
+  if (!fs::exists(fs::symlink_status(stored, ec))) return;
+  std::string first;
+  if (fs::is_regular_file(fs::symlink_status(stored, ec))) {
+    std::ifstream in(stored);
+    std::getline(in, first);
+  }
+  if (first != kGridTomlHeader)
+    throw Error(fmt::format("sweep: {} was not written by koop sweep; move it away or choose another -o",
+                            stored.string()));
+}
+
+/// A sweep continued from a command line must give its runs the steps it gave them before: runs resumed to another
+/// total would be reported beside runs they do not match.
+void check_same_steps(const fs::path& stored, const SweepGrid& grid, const std::string& out) {
+  SweepGrid before;
+  apply_grid_file(before, stored.string());
+  if (before.steps == grid.steps) return;
+  auto said = [](std::int64_t steps) { return steps > 0 ? fmt::format("--steps {}", steps) : "the config's steps"; };
+  throw Error(fmt::format("sweep: {} was started with {} and this command gives {}: its runs would not match; give "
+                          "{} again, or start a new sweep directory",
+                          out, said(before.steps), said(grid.steps), said(before.steps)));
+}
+
+/// Builds each setting's configuration as its `koop train` will, so that an unknown env, policy or key, a value out
+/// of range or a bad config file is one line before anything is written or started.
+void check_runs(const SweepArgs& a, const std::vector<SweepRun>& runs) {
+  std::set<std::string> checked;
+  for (const SweepRun& r : runs) {
+    if (!checked.insert(r.setting).second) continue;
+    TrainRequest request;
+    request.env = r.env;
+    request.policy = r.policy;
+    request.config = a.grid.config;
+    request.sets = r.sets;
+    request.steps = a.grid.steps > 0 ? a.grid.steps : -1;
+    request.seed = *std::max_element(a.grid.seeds.begin(), a.grid.seeds.end());
+    request.threads = a.threads;
+    try {
+      train_config(request);
+    } catch (const Error& e) {
+      std::string why = e.what();
+      if (why.rfind("train: ", 0) == 0) why = why.substr(7);
+      throw Error(fmt::format("sweep: {}: {}", r.setting, why));
+    }
+  }
 }
 
 int sweep(SweepArgs& a) {
@@ -193,14 +286,23 @@ int sweep(SweepArgs& a) {
   const fs::path root(a.out);
   std::error_code ec;
   const fs::path stored = root / "sweep.toml";
+  if (a.out.empty() || a.out.front() == '-')
+    throw Error(fmt::format("sweep: -o '{}' is not a directory name", a.out));
+  check_sweep_dir(root, a.out);
+  const bool continued =
+      a.grid_file.empty() && a.grid.envs.empty() && a.grid.policies.empty() && fs::exists(stored, ec);
   if (!a.grid_file.empty()) apply_grid_file(a.grid, a.grid_file);
-  else if (a.grid.envs.empty() && a.grid.policies.empty() && fs::exists(stored, ec)) {
+  else if (continued) {
     apply_grid_file(a.grid, stored.string());  // `koop sweep -o DIR` alone continues DIR's grid
     if (a.grid.config == kConfigCopy)          // the sweep's own copy, which apply_grid_file did not find
       throw Error(fmt::format("sweep: {} names its config copy {}, which is missing", a.out, kConfigCopy));
   }
   if (a.grid.seeds.empty()) a.grid.seeds = {1};
+  check_grid(a.grid);
   const std::vector<SweepRun> runs = expand(a.grid);
+  keep_config_copy(root, a.grid.config, false);
+  check_runs(a, runs);
+  if (fs::exists(stored, ec)) check_same_steps(stored, a.grid, a.out);
   auto run_dir = [&](const SweepRun& r) { return root / "runs" / r.name; };
   auto log_of = [&](const SweepRun& r) { return root / "logs" / (r.name + ".log"); };
 
@@ -235,9 +337,15 @@ int sweep(SweepArgs& a) {
   if (ec) throw Error(fmt::format("sweep: cannot create {} ({})", a.out, ec.message()));
   // Rank 0 keeps the copy; the others, which may not see the original file, read it once it is there.
   std::string config_error;
+  std::optional<rl::RunDirLock> lock;  // one sweep at a time in a directory (rank 0 holds it for all ranks)
   if (ranks.rank() == 0) {
     try {
-      a.grid.config = keep_config_copy(root, a.grid.config);
+      try {
+        lock.emplace(root.string(), ".koop-sweep-lock", "koop sweep");
+      } catch (const Error& e) {
+        throw Error(fmt::format("sweep: {}", e.what()));
+      }
+      a.grid.config = keep_config_copy(root, a.grid.config, true);
     } catch (const Error& e) {
       config_error = e.what();
     }
@@ -305,14 +413,15 @@ int sweep(SweepArgs& a) {
     const double eta = busy_seconds / static_cast<double>(finished) * static_cast<double>(left + running.size()) / jobs;
     std::string what = ok ? eval_text(res)
                           : g_stop_signal ? "stopped (resume with the same command)"
-                                          : fmt::format("FAILED: {} (log {})", last_line(log_of(r)), log_of(r).string());
+                                          : fmt::format("FAILED: {} (log {})", failure_of(status, log_of(r)),
+                                                        log_of(r).string());
     std::cout << fmt::format("[{}/{}] {}  {}  ({})  | {} running, {} to start, eta {}\n", finished, todo.size(),
                              r.name, what, duration(seconds), running.size(), left, duration(eta))
               << std::flush;
   }
   ranks.barrier();
   if (ranks.rank() == 0) write_summary(results());
-  if (g_stop_signal) return 130;
+  if (g_stop_signal) return 128 + g_stop_signal;
   if (failed) {
     std::cerr << fmt::format("koop: sweep: {} of {} runs failed; their logs are in {}\n", failed, todo.size(),
                              (root / "logs").string());
@@ -339,10 +448,9 @@ void add_sweep(CLI::App& app, Runner& run) {
   sub->add_option("--seeds", a->seeds, "seeds: 1-10, 1,3,5 or 4 (default 1)");
   sub->add_option("--set", a->sets, "key=value1,value2,...: one axis of the grid (repeatable)");
   sub->add_option("--config", a->grid.config, "--config for every run");
-  sub->add_option("--steps", a->grid.steps, "--steps for every run")->check(CLI::PositiveNumber);
-  sub->add_option("-j,--jobs", a->jobs, "runs at a time on this machine (default: one per core)")
-      ->check(CLI::PositiveNumber);
-  sub->add_option("--threads", a->threads, "env threads of each run (default 1)")->check(CLI::PositiveNumber);
+  add_number(sub, "--steps", a->grid.steps, 1, "--steps for every run");
+  add_number(sub, "-j,--jobs", a->jobs, {1, 4096}, "runs at a time on this machine (default: one per core)");
+  add_number(sub, "--threads", a->threads, {1, 4096}, "env threads of each run (default 1)");
   sub->add_flag("--dry-run", a->dry_run, "print each run's koop train command and exit");
   sub->add_flag("--report", a->report, "print the table of what has finished and exit");
   sub->callback([a, &run] { run = [a] { return sweep(*a); }; });

@@ -12,10 +12,12 @@
 #include <map>
 #include <optional>
 #include <sstream>
+#include <string_view>
 
 #include <fmt/format.h>
 
 #include "core/error.hpp"
+#include "core/text.hpp"
 #include "rl/trainer.hpp"
 
 namespace koop::cli {
@@ -60,6 +62,56 @@ std::vector<std::string> strings_of(const toml::node& n, const std::string& key)
     out.push_back(*s);
   }
   return out;
+}
+
+/// The length of the valid UTF-8 sequence starting at s[i], or 0 if none starts there.
+std::size_t utf8_length(std::string_view s, std::size_t i) {
+  const auto byte = [&](std::size_t k) { return static_cast<unsigned char>(s[k]); };
+  const unsigned char c = byte(i);
+  std::size_t n = c < 0x80 ? 1 : (c >> 5) == 0x6 ? 2 : (c >> 4) == 0xE ? 3 : (c >> 3) == 0x1E ? 4 : 0;
+  if (n == 0 || i + n > s.size()) return 0;
+  std::uint32_t cp = n == 1 ? c : c & (0x7Fu >> n);
+  for (std::size_t k = 1; k < n; ++k) {
+    if ((byte(i + k) & 0xC0) != 0x80) return 0;
+    cp = (cp << 6) | (byte(i + k) & 0x3Fu);
+  }
+  const std::uint32_t least[] = {0, 0, 0x80, 0x800, 0x10000};
+  if (cp < least[n] || cp > 0x10FFFF || (cp >= 0xD800 && cp <= 0xDFFF)) return 0;  // overlong, too big, surrogate
+  return n;
+}
+
+bool valid_utf8(std::string_view s) {
+  for (std::size_t i = 0; i < s.size();) {
+    const std::size_t n = utf8_length(s, i);
+    if (n == 0) return false;
+    i += n;
+  }
+  return true;
+}
+
+/// `s` as a TOML basic string: quotes, backslashes and control characters escaped.
+std::string toml_quoted(const std::string& s, const std::string& what) {
+  if (!valid_utf8(s)) throw Error(fmt::format("sweep: {} is not UTF-8 text, which sweep.toml cannot hold", what));
+  std::string out = "\"";
+  for (const char ch : s) {
+    const auto c = static_cast<unsigned char>(ch);
+    if (c == '"' || c == '\\') {
+      out += '\\';
+      out += ch;
+    } else if (c < 0x20 || c == 0x7F) {
+      out += fmt::format("\\u{:04X}", c);
+    } else {
+      out += ch;
+    }
+  }
+  return out + "\"";
+}
+
+/// A 64-bit FNV-1a hash of `s` in hex: a short name for a long setting.
+std::string hash_text(const std::string& s) {
+  std::uint64_t h = 14695981039346656037ull;
+  for (const char c : s) h = (h ^ static_cast<unsigned char>(c)) * 1099511628211ull;
+  return fmt::format("{:016x}", h);
 }
 
 std::string mean_std(const std::vector<double>& v) {
@@ -115,6 +167,10 @@ std::vector<std::int64_t> parse_seeds(const std::string& text) {
 }
 
 void apply_grid_file(SweepGrid& g, const std::string& path) {
+  std::error_code ec;
+  const std::filesystem::file_status st = std::filesystem::status(path, ec);
+  if (std::filesystem::exists(st) && !std::filesystem::is_regular_file(st))  // a FIFO or device is never waited on
+    throw Error(fmt::format("sweep: grid file {} is not a regular file", path));
   std::ifstream f(path);
   if (!f) throw Error(fmt::format("sweep: cannot read grid file {}", path));
   toml::table doc;
@@ -165,7 +221,6 @@ void apply_grid_file(SweepGrid& g, const std::string& path) {
         g.config = strings_of(value, "sweep.config").at(0);
         // A relative path is read from beside the grid file first (a sweep's own copy, config.toml, is there).
         const std::filesystem::path beside = std::filesystem::path(path).parent_path() / g.config;
-        std::error_code ec;
         if (std::filesystem::path(g.config).is_relative() && std::filesystem::is_regular_file(beside, ec))
           g.config = beside.string();
       } else if (key == "steps") {
@@ -177,6 +232,43 @@ void apply_grid_file(SweepGrid& g, const std::string& path) {
       }
     }
   }
+}
+
+void check_grid(const SweepGrid& g) {
+  const auto check_text = [](const std::string& text, const std::string& what) {
+    if (text.empty()) throw Error(fmt::format("sweep: {} is empty", what));
+    if (!valid_utf8(text)) throw Error(fmt::format("sweep: {} '{}' is not UTF-8 text", what, shown(text)));
+    for (const char c : text)
+      if (static_cast<unsigned char>(c) < 0x20 || c == 0x7F)
+        throw Error(fmt::format("sweep: {} '{}' holds a control character", what, shown(text)));
+  };
+  const auto check_list = [&](const std::vector<std::string>& items, const std::string& what) {
+    for (std::size_t i = 0; i < items.size(); ++i) {
+      check_text(items[i], what);
+      for (std::size_t j = 0; j < i; ++j)
+        if (items[j] == items[i])
+          throw Error(fmt::format("sweep: {} '{}' is given twice (a repeated run is no independent sample)", what,
+                                  shown(items[i])));
+    }
+  };
+  check_list(g.envs, "env");
+  check_list(g.policies, "policy");
+  std::vector<std::string> keys;
+  for (const SweepAxis& a : g.axes) keys.push_back(a.key);
+  for (std::size_t i = 0; i < keys.size(); ++i)
+    for (std::size_t j = 0; j < i; ++j)
+      if (keys[i] == keys[j])
+        throw Error(fmt::format("sweep: --set {} is given twice; give all its values in one --set {}=A,B",
+                                shown(keys[i]), shown(keys[i])));
+  for (const SweepAxis& a : g.axes) {
+    check_text(a.key, "a --set key");
+    check_list(a.values, fmt::format("the value of {}", shown(a.key)));
+  }
+  for (std::size_t i = 0; i < g.seeds.size(); ++i)
+    for (std::size_t j = 0; j < i; ++j)
+      if (g.seeds[i] == g.seeds[j])
+        throw Error(fmt::format("sweep: seed {} is given twice (a repeated run is no independent sample)", g.seeds[i]));
+  if (!g.config.empty()) check_text(g.config, "--config");
 }
 
 std::vector<SweepRun> expand(const SweepGrid& g) {
@@ -196,10 +288,11 @@ std::vector<SweepRun> expand(const SweepGrid& g) {
   }
   auto safe = [](std::string s) {  // a file name on any system: letters, digits and ._=+- only
     for (char& ch : s)
-      if (!std::isalnum(static_cast<unsigned char>(ch)) && !std::strchr("._=+-", ch)) ch = '_';
+      if (!std::isalnum(static_cast<unsigned char>(ch)) && (ch == '\0' || !std::strchr("._=+-", ch))) ch = '_';
     return s;
   };
   std::vector<SweepRun> runs;
+  std::map<std::string, std::string> owner;  // setting name -> what it stands for, to find two that collide
   for (const std::string& env : g.envs)
     for (const std::string& policy : g.policies)
       for (const auto& sets : combos) {
@@ -207,11 +300,19 @@ std::vector<SweepRun> expand(const SweepGrid& g) {
         // (whose [set] table reads back sorted) names the same runs as the command line that wrote it.
         std::vector<std::string> named = sets;
         std::sort(named.begin(), named.end());
-        std::string setting = env + "-" + policy;
+        std::string setting = safe(env) + "-" + safe(policy), full = env + "\n" + policy;
         for (const std::string& s : named) {
           setting += '-';
           setting += safe(s);
+          full += "\n" + s;
         }
+        if (setting.size() + 24 > kMaxRunName)  // room for "-s" and the seed
+          setting = setting.substr(0, kMaxRunName - 24 - 17) + "-" + hash_text(full);
+        if (const auto [it, fresh] = owner.emplace(setting, full); !fresh && it->second != full)
+          throw Error(fmt::format("sweep: two settings would share the run directory {} (values that differ only "
+                                  "in characters a file name cannot hold); give them values that differ in letters "
+                                  "or digits",
+                                  shown(setting)));
         for (std::int64_t seed : g.seeds)
           runs.push_back({setting, fmt::format("{}-s{}", setting, seed), env, policy, seed, sets});
       }
@@ -219,19 +320,21 @@ std::vector<SweepRun> expand(const SweepGrid& g) {
 }
 
 std::string grid_toml(const SweepGrid& g) {
-  auto list = [](const std::vector<std::string>& v) {
+  auto list = [](const std::vector<std::string>& v, const std::string& what) {
     std::string out = "[";
-    for (std::size_t i = 0; i < v.size(); ++i) out += fmt::format("{}\"{}\"", i ? ", " : "", v[i]);
+    for (std::size_t i = 0; i < v.size(); ++i) out += fmt::format("{}{}", i ? ", " : "", toml_quoted(v[i], what));
     return out + "]";
   };
   std::string seeds = "[";
   for (std::size_t i = 0; i < g.seeds.size(); ++i) seeds += fmt::format("{}{}", i ? ", " : "", g.seeds[i]);
-  std::string out = "# The grid of this sweep: koop sweep --grid this-file -o THIS_DIR resumes it.\n[sweep]\n";
-  out += fmt::format("env = {}\npolicy = {}\nseeds = {}]\n", list(g.envs), list(g.policies), seeds);
-  if (!g.config.empty()) out += fmt::format("config = \"{}\"\n", g.config);
+  std::string out = std::string(kGridTomlHeader) + "\n[sweep]\n";
+  out += fmt::format("env = {}\npolicy = {}\nseeds = {}]\n", list(g.envs, "an env"), list(g.policies, "a policy"),
+                     seeds);
+  if (!g.config.empty()) out += fmt::format("config = {}\n", toml_quoted(g.config, "--config"));
   if (g.steps > 0) out += fmt::format("steps = {}\n", g.steps);
   if (!g.axes.empty()) out += "\n[set]\n";
-  for (const SweepAxis& a : g.axes) out += fmt::format("\"{}\" = {}\n", a.key, list(a.values));
+  for (const SweepAxis& a : g.axes)
+    out += fmt::format("{} = {}\n", toml_quoted(a.key, "a --set key"), list(a.values, "a --set value"));
   return out;
 }
 

@@ -2,6 +2,7 @@
 // The grid of a `koop sweep`: env x policy x --set values x seed, read from the command line and a TOML file,
 // expanded into one `koop train` run each, and the table of results over the seeds of each setting.
 
+#include <cstddef>
 #include <cstdint>
 #include <string>
 #include <vector>
@@ -40,9 +41,20 @@ std::vector<std::int64_t> parse_seeds(const std::string& text);
 /// key = [values]; what the command line gave already wins over the file. A relative config path names a file
 /// beside the grid file where one is there, else it is kept as written (a path from here, or a shipped name).
 void apply_grid_file(SweepGrid& grid, const std::string& path);
-/// Every run, env-major then policy, axis values and seed; checks that the grid is not empty.
+/// Refuses, with one line, a grid that would mislead or escape: an env, policy, value or key given twice (a repeat
+/// is no independent sample), text that is not UTF-8 or holds control characters, an empty key or name.
+void check_grid(const SweepGrid& grid);
+/// Every run, env-major then policy, axis values and seed; checks that the grid is not empty and that no two
+/// settings share a directory. Names hold letters, digits and ._=+- only (never a separator or "..") and are at
+/// most kMaxRunName bytes: a longer setting keeps its start and ends in a hash of the whole.
 std::vector<SweepRun> expand(const SweepGrid& grid);
-/// The grid as a TOML file that apply_grid_file reads back.
+/// The longest run directory name expand() gives (a file name may have 255 bytes; logs add ".log").
+inline constexpr std::size_t kMaxRunName = 200;
+/// The first line of every sweep.toml grid_toml writes: how a sweep's own grid is told from a user's file.
+inline constexpr const char* kGridTomlHeader =
+    "# The grid of this sweep: koop sweep --grid this-file -o THIS_DIR resumes it.";
+/// The grid as a TOML file that apply_grid_file reads back exactly, every string escaped; throws koop::Error
+/// for text TOML cannot hold (not UTF-8).
 std::string grid_toml(const SweepGrid& grid);
 
 /// What one finished run reported in its summary.json.

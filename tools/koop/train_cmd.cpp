@@ -14,20 +14,19 @@
 #include <fmt/format.h>
 
 #include "envs/registry.hpp"
+#include "core/text.hpp"
 #include "rl/trainer.hpp"
 #include "tools/koop/commands.hpp"
+#include "tools/koop/flags.hpp"
 #include "tools/koop/format.hpp"
+#include "tools/koop/train_request.hpp"
 
 namespace koop::cli {
 
 namespace {
 
-struct TrainArgs {
-  std::string env, policy, algo, config, out, resume;
-  std::vector<std::string> sets;
-  std::int64_t steps = -1;
-  std::int64_t seed = -1;
-  int envs = -1, threads = -1;
+struct TrainArgs : TrainRequest {
+  std::string out, resume;
   bool force = false, list_keys = false, quiet = false;
 };
 
@@ -105,41 +104,12 @@ std::string env_named_in(const std::string& arg) {
 }
 
 rl::TrainConfig build_config(const TrainArgs& a) {
-  if (!a.resume.empty()) {
-    if (!a.env.empty() || !a.policy.empty() || !a.config.empty() || !a.sets.empty() || a.seed >= 0 || a.envs > 0)
-      throw Error("train: --resume continues a run with its own settings; only --steps and --threads may change");
-    rl::TrainConfig c = rl::load_run_config(a.resume);
-    if (a.steps > 0) set_from_flag(c, "--steps", rl::total_steps_key(c), a.steps);
-    if (a.threads > 0) set_from_flag(c, "--threads", "train.threads", a.threads);
-    rl::validate(c);
-    return c;
-  }
-  rl::TrainConfig c;
-  std::string env = a.env;
-  if (env.empty() && !a.config.empty()) env = env_named_in(a.config);
-  if (env.empty()) env = c.env;
-  const std::vector<std::string> known = envs::env_names();
-  if (std::find(known.begin(), known.end(), env) == known.end())
-    throw Error(fmt::format("train: unknown env '{}' (known: {})", env, join(known)));
-  const std::string builtin = rl::builtin_config(env);
-  if (!builtin.empty()) rl::apply_toml(c, builtin, fmt::format("<built-in configs/{}.toml>", env));
-  c.env = env;
-  if (!a.config.empty()) apply_config_arg(c, a.config);
-  if (!a.env.empty()) c.env = a.env;
-  if (!a.policy.empty()) c.policy.kind = rl::policy_kind_from_name(a.policy);
-  if (!a.algo.empty()) {
-    if (a.algo != "ppo" && a.algo != "sac") throw Error(fmt::format("train: unknown algo '{}' (known: ppo, sac)", a.algo));
-    c.algo = a.algo;
-  }
-  // --steps and --envs set the keys of the algo the run ends up with, a --set train.algo=... included.
-  rl::TrainConfig probe = c;
-  for (const std::string& s : a.sets) rl::apply_override(probe, s);
-  if (a.steps > 0) set_from_flag(c, "--steps", rl::total_steps_key(probe), a.steps);
-  if (a.seed >= 0) set_from_flag(c, "--seed", "train.seed", a.seed);
-  if (a.envs > 0) set_from_flag(c, "--envs", rl::num_envs_key(probe), a.envs);
+  if (a.resume.empty()) return train_config(a);
+  if (!a.env.empty() || !a.policy.empty() || !a.config.empty() || !a.sets.empty() || a.seed >= 0 || a.envs > 0)
+    throw Error("train: --resume continues a run with its own settings; only --steps and --threads may change");
+  rl::TrainConfig c = rl::load_run_config(a.resume);
+  if (a.steps > 0) set_from_flag(c, "--steps", rl::total_steps_key(c), a.steps);
   if (a.threads > 0) set_from_flag(c, "--threads", "train.threads", a.threads);
-  for (const std::string& s : a.sets) rl::apply_override(c, s);
-  envs::make_env(c.env, c.env_options);  // unknown options fail here, before any file is written
   rl::validate(c);
   return c;
 }
@@ -235,16 +205,47 @@ int run_train(const TrainArgs& a) {
 
 }  // namespace
 
+rl::TrainConfig train_config(const TrainRequest& a) {
+  rl::TrainConfig c;
+  std::string env = a.env;
+  if (env.empty() && !a.config.empty()) env = env_named_in(a.config);
+  if (env.empty()) env = c.env;
+  const std::vector<std::string> known = envs::env_names();
+  if (std::find(known.begin(), known.end(), env) == known.end())
+    throw Error(fmt::format("train: unknown env '{}' (known: {})", shown(env), join(known)));
+  const std::string builtin = rl::builtin_config(env);
+  if (!builtin.empty()) rl::apply_toml(c, builtin, fmt::format("<built-in configs/{}.toml>", env));
+  c.env = env;
+  if (!a.config.empty()) apply_config_arg(c, a.config);
+  if (!a.env.empty()) c.env = a.env;
+  if (!a.policy.empty()) c.policy.kind = rl::policy_kind_from_name(a.policy);
+  if (!a.algo.empty()) {
+    if (a.algo != "ppo" && a.algo != "sac") throw Error(fmt::format("train: unknown algo '{}' (known: ppo, sac)", a.algo));
+    c.algo = a.algo;
+  }
+  // --steps and --envs set the keys of the algo the run ends up with, a --set train.algo=... included.
+  rl::TrainConfig probe = c;
+  for (const std::string& s : a.sets) rl::apply_override(probe, s);
+  if (a.steps > 0) set_from_flag(c, "--steps", rl::total_steps_key(probe), a.steps);
+  if (a.seed >= 0) set_from_flag(c, "--seed", "train.seed", a.seed);
+  if (a.envs > 0) set_from_flag(c, "--envs", rl::num_envs_key(probe), a.envs);
+  if (a.threads > 0) set_from_flag(c, "--threads", "train.threads", a.threads);
+  for (const std::string& s : a.sets) rl::apply_override(c, s);
+  envs::make_env(c.env, c.env_options);  // unknown options fail here, before any file is written
+  rl::validate(c);
+  return c;
+}
+
 void add_train(CLI::App& app, Runner& run) {
   auto a = std::make_shared<TrainArgs>();
   CLI::App* sub = app.add_subcommand("train", "train a policy (default: BipedalWalker, koopman, PPO)");
   sub->add_option("--env", a->env, "environment (default BipedalWalker)");
   sub->add_option("--policy", a->policy, "mlp, koopman or koopman-residual (default koopman)");
   sub->add_option("--algo", a->algo, "ppo or sac (train.algo; default ppo)");
-  sub->add_option("--steps", a->steps, "total env steps")->check(CLI::PositiveNumber);
-  sub->add_option("--seed", a->seed, "random seed")->check(CLI::NonNegativeNumber);
-  sub->add_option("--envs", a->envs, "parallel env copies")->check(CLI::PositiveNumber);
-  sub->add_option("--threads", a->threads, "env-stepping threads")->check(CLI::PositiveNumber);
+  add_number(sub, "--steps", a->steps, 1, "total env steps");
+  add_number(sub, "--seed", a->seed, 0, "random seed");
+  add_number(sub, "--envs", a->envs, 1, "parallel env copies");
+  add_number(sub, "--threads", a->threads, 1, "env-stepping threads");
   sub->add_option("--config", a->config,
                   "TOML file of settings over the env's defaults, or a shipped one: paper/ENV.toml");
   sub->add_option("--set", a->sets, "key=value override (repeatable; --list-keys shows the keys)");
