@@ -82,49 +82,98 @@ bool is_atomic_temp_of(std::string_view file, std::string_view name) {
   return true;
 }
 
+namespace {
+
+/// Where a write of `path` lands and how: what AtomicFile and check_writable both go by.
+struct Target {
+  enum class Kind { NewFile, ReplacedFile, Node, Descriptor } kind = Kind::NewFile;
+  std::string path;  ///< `path` with its links followed
+  int descriptor = -1;  ///< for Kind::Descriptor
+  mode_t mode = 0;      ///< for Kind::ReplacedFile: the permissions the rename keeps
+};
+
+/// Classifies `path`; throws koop::Error naming it for an empty name, one like a flag, and a directory, socket or
+/// block device.
+Target target_of(const std::string& path) {
+  if (path.empty()) throw Error("cannot write a file with an empty name");
+  if (path.front() == '-')  // a flag given without its value, most likely
+    throw Error("cannot write " + path + ": the name begins with '-', as flags do (give ./" + path +
+                " to mean a file)");
+  Target t;
+  t.path = follow_links(path);
+  if ((t.descriptor = own_descriptor(t.path)) >= 0) {
+    t.kind = Target::Kind::Descriptor;
+    return t;
+  }
+  struct stat st {};
+  if (::stat(t.path.c_str(), &st) != 0) {
+    if (errno != ENOENT) throw Error("cannot write " + path + ": " + errno_text());
+    return t;
+  }
+  if (S_ISCHR(st.st_mode) || S_ISFIFO(st.st_mode)) {
+    t.kind = Target::Kind::Node;
+  } else if (S_ISREG(st.st_mode)) {
+    t.kind = Target::Kind::ReplacedFile;
+    t.mode = st.st_mode & 07777;
+  } else {
+    throw Error("cannot write " + path + ": it is " + kind_of(st.st_mode));
+  }
+  return t;
+}
+
+/// A new temporary file beside `target` (O_EXCL, which mkostemp uses, fails on any existing name, a planted link
+/// included, and never follows one); returns its descriptor and sets `name`, or -1 with errno set.
+int create_temp(const std::string& target, std::string& name) {
+  name = target + ".tmp.XXXXXX";
+  return ::mkostemp(name.data(), O_CLOEXEC);
+}
+
+}  // namespace
+
 AtomicFile::AtomicFile(std::string path) : path_(std::move(path)) {
   const auto fail = [&] { return Error("cannot write " + path_ + ": " + errno_text()); };
-  if (path_.empty()) throw Error("cannot write a file with an empty name");
-  target_ = follow_links(path_);
+  const Target t = target_of(path_);
+  target_ = t.path;
   int fd = -1;
-  if (const int own = own_descriptor(target_); own >= 0) {
-    fd = ::fcntl(own, F_DUPFD_CLOEXEC, 3);  // a copy: closing it leaves the process's stream open
-    if (fd < 0) throw fail();
-    through_ = true;
-    temp_ = target_;
-  } else {
-    struct stat st {};
-    const bool exists = ::stat(target_.c_str(), &st) == 0;
-    if (!exists && errno != ENOENT) throw fail();
-    if (exists && (S_ISCHR(st.st_mode) || S_ISFIFO(st.st_mode))) {
+  switch (t.kind) {
+    case Target::Kind::Descriptor:
+      fd = ::fcntl(t.descriptor, F_DUPFD_CLOEXEC, 3);  // a copy: closing it leaves the process's stream open
+      break;
+    case Target::Kind::Node:
       fd = ::open(target_.c_str(), O_WRONLY | O_NOCTTY | O_CLOEXEC);
-      if (fd < 0) throw fail();
-      through_ = true;
-      temp_ = target_;
-    } else if (exists && !S_ISREG(st.st_mode)) {
-      throw Error("cannot write " + path_ + ": it is " + kind_of(st.st_mode));
-    } else {
-      // O_EXCL (which mkostemp uses) fails on any existing name, a planted link included, and never follows one.
-      std::string name = target_ + ".tmp.XXXXXX";
-      fd = ::mkostemp(name.data(), O_CLOEXEC);
-      if (fd < 0) throw fail();
-      temp_ = std::move(name);
-      // The file a rename replaces keeps its permissions; a new one gets what open() would give it.
-      if (::fchmod(fd, exists ? (st.st_mode & 07777) : less_umask(0666)) != 0) {
-        const Error error = fail();
-        ::close(fd);
-        ::unlink(temp_.c_str());
-        throw error;
-      }
-    }
+      break;
+    case Target::Kind::NewFile:
+    case Target::Kind::ReplacedFile:
+      fd = create_temp(target_, temp_);
+      break;
   }
-  file_ = ::fdopen(fd, "wb");
+  if (fd < 0) throw fail();
+  through_ = t.kind == Target::Kind::Descriptor || t.kind == Target::Kind::Node;
+  if (through_) temp_ = target_;
+  // The file a rename replaces keeps its permissions; a new one gets what open() would give it.
+  const bool chmod_failed =
+      !through_ && ::fchmod(fd, t.kind == Target::Kind::ReplacedFile ? t.mode : less_umask(0666)) != 0;
+  file_ = chmod_failed ? nullptr : ::fdopen(fd, "wb");
   if (!file_) {
     const Error error = fail();
     ::close(fd);
     if (!through_) ::unlink(temp_.c_str());
     throw error;
   }
+}
+
+void check_writable(const std::string& path) {
+  const Target t = target_of(path);
+  if (t.kind == Target::Kind::Node) return;  // a FIFO is not opened here: that would wait for its reader
+  if (t.kind == Target::Kind::Descriptor) {
+    if (::fcntl(t.descriptor, F_GETFL) < 0) throw Error("cannot write " + path + ": " + errno_text());
+    return;
+  }
+  std::string name;
+  const int fd = create_temp(t.path, name);
+  if (fd < 0) throw Error("cannot write " + path + ": " + errno_text());
+  ::close(fd);
+  ::unlink(name.c_str());
 }
 
 AtomicFile::~AtomicFile() {

@@ -46,6 +46,11 @@ class AtomicFile {
 /// file at `path` as it was.
 void write_file_atomically(const std::string& path, std::string_view bytes);
 
+/// Throws koop::Error, as AtomicFile would, if `path` cannot be written (a missing or read-only directory, a
+/// directory, socket or block device in its place); leaves nothing behind and never waits on a FIFO. For commands
+/// that check their outputs before they work.
+void check_writable(const std::string& path);
+
 /// A directory that appears whole or not at all: filled under a temporary name, renamed onto `path` by commit().
 /// A `path` that is a symbolic link to a directory is followed: the link survives.
 class AtomicDir {

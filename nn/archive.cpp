@@ -231,12 +231,19 @@ Archive Archive::load(const std::string& path) {
   const auto status = std::filesystem::status(path, ec);
   if (!std::filesystem::exists(status)) throw Error(fmt::format("cannot read {}: no such file", path));
   if (!std::filesystem::is_regular_file(status)) throw Error(fmt::format("{}: not a regular file", path));
-  constexpr std::uintmax_t kMaxBytes = std::uintmax_t{1} << 32;
-  const std::uintmax_t size = std::filesystem::file_size(path, ec);
-  if (!ec && size > kMaxBytes) throw Error(fmt::format("{}: {} bytes, larger than any koop archive", path, size));
   std::ifstream f(path, std::ios::binary);
   if (!f) throw Error(fmt::format("cannot read {}", path));
+  // The magic first: a file that is no archive is refused after 8 bytes, however large it is.
+  char magic[sizeof(kMagic)] = {};
+  f.read(magic, sizeof magic);
+  if (f.gcount() != static_cast<std::streamsize>(sizeof magic) || std::memcmp(magic, kMagic, sizeof magic) != 0)
+    throw Error(fmt::format("{}: not a koop archive", path));
+  const std::uintmax_t size = std::filesystem::file_size(path, ec);
+  if (!ec && size > kMaxArchiveBytes)
+    throw Error(fmt::format("{}: {:.1f} GiB, larger than the {} GiB koop reads", path,
+                            static_cast<double>(size) / (1 << 30), kMaxArchiveBytes >> 30));
   std::ostringstream ss;
+  ss.write(magic, sizeof magic);
   ss << f.rdbuf();
   return from_bytes(ss.str(), path);
 }

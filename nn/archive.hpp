@@ -15,6 +15,9 @@
 
 namespace koop::nn {
 
+/// The largest archive file Archive::load reads (4 GiB): what a run must keep its checkpoints under.
+inline constexpr std::uintmax_t kMaxArchiveBytes = std::uintmax_t{1} << 32;
+
 class Archive {
  public:
   static constexpr std::uint32_t kVersion = 1;
@@ -49,7 +52,8 @@ class Archive {
   /// Writes the archive atomically (temp file + rename); throws koop::Error naming the path on failure.
   void save(const std::string& path) const;
   /// Reads and verifies an archive; throws koop::Error saying what is wrong (missing, not a regular file, larger
-  /// than any archive koop writes, not an archive, other version, checksum mismatch, truncated).
+  /// than kMaxArchiveBytes, not an archive — told from its first bytes, before the rest is read —, other version,
+  /// checksum mismatch, truncated).
   static Archive load(const std::string& path);
   /// The archive as bytes (what save() writes).
   std::string to_bytes() const;

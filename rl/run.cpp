@@ -7,6 +7,7 @@
 
 #include <fmt/format.h>
 
+#include "nn/archive.hpp"
 #include "nn/params.hpp"
 
 namespace koop::rl {
@@ -125,6 +126,13 @@ void load_env_state(const nn::Archive& a, envs::VecEnv& env) {
 
 /// Refuses rollout or replay buffers that cannot fit in this machine's memory, before anything is allocated.
 void check_buffer_memory(const TrainConfig& c, const envs::EnvSpec& spec) {
+  // A checkpoint koop could not read back is refused now, not discovered at the first resume.
+  const double replay = replay_checkpoint_bytes(c, spec);
+  if (replay > static_cast<double>(nn::kMaxArchiveBytes - (std::uintmax_t{64} << 20)))
+    throw Error(fmt::format("sac.buffer_size = {}: its checkpoints would hold {:.1f} GiB of replay buffer, more than "
+                            "the {} GiB koop reads back; lower sac.buffer_size, or set sac.save_replay_buffer = false "
+                            "(a resume is then not exact)",
+                            c.sac.buffer_size, replay / (1 << 30), nn::kMaxArchiveBytes >> 30));
   const long pages = ::sysconf(_SC_PHYS_PAGES), page = ::sysconf(_SC_PAGESIZE);
   if (pages <= 0 || page <= 0) return;
   const double memory = static_cast<double>(pages) * static_cast<double>(page);
@@ -148,6 +156,12 @@ void check_buffer_memory(const TrainConfig& c, const envs::EnvSpec& spec) {
 }
 
 }  // namespace
+
+double replay_checkpoint_bytes(const TrainConfig& c, const envs::EnvSpec& spec) {
+  if (c.algo != "sac" || !c.sac.save_replay_buffer) return 0;
+  // x, x' and u in float, reward and terminal: the buffer's rows as ReplayBuffer::save writes them.
+  return static_cast<double>(c.sac.buffer_size) * ((2.0 * spec.obs_dim + spec.act_dim + 2) * 4);
+}
 
 std::unique_ptr<Run> make_run(const TrainConfig& config) {
   validate(config);

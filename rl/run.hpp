@@ -23,6 +23,10 @@ struct Run {
 /// Builds the envs, the policy and the learner (PPO or SAC) for a config. Throws koop::Error (or envs::EnvError) on bad settings.
 std::unique_ptr<Run> make_run(const TrainConfig& config);
 
+/// The bytes a full replay buffer adds to each checkpoint of a SAC run on an env of `spec`'s sizes (0 for PPO, or
+/// when sac.save_replay_buffer is false): what the run says when it starts.
+double replay_checkpoint_bytes(const TrainConfig& config, const envs::EnvSpec& spec);
+
 /// Bookkeeping of the trainer stored alongside the learner.
 struct TrainerState {
   double elapsed_seconds = 0;

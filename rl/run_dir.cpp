@@ -118,6 +118,9 @@ RunDirLock open_run_dir(const std::string& dir, const std::string& flag, bool re
   std::error_code ec;
   const std::string where = fmt::format("{} {}", flag, dir);
   if (dir.empty()) throw Error(fmt::format("{}: the run directory is empty", flag));
+  if (dir.front() == '-')
+    throw Error(fmt::format("{} {}: the name begins with '-', as flags do (give ./{} to mean a directory)", flag,
+                            dir, dir));
   const fs::path canonical = fs::weakly_canonical(fs::absolute(d, ec), ec);
   if (!ec && canonical == canonical.root_path())
     throw Error(fmt::format("{}: refusing to use the filesystem root as a run directory", where));

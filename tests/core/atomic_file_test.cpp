@@ -236,3 +236,19 @@ TEST_CASE("a directory of frames behind a symbolic link is filled through it") {
   CHECK(read(dir.file("frames-real/frame_00000.png")) == "png");
   CHECK(dir.names() == std::set<std::string>{"frames", "frames-real"});
 }
+
+TEST_CASE("check_writable says in advance what a write would say, and leaves nothing") {
+  TempDir dir;
+  CHECK_NOTHROW(check_writable(dir.file("new.json")));
+  write_file_atomically(dir.file("old.json"), "x");
+  CHECK_NOTHROW(check_writable(dir.file("old.json")));
+  const std::string fifo = dir.file("pipe");
+  REQUIRE(::mkfifo(fifo.c_str(), 0600) == 0);
+  CHECK_NOTHROW(check_writable(fifo));  // returns at once: no reader is waited for
+  CHECK_THROWS_WITH_AS(check_writable(dir.file("no/such/dir/x")), doctest::Contains("No such file"), Error);
+  CHECK_THROWS_WITH_AS(check_writable(dir.path.string()), doctest::Contains("it is a directory"), Error);
+  CHECK_THROWS_WITH_AS(check_writable("-o"), doctest::Contains("begins with '-'"), Error);
+  CHECK_THROWS_WITH_AS(check_writable("/dev/fd/987654"), doctest::Contains("cannot write /dev/fd/987654"), Error);
+  CHECK(dir.names() == std::set<std::string>{"old.json", "pipe"});
+  CHECK(read(dir.file("old.json")) == "x");
+}

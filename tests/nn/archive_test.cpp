@@ -114,6 +114,20 @@ TEST_CASE("loading parameters checks everything first and leaves the model uncha
   CHECK(w3.version == 1);
 }
 
+TEST_CASE("a file too large to be an archive is refused from its size, one that is no archive from its first bytes") {
+  TempDir dir;
+  // Sparse files of 5 GiB: nothing of them is read but the first bytes.
+  const std::string junk = dir.file("huge.bin"), big = dir.file("huge.koop");
+  write(junk, "not an archive");
+  fs::resize_file(junk, std::uintmax_t{5} << 30);
+  CHECK_THROWS_WITH_AS(Archive::load(junk), doctest::Contains("not a koop archive"), Error);
+  write(big, sample().to_bytes());
+  fs::resize_file(big, std::uintmax_t{5} << 30);
+  CHECK_THROWS_WITH_AS(Archive::load(big), doctest::Contains("larger than the 4 GiB koop reads"), Error);
+  fs::remove(junk);
+  fs::remove(big);
+}
+
 TEST_CASE("a failed save leaves the previous file intact and no temporary behind") {
   TempDir dir;
   const std::string path = dir.file("ckpt.koop");

@@ -87,6 +87,9 @@ expect_error 2 "episodes in exponent form" -- eval --checkpoint "$tmp/none.koop"
 expect_error 2 "an infinite frame rate" -- render --env Pendulum --fps 1e400 -o "$tmp/never.gif"
 expect_error 2 "NaN seconds" -- envcheck --seconds nan
 expect_error 2 "zero jobs" -- sweep -o "$tmp/never-sweep" --env Pendulum --policy mlp -j 0
+expect_error 2 "an --out that looks like a flag" -- train --env Pendulum --out=--force
+expect_error 2 "a --json that looks like a flag" -- gradcheck --op matmul --json=-v
+[ -e ./--force ] || [ -e ./-v ] && fail "an output named like a flag was written"
 for what in "train --env Pendulum --steps -5 --out $tmp/never" "eval --checkpoint x --episodes -1" \
             "render --env Pendulum --fps -1 -o $tmp/never.gif" "bench mpc --min-time -1"; do
   # shellcheck disable=SC2086
@@ -170,6 +173,18 @@ grep -q "koopman policy (sac), 300 steps" "$tmp/sac.out" || fail "SAC train head
 [ "$(wc -l <"$sac/metrics.csv")" -eq 4 ] || fail "SAC metrics.csv should hold a header and 3 iterations"
 grep -q "total_steps = 300" "$sac/config.toml" || fail "--steps did not set sac.total_steps"
 head -1 "$sac/metrics.csv" | grep -q "alpha" || fail "SAC metrics.csv has no alpha column"
+grep -q "checkpoints hold the replay buffer: up to [0-9]* MiB each" "$tmp/sac.out" ||
+  fail "a SAC run does not say how large its checkpoints get: $(cat "$tmp/sac.out")"
+# Limits stated, not discovered: a buffer whose checkpoint koop could not read back is refused at the start, and a
+# resume that cannot be exact says so.
+expect_error 2 "a replay buffer past what a checkpoint holds" -- train --env Pendulum --algo sac \
+  --set sac.buffer_size=200000000 --out "$tmp/never-sac"
+grep -q "more than the 4 GiB koop reads back" "$tmp/err" || fail "a huge replay buffer: $(cat "$tmp/err")"
+[ -e "$tmp/never-sac" ] && fail "a refused SAC run created its --out"
+"$koop" train "${sac_flags[@]}" --steps 200 --set sac.save_replay_buffer=false --out "$tmp/sac-nobuf" --quiet \
+  >/dev/null 2>&1 || fail "a SAC run without the buffer in its checkpoints failed"
+"$koop" train --resume "$tmp/sac-nobuf" --steps 300 --quiet >"$tmp/nobuf.out" 2>&1 || fail "its resume failed"
+grep -q "does not continue the run exactly" "$tmp/nobuf.out" || fail "an inexact resume does not say so: $(cat "$tmp/nobuf.out")"
 "$koop" train --resume "$sac" --steps 500 >"$tmp/sac2.out" 2>&1 || fail "SAC resume failed: $(cat "$tmp/sac2.out")"
 [ "$(wc -l <"$sac/metrics.csv")" -eq 6 ] || fail "a resumed SAC run should add 2 iterations"
 "$koop" eval --checkpoint "$sac/checkpoints/latest.koop" --episodes 1 --deterministic >"$tmp/sac-eval.out" \

@@ -77,8 +77,9 @@ train residual koopman-residual ppo.normalize_obs=true koopman.activation=elu po
 train raw mlp ppo.normalize_obs=false policy.activation=relu policy.actor_output_gain=0.3
 # SAC's squashed actors: the mlp's log-std head is left out, the mean squashed into the bounds.
 train_sac sac-mlp mlp
+train_sac sac-koopman koopman
 train_sac sac-residual koopman-residual
-for name in mlp koopman residual raw sac-mlp sac-residual; do
+for name in mlp koopman residual raw sac-mlp sac-koopman sac-residual; do
   "$reference" "$(ckpt_of "$name")" "$tmp/$name.states" "$tmp/$name.actions" >"$tmp/$name.ref" ||
     fail "the reference actions of $name failed"
 done
@@ -87,13 +88,19 @@ for name in mlp koopman residual; do
   [ "${clipped:-0}" -ge 400 ] || fail "$name: only ${clipped:-no} of the 1000 states reach the normaliser's clip"
 done
 
-for name in mlp koopman residual raw sac-mlp sac-residual; do check "$name" "$tolerance"; done
-for name in mlp koopman residual sac-mlp; do check "$name" "$float_tolerance" --float; done
+# Every kind meets the same tolerances, the SAC Koopman actors (a squashed LQR action) included.
+for name in mlp koopman residual raw sac-mlp sac-koopman sac-residual; do check "$name" "$tolerance"; done
+for name in mlp koopman residual sac-mlp sac-koopman sac-residual; do check "$name" "$float_tolerance" --float; done
 grep -q "squash_half_range\[i\]" "$tmp/sac-mlp-export/policy.hpp" || fail "the SAC header does not squash its action"
 grep -q "actor_1_bias\[1\]" "$tmp/sac-mlp-export/policy.hpp" ||
   fail "the SAC mlp header should keep the mean head alone (1 output for Pendulum)"
 if grep -q "squash" "$tmp/mlp-export/policy.hpp"; then fail "a PPO header squashes its action"; fi
 check koopman "$tolerance" --namespace robot::pendulum_policy
+check koopman "$tolerance" --namespace robot::size_t  # a C library name is fine below the top
+"$cxx" -std=gnu++17 -Wall -Wextra -Werror -DPOLICY_NS=robot::size_t -include cstdio -include cstdlib -include cstdint \
+  -include unistd.h -I "$tmp/koopman-export--namespacerobot::size_t" "$here/export/driver.cpp" \
+  "$here/export/second_unit.cpp" -o "$tmp/gnu-driver" 2>"$tmp/gnu.err" ||
+  fail "the header does not compile in GNU mode beside the C library's headers: $(head -5 "$tmp/gnu.err")"
 
 grep -q "^// The Pendulum koopman policy of $tmp/koopman/checkpoints/best.koop (koop [0-9.]*)" \
   "$tmp/koopman-export/policy.hpp" || fail "the header's comment does not name env, kind, checkpoint and version"
@@ -125,7 +132,9 @@ grep -q "directory" "$tmp/err" || fail "export onto a directory: the message doe
 before=$(cksum <"$ckpt")
 expect_error 2 "export over its own checkpoint" -- export --checkpoint "$ckpt" -o "$ckpt"
 [ "$(cksum <"$ckpt")" = "$before" ] || fail "export over its own checkpoint changed it"
-for bad in 1policy my-policy class a::::b __policy; do
+# Names a program's headers already give a meaning: macros (at any depth) and the C library's globals (at the top).
+for bad in 1policy my-policy class a::::b __policy NULL EOF M_PI errno linux robot::linux size_t stdin isnan sinf \
+           uint8_t index main; do
   expect_error 2 "export with --namespace $bad" -- export --checkpoint "$ckpt" -o "$tmp/t.hpp" --namespace "$bad"
 done
 expect_error 2 "export without -o" -- export --checkpoint "$ckpt"

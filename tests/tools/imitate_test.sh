@@ -35,6 +35,12 @@ expect_error 2 "an existing checkpoint" -- imitate "${small[@]}" -o "$tmp/koopma
 expect_error 2 "a non-pendulum env" -- imitate --env Ant "${small[@]}" -o "$tmp/ant.koop"
 [ ! -e "$tmp/ant.koop" ] || fail "a failed imitate left a checkpoint"
 expect_error 2 "an unknown policy" -- imitate --policy sac -o "$tmp/x.koop"
+# Outputs that cannot be written are refused before the work (100 million iterations would take hours).
+expect_error 2 "an unwritable --json" -- imitate --iterations 100000000 -o "$tmp/x.koop" --json /nonexistent-dir/x.json
+expect_error 2 "an unwritable -o" -- imitate --iterations 100000000 -o /nonexistent-dir/x.koop
+expect_error 2 "a directory as --json" -- imitate --iterations 100000000 -o "$tmp/x.koop" --json "$tmp"
+[ ! -e "$tmp/x.koop" ] || fail "a refused imitate wrote its checkpoint"
+grep -q "value iteration" "$tmp/out" && fail "a refused imitate did its work first"
 expect_error 2 "an mlp has no cost-to-go" -- cost-to-go "$tmp/mlp.koop" -o "$tmp/mlp.png"
 [ ! -e "$tmp/mlp.png" ] || fail "a failed cost-to-go left a picture"
 expect_error 2 "a bad picture extension" -- cost-to-go "$tmp/koopman.koop" -o "$tmp/map.jpg"

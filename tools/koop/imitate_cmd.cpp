@@ -9,6 +9,7 @@
 
 #include <fmt/format.h>
 
+#include "core/atomic_file.hpp"
 #include "envs/registry.hpp"
 #include "il/behaviour_cloning.hpp"
 #include "il/value_iteration.hpp"
@@ -74,6 +75,9 @@ Summary summarise(const std::vector<double>& v) {
 int run_imitate(const ImitateArgs& a) {
   if (!a.force && std::filesystem::exists(a.out))
     throw Error(fmt::format("imitate: {} exists (--force replaces it)", a.out));
+  // Both outputs are checked before the minutes of work that make them.
+  check_writable(a.out);
+  if (!a.json.empty()) check_writable(a.json);
   rl::TrainConfig config = imitate_config(a);
   std::unique_ptr<envs::Env> env = envs::make_env(config.env, config.env_options);
   const envs::PendulumDef& pd = il::pendulum_def_of(*env);
@@ -111,7 +115,6 @@ int run_imitate(const ImitateArgs& a) {
   });
   const std::string cause = rl::divergence_cause(*run->policy);
   if (!cause.empty()) throw Error(fmt::format("imitate: the cloned policy cannot be used: {}", cause));
-  rl::save_checkpoint(a.out, *run, rl::TrainerState{});
 
   // Closed loop on the same episodes (evaluate's seeding) for the expert and the learned policy.
   const std::uint64_t eval_seed = seed + 1000;
@@ -124,6 +127,7 @@ int run_imitate(const ImitateArgs& a) {
   std::cout << fmt::format("closed loop over {} episodes: expert {:.2f} +- {:.2f}, {} {:.2f} +- {:.2f} ({:.1f}% of the "
                            "expert's cost)\n",
                            a.episodes, ex.mean, ex.std, a.policy, er.mean_return, er.std_return, 100 * ratio);
+  rl::save_checkpoint(a.out, *run, rl::TrainerState{});
   std::cout << "wrote " << a.out << "\n";
   if (!a.json.empty())
     bench::write_json(a.json, {{bench::str("env", config.env), bench::str("policy", a.policy),

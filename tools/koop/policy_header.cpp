@@ -5,6 +5,7 @@
 #include <charconv>
 #include <cmath>
 #include <limits>
+#include <string_view>
 
 #include <fmt/format.h>
 
@@ -302,6 +303,65 @@ bool is_keyword(const std::string& s) {
   return false;
 }
 
+/// Whether `word` is one of the space-separated words of `list`.
+bool one_of(const std::string& word, std::string_view list) {
+  for (std::size_t at = 0; at < list.size();) {
+    const std::size_t end = std::min(list.find(' ', at), list.size());
+    if (list.substr(at, end - at) == word) return true;
+    at = end + 1;
+  }
+  return false;
+}
+
+/// Whether `s` is, or is by convention, an object-like macro: a namespace of that name turns into its expansion.
+/// Capitals are the macros' (NULL, EOF, M_PI, INT_MAX); a few lower-case ones come from the C library and GCC's
+/// GNU modes.
+bool is_macro_name(const std::string& s) {
+  const auto upper = [](char c) { return std::isupper(static_cast<unsigned char>(c)) != 0; };
+  const auto lower = [](char c) { return std::islower(static_cast<unsigned char>(c)) != 0; };
+  const bool capitals = std::any_of(s.begin(), s.end(), upper) && std::none_of(s.begin(), s.end(), lower);
+  return capitals || one_of(s, "errno linux unix i386 math_errhandling complex imaginary noreturn");
+}
+
+/// Whether `s` is a name the C library (or POSIX) declares in the global namespace of a program that includes its
+/// usual headers (<cmath>, <cstdio>, <cstdlib>, <cstdint>, <cstring>, <ctime>, <cctype>, <csignal>, <unistd.h>):
+/// a top-level namespace of that name does not compile there.
+bool is_global_c_name(const std::string& s) {
+  static constexpr std::string_view kMath =
+      "acos asin atan atan2 ceil cos cosh exp fabs floor fmod frexp ldexp log log10 modf pow sin sinh sqrt tan tanh "
+      "acosh asinh atanh cbrt copysign erf erfc exp2 expm1 fdim fma fmax fmin hypot ilogb lgamma llrint llround log1p "
+      "log2 logb lrint lround nan nearbyint nextafter nexttoward remainder remquo rint round scalbln scalbn tgamma "
+      "trunc j0 j1 jn y0 y1 yn gamma drem finite significand exp10 pow10 sincos";
+  static constexpr std::string_view kOther =
+      "fpclassify isfinite isinf isnan isnormal signbit isgreater isgreaterequal isless islessequal islessgreater "
+      "isunordered float_t double_t "
+      "FILE fpos_t printf fprintf sprintf snprintf scanf fscanf sscanf vprintf vfprintf vsprintf vsnprintf puts fputs "
+      "gets fgets putc getc fputc fgetc putchar getchar fopen fclose fflush freopen fread fwrite fseek ftell rewind "
+      "fgetpos fsetpos clearerr feof ferror perror remove rename tmpfile tmpnam setbuf setvbuf ungetc stdin stdout "
+      "stderr fileno popen pclose getline dprintf "
+      "abs labs llabs div ldiv lldiv div_t ldiv_t lldiv_t atoi atol atoll atof strtol strtoll strtoul strtoull strtod "
+      "strtof strtold rand srand random srandom malloc calloc realloc free abort exit atexit quick_exit at_quick_exit "
+      "getenv setenv unsetenv system bsearch qsort mblen mbtowc wctomb mbstowcs wcstombs aligned_alloc posix_memalign "
+      "size_t ptrdiff_t max_align_t wchar_t intptr_t uintptr_t intmax_t uintmax_t ssize_t off_t pid_t uid_t gid_t "
+      "mode_t "
+      "strcpy strncpy strcat strncat strcmp strncmp strchr strrchr strstr strlen strerror strtok memcpy memmove memset "
+      "memcmp memchr strcoll strxfrm strspn strcspn strpbrk strdup strndup index rindex bzero bcopy "
+      "time clock difftime mktime asctime ctime gmtime localtime strftime time_t clock_t tm timespec timeval "
+      "isalnum isalpha isblank iscntrl isdigit isgraph islower isprint ispunct isspace isupper isxdigit tolower "
+      "toupper signal raise sig_atomic_t sigaction jmp_buf longjmp "
+      "read write open close pipe fork sleep usleep getpid getppid dup dup2 lseek unlink access chdir execv execve "
+      "execvp select poll socket bind listen accept connect send recv environ optarg optind getopt sync alarm pause "
+      "kill link symlink truncate main";
+  if (one_of(s, kOther) || one_of(s, kMath)) return true;
+  if (s.size() > 1 && (s.back() == 'f' || s.back() == 'l') && one_of(s.substr(0, s.size() - 1), kMath)) return true;
+  // int8_t ... uint64_t, with their least and fast forms.
+  for (const char* sign : {"int", "uint"})
+    for (const char* form : {"", "_least", "_fast"})
+      for (const char* bits : {"8", "16", "32", "64"})
+        if (s == fmt::format("{}{}{}_t", sign, form, bits)) return true;
+  return false;
+}
+
 }  // namespace
 
 void check_namespace_name(const std::string& name) {
@@ -317,6 +377,10 @@ void check_namespace_name(const std::string& name) {
     for (char c : part)
       if (!std::isalnum(static_cast<unsigned char>(c)) && c != '_') bad("is not a C++ identifier");
     if (is_keyword(part)) bad(fmt::format("uses the reserved name '{}'", part));
+    if (is_macro_name(part))
+      bad(fmt::format("uses '{}', which is spelt like a macro (NULL, EOF, M_PI, linux)", part));
+    if (start == 0 && is_global_c_name(part))
+      bad(fmt::format("starts with '{}', a global name of the C library (nest it: robot::{})", part, part));
     if (part.find("__") != std::string::npos || (part[0] == '_' && part.size() > 1 && std::isupper(static_cast<unsigned char>(part[1]))))
       bad("uses a name C++ reserves for the implementation");
     if (end == name.size()) return;

@@ -287,7 +287,7 @@ int sweep(SweepArgs& a) {
   std::error_code ec;
   const fs::path stored = root / "sweep.toml";
   if (a.out.empty() || a.out.front() == '-')
-    throw Error(fmt::format("sweep: -o '{}' is not a directory name", a.out));
+    throw Error(fmt::format("sweep: -o '{}': a sweep directory needs a name that does not begin with '-'", a.out));
   check_sweep_dir(root, a.out);
   const bool continued =
       a.grid_file.empty() && a.grid.envs.empty() && a.grid.policies.empty() && fs::exists(stored, ec);

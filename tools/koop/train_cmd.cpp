@@ -15,6 +15,7 @@
 
 #include "envs/registry.hpp"
 #include "core/text.hpp"
+#include "rl/run.hpp"
 #include "rl/trainer.hpp"
 #include "tools/koop/commands.hpp"
 #include "tools/koop/flags.hpp"
@@ -68,6 +69,27 @@ void note_rounding(const rl::TrainConfig& c) {
                            "ppo.num_steps = {} x {}): training {} steps in {} iteration{}\n",
                            c.ppo.total_steps, batch, c.ppo.num_envs, c.ppo.num_steps, iterations * batch, iterations,
                            iterations == 1 ? "" : "s");
+}
+
+/// What a SAC run's checkpoints hold: the replay buffer's size in each, or, when they leave it out, that a resume
+/// is not exact (said on a resume even when quiet).
+void note_checkpoint_size(const rl::TrainConfig& c, bool resume, bool quiet) {
+  if (c.algo != "sac") return;
+  if (!c.sac.save_replay_buffer) {
+    std::cout << (resume ? "  note: this run's checkpoints leave the replay buffer out (sac.save_replay_buffer = "
+                           "false): the resume refills it, so it does not continue the run exactly\n"
+                         : quiet ? ""
+                                 : "  checkpoints leave the replay buffer out (sac.save_replay_buffer = false): a "
+                                   "resume refills it and is not exact\n");
+    return;
+  }
+  if (quiet) return;
+  const double bytes = rl::replay_checkpoint_bytes(c, envs::make_env(c.env, c.env_options)->spec());
+  const std::string size = bytes < (1 << 30) ? fmt::format("{:.0f} MiB", bytes / (1 << 20))
+                                             : fmt::format("{:.1f} GiB", bytes / (1 << 30));
+  std::cout << fmt::format("  checkpoints hold the replay buffer: up to {} each (sac.save_replay_buffer = false "
+                           "leaves it out, and a resume is then not exact)\n",
+                           size);
 }
 
 /// Sets `key` from a command-line flag through the config's own range check, so that a flag and --set accept and
@@ -174,6 +196,7 @@ int run_train(const TrainArgs& a) {
                              config.algo == "sac" ? config.sac.num_envs : config.ppo.num_envs, config.seed, o.out_dir)
               << std::flush;
   note_rounding(config);
+  note_checkpoint_size(config, o.resume, a.quiet);
   Progress progress(a.quiet);
   rl::TrainSummary s = rl::train(config, o, [&](const rl::IterationStats&, const rl::TrainProgress& p) {
     progress.update(p);
