@@ -6,6 +6,7 @@
 
 #include <algorithm>
 #include <cerrno>
+#include <cstdlib>
 #include <cstring>
 #include <filesystem>
 #include <fstream>
@@ -183,9 +184,12 @@ RunDirLock open_run_dir(const std::string& dir, const std::string& flag, bool re
       for (const std::string& a : run_artefacts())
         if (is_atomic_temp_of(name, fs::path(a).filename().string())) fs::remove(e.path(), ec);
     }
-  const fs::path probe = d / kWriteProbe;
-  if (!std::ofstream(probe)) throw Error(fmt::format("{}: the directory is not writable", where));
-  fs::remove(probe, ec);
+  // An exclusive, unguessable name: a link planted at a fixed one would be written through.
+  std::string probe = (d / kWriteProbe).string() + ".tmp.XXXXXX";
+  const int fd = ::mkostemp(probe.data(), O_CLOEXEC);
+  if (fd < 0) throw Error(fmt::format("{}: the directory is not writable ({})", where, std::strerror(errno)));
+  ::close(fd);
+  ::unlink(probe.c_str());
   return lock;
 }
 

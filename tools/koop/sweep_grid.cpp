@@ -28,7 +28,7 @@ std::int64_t parse_int(const std::string& s, const std::string& what) {
   std::int64_t v = 0;
   auto [p, ec] = std::from_chars(s.data(), s.data() + s.size(), v);
   if (ec != std::errc() || p != s.data() + s.size() || s.empty())
-    throw Error(fmt::format("sweep: {} '{}' is not a whole number", what, s));
+    throw Error(fmt::format("sweep: {} '{}' is not a whole number", what, shown(s)));
   return v;
 }
 
@@ -153,7 +153,8 @@ std::vector<std::int64_t> parse_seeds(const std::string& text) {
   const auto dash = text.find('-');
   if (dash != std::string::npos && dash > 0) {
     const std::int64_t a = parse_int(text.substr(0, dash), "seed"), b = parse_int(text.substr(dash + 1), "seed");
-    if (b < a || b - a >= 100000) throw Error(fmt::format("sweep: seed range '{}' must run upwards", text));
+    if (b < a || b - a >= 100000)
+      throw Error(fmt::format("sweep: seed range '{}' must run upwards over at most 100000 seeds", shown(text)));
     for (std::int64_t s = a; s <= b; ++s) seeds.push_back(s);
     return seeds;
   }
