@@ -4,8 +4,10 @@
 #include <sys/stat.h>
 #include <unistd.h>
 
+#include <atomic>
 #include <cctype>
 #include <cerrno>
+#include <csignal>
 #include <climits>
 #include <cstdlib>
 #include <cstring>
@@ -121,6 +123,31 @@ Target target_of(const std::string& path) {
   return t;
 }
 
+/// The temporary files of the writes in progress, for the stop-signal handler: a fixed table of pointers that the
+/// handler reads without locks (a write that finds no free slot just goes unregistered).
+constexpr int kTempSlots = 64;
+std::atomic<const char*> g_temp_files[kTempSlots];
+
+int register_temp(const std::string& name) {
+  for (int i = 0; i < kTempSlots; ++i) {
+    const char* none = nullptr;
+    if (g_temp_files[i].compare_exchange_strong(none, name.c_str())) return i;
+  }
+  return -1;
+}
+
+void unregister_temp(int slot) {
+  if (slot >= 0) g_temp_files[slot].store(nullptr);
+}
+
+extern "C" void remove_temps_and_reraise(int sig) {
+  // Only async-signal-safe calls: unlink, signal, raise.
+  for (std::atomic<const char*>& slot : g_temp_files)
+    if (const char* name = slot.load()) ::unlink(name);
+  std::signal(sig, SIG_DFL);
+  std::raise(sig);
+}
+
 /// A new temporary file beside `target` (O_EXCL, which mkostemp uses, fails on any existing name, a planted link
 /// included, and never follows one); returns its descriptor and sets `name`, or -1 with errno set.
 int create_temp(const std::string& target, std::string& name) {
@@ -150,6 +177,7 @@ AtomicFile::AtomicFile(std::string path) : path_(std::move(path)) {
   if (fd < 0) throw fail();
   through_ = t.kind == Target::Kind::Descriptor || t.kind == Target::Kind::Node;
   if (through_) temp_ = target_;
+  else slot_ = register_temp(temp_);
   // The file a rename replaces keeps its permissions; a new one gets what open() would give it.
   const bool chmod_failed =
       !through_ && ::fchmod(fd, t.kind == Target::Kind::ReplacedFile ? t.mode : less_umask(0666)) != 0;
@@ -157,8 +185,20 @@ AtomicFile::AtomicFile(std::string path) : path_(std::move(path)) {
   if (!file_) {
     const Error error = fail();
     ::close(fd);
+    unregister_temp(slot_);
     if (!through_) ::unlink(temp_.c_str());
     throw error;
+  }
+}
+
+void remove_temp_files_on_stop_signals() {
+  for (const int sig : {SIGINT, SIGTERM, SIGHUP}) {
+    struct sigaction old {};
+    if (::sigaction(sig, nullptr, &old) != 0 || old.sa_handler != SIG_DFL) continue;
+    struct sigaction sa {};
+    sa.sa_handler = remove_temps_and_reraise;
+    sigemptyset(&sa.sa_mask);
+    ::sigaction(sig, &sa, nullptr);
   }
 }
 
@@ -178,6 +218,7 @@ void check_writable(const std::string& path) {
 
 AtomicFile::~AtomicFile() {
   if (file_) std::fclose(file_);
+  unregister_temp(slot_);
   if (!committed_ && !through_) ::unlink(temp_.c_str());
 }
 
@@ -188,6 +229,8 @@ void AtomicFile::commit() {
   if (!written || close_status != 0) throw Error("cannot write " + path_ + ": " + errno_text());
   if (!through_ && std::rename(temp_.c_str(), target_.c_str()) != 0)
     throw Error("cannot write " + path_ + ": " + errno_text());
+  unregister_temp(slot_);  // the name is the target's now: a stop from here on leaves it
+  slot_ = -1;
   committed_ = true;
 }
 

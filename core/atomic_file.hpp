@@ -38,9 +38,15 @@ class AtomicFile {
  private:
   std::string path_, target_, temp_;
   std::FILE* file_ = nullptr;
+  int slot_ = -1;  ///< where temp_ is registered for remove_temp_files_on_stop_signals(), or -1
   bool through_ = false;
   bool committed_ = false;
 };
+
+/// Installs handlers for SIGINT, SIGTERM and SIGHUP that remove the temporary files of the writes in progress and
+/// then end the process by the signal, as it would have ended. For programs with no handlers of their own (koop's
+/// commands): a handler already installed is left alone, and one installed later replaces these.
+void remove_temp_files_on_stop_signals();
 
 /// Writes `bytes` to `path` through an AtomicFile; throws koop::Error naming `path` on failure, leaving any previous
 /// file at `path` as it was.

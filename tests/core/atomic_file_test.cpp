@@ -7,6 +7,7 @@
 #include <sys/stat.h>
 #include <sys/sysmacros.h>
 #include <sys/un.h>
+#include <sys/wait.h>
 #include <unistd.h>
 
 #include <csignal>
@@ -251,4 +252,24 @@ TEST_CASE("check_writable says in advance what a write would say, and leaves not
   CHECK_THROWS_WITH_AS(check_writable("/dev/fd/987654"), doctest::Contains("cannot write /dev/fd/987654"), Error);
   CHECK(dir.names() == std::set<std::string>{"old.json", "pipe"});
   CHECK(read(dir.file("old.json")) == "x");
+}
+
+TEST_CASE("a stop signal during a write removes its temporary file and ends the process by that signal") {
+  TempDir dir;
+  const pid_t child = ::fork();
+  REQUIRE(child >= 0);
+  if (child == 0) {
+    std::signal(SIGTERM, SIG_DFL);  // doctest's crash handler is installed; a program's would not be
+    remove_temp_files_on_stop_signals();
+    AtomicFile out(dir.file("result.json"));
+    std::fputs("half of it", out.stream());
+    std::fflush(out.stream());
+    std::raise(SIGTERM);
+    ::_exit(0);  // not reached
+  }
+  int status = 0;
+  REQUIRE(::waitpid(child, &status, 0) == child);
+  CHECK(WIFSIGNALED(status));
+  CHECK(WTERMSIG(status) == SIGTERM);
+  CHECK(dir.names().empty());
 }

@@ -120,6 +120,21 @@ PATH=/nonexistent "$koop" render --env Pendulum --max-steps 5 -o "$tmp/x.gif" >"
 [ $? -eq 2 ] && [ "$(wc -l <"$tmp/err")" -eq 1 ] && grep -q "install the Debian package ffmpeg" "$tmp/err" ||
   fail "render without ffmpeg: $(cat "$tmp/err")"
 [ -e "$tmp/x.gif" ] && fail "a failed render wrote x.gif"
+# A stop signal in the middle of a render: exit 128 + the signal, no video, no temporary file.
+for sig in TERM HUP; do
+  "$koop" render --env Pendulum --episodes 500 -o "$tmp/stopped.gif" >"$tmp/stop.out" 2>&1 &
+  pid=$!
+  for _ in $(seq 300); do grep -q "koop render:" "$tmp/stop.out" && break; sleep 0.1; done
+  sleep 0.5
+  kill -s "$sig" "$pid"
+  wait "$pid"
+  got=$?
+  [ "$got" -eq $((128 + $(kill -l "$sig"))) ] || fail "render stopped by SIG$sig: exit $got: $(cat "$tmp/stop.out")"
+  [ -e "$tmp/stopped.gif" ] && fail "a render stopped by SIG$sig wrote its video"
+  sleep 0.5  # ffmpeg, reading the closed pipe, ends after koop
+  no_temp_files "render stopped by SIG$sig"
+  [ "$(find "$tmp" -maxdepth 1 -name 'stopped.gif.tmp*')" = "" ] || fail "render stopped by SIG$sig left a temporary file"
+done
 no_temp_files "render"
 
 finish "plot/render"

@@ -4,12 +4,14 @@
 #include <new>
 
 #include "core/abi_config.hpp"
+#include "core/atomic_file.hpp"
 #include "core/error.hpp"
 #include "core/memory.hpp"
 #include "tools/koop/commands.hpp"
 
 int main(int argc, char** argv) {
   koop::keep_freed_memory();
+  koop::remove_temp_files_on_stop_signals();  // train and sweep replace these with their own graceful stops
   CLI::App app{"koop: learn Koopman policies (a matrix autodiff tape, Koopman-LQR, PPO, environments)", "koop"};
   app.require_subcommand(1, 1);
   app.set_version_flag("--version", "koop " KOOP_VERSION);

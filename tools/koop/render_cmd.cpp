@@ -37,9 +37,14 @@ struct RenderArgs {
   bool sample = false, actions_given = false;
 };
 
-std::atomic<bool> g_interrupted{false};
+std::atomic<int> g_interrupted{0};  ///< the stop signal that came, or 0
 
-extern "C" void on_render_sigint(int) { g_interrupted = true; }
+extern "C" void on_render_stop(int sig) { g_interrupted = sig; }
+
+/// Ctrl-C, SIGTERM and SIGHUP stop a render between frames (`handler`), or end it as by default (SIG_DFL).
+void handle_render_stops(void (*handler)(int)) {
+  for (const int sig : {SIGINT, SIGTERM, SIGHUP}) std::signal(sig, handler);
+}
 
 /// Where the actions come from.
 struct Actor {
@@ -177,22 +182,23 @@ int render(const RenderArgs& a) {
   return 0;
 }
 
-/// render() with every error message starting "render: ", and Ctrl-C removing the partial output.
+/// render() with every error message starting "render: ", and a stop signal removing the partial output (exit
+/// 128 + the signal).
 int run_render(const RenderArgs& a) {
-  g_interrupted = false;
-  std::signal(SIGINT, on_render_sigint);
+  g_interrupted = 0;
+  handle_render_stops(on_render_stop);
+  const auto stopped = [] {
+    std::cerr << "koop: render: interrupted; nothing written\n";
+    return 128 + g_interrupted.load();
+  };
   try {
     const int status = render(a);
-    std::signal(SIGINT, SIG_DFL);
+    handle_render_stops(SIG_DFL);
     return status;
   } catch (const Interrupted&) {
-    std::cerr << "koop: render: interrupted; nothing written\n";
-    return 130;
+    return stopped();
   } catch (const Error& e) {
-    if (g_interrupted) {  // the encoder saw the Ctrl-C first
-      std::cerr << "koop: render: interrupted; nothing written\n";
-      return 130;
-    }
+    if (g_interrupted) return stopped();  // the encoder saw the signal first
     const std::string msg = e.what();
     throw Error(msg.rfind("render: ", 0) == 0 ? msg : "render: " + msg);
   }
