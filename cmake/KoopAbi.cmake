@@ -32,6 +32,6 @@ if(KOOP_ABI_FLAGS)
 else()
   set(KOOP_ABI_FLAGS_TEXT "no vector flags (portable)")
 endif()
-configure_file(${PROJECT_SOURCE_DIR}/core/abi_config.hpp.in ${PROJECT_BINARY_DIR}/generated/core/abi_config.hpp @ONLY)
+configure_file(${PROJECT_SOURCE_DIR}/core/abi_config.hpp.in ${PROJECT_BINARY_DIR}/generated/koop/core/abi_config.hpp @ONLY)
 message(STATUS "koop: Eigen alignment ${KOOP_EIGEN_MAX_ALIGN_BYTES} bytes, plain malloc ${KOOP_EIGEN_PLAIN_MALLOC} "
                "(${KOOP_ABI_FLAGS_TEXT})")

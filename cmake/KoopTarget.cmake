@@ -49,13 +49,22 @@ function(koop_target target)
   endif()
 endfunction()
 
-# koop_include_root(<target> <folder> <PUBLIC|PRIVATE>): makes "folder/x.hpp" includable by the target (and, PUBLIC,
-# by what links it) through a directory that holds that one folder, so a target sees only the folders it links.
+# koop_include_root(<target> <folder> <PUBLIC|PRIVATE>): makes a library folder's "koop/folder/x.hpp" (tools/:
+# "tools/x.hpp") includable by the target (and, PUBLIC, by what links it) through a directory that holds that one
+# folder, so a target sees only the folders it links. The koop/ prefix is the installed layout's too: a program
+# includes <koop/tape/ops.hpp>, never a bare "tape/ops.hpp" that another library's headers could shadow.
 function(koop_include_root target folder scope)
-  set(root ${PROJECT_BINARY_DIR}/include-roots/${folder})
-  if(NOT EXISTS ${root}/${folder})
-    file(MAKE_DIRECTORY ${root})
-    file(CREATE_LINK ${PROJECT_SOURCE_DIR}/${folder} ${root}/${folder} SYMBOLIC)
+  if(folder STREQUAL "tools")
+    set(root ${PROJECT_BINARY_DIR}/include-roots/tools)
+    set(link ${root}/tools)
+  else()
+    set(root ${PROJECT_BINARY_DIR}/include-roots/koop-${folder})
+    set(link ${root}/koop/${folder})
+  endif()
+  if(NOT EXISTS ${link})
+    get_filename_component(parent ${link} DIRECTORY)
+    file(MAKE_DIRECTORY ${parent})
+    file(CREATE_LINK ${PROJECT_SOURCE_DIR}/${folder} ${link} SYMBOLIC)
   endif()
   target_include_directories(${target} ${scope} $<BUILD_INTERFACE:${root}>)
 endfunction()
@@ -65,7 +74,7 @@ endfunction()
 function(koop_library target folder)
   koop_target(${target})
   koop_include_root(${target} ${folder} PUBLIC)
-  target_include_directories(${target} PUBLIC $<INSTALL_INTERFACE:${CMAKE_INSTALL_INCLUDEDIR}/koop>)
+  target_include_directories(${target} PUBLIC $<INSTALL_INTERFACE:${CMAKE_INSTALL_INCLUDEDIR}>)
   add_library(koop::${folder} ALIAS ${target})
   set_target_properties(${target} PROPERTIES EXPORT_NAME ${folder})
   install(TARGETS ${target} EXPORT koopTargets ARCHIVE DESTINATION ${CMAKE_INSTALL_LIBDIR})

@@ -1,4 +1,4 @@
-#include "core/atomic_file.hpp"
+#include "koop/core/atomic_file.hpp"
 
 #include <fcntl.h>
 #include <sys/stat.h>
@@ -14,7 +14,7 @@
 #include <filesystem>
 #include <system_error>
 
-#include "core/error.hpp"
+#include "koop/core/error.hpp"
 
 namespace fs = std::filesystem;
 
@@ -58,6 +58,7 @@ std::string follow_links(const std::string& path) {
     std::string link(PATH_MAX, '\0');
     const ssize_t n = ::readlink(p.c_str(), link.data(), link.size());
     if (n < 0) throw Error("cannot write " + path + ": " + errno_text());
+    if (static_cast<std::size_t>(n) == link.size()) throw Error("cannot write " + path + ": a link target too long");
     link.resize(static_cast<std::size_t>(n));
     p = link.front() == '/' ? link : (fs::path(p).parent_path() / link).string();
   }
@@ -164,7 +165,10 @@ AtomicFile::AtomicFile(std::string path) : path_(std::move(path)) {
   int fd = -1;
   switch (t.kind) {
     case Target::Kind::Descriptor:
-      fd = ::fcntl(t.descriptor, F_DUPFD_CLOEXEC, 3);  // a copy: closing it leaves the process's stream open
+      // What the process printed before goes out first; the copy's closing leaves the process's stream open.
+      std::fflush(stdout);
+      std::fflush(stderr);
+      fd = ::fcntl(t.descriptor, F_DUPFD_CLOEXEC, 3);
       break;
     case Target::Kind::Node:
       fd = ::open(target_.c_str(), O_WRONLY | O_NOCTTY | O_CLOEXEC);
@@ -175,7 +179,8 @@ AtomicFile::AtomicFile(std::string path) : path_(std::move(path)) {
       break;
   }
   if (fd < 0) throw fail();
-  through_ = t.kind == Target::Kind::Descriptor || t.kind == Target::Kind::Node;
+  descriptor_ = t.kind == Target::Kind::Descriptor;
+  through_ = descriptor_ || t.kind == Target::Kind::Node;
   if (through_) temp_ = target_;
   else slot_ = register_temp(temp_);
   // The file a rename replaces keeps its permissions; a new one gets what open() would give it.
@@ -204,9 +209,14 @@ void remove_temp_files_on_stop_signals() {
 
 void check_writable(const std::string& path) {
   const Target t = target_of(path);
-  if (t.kind == Target::Kind::Node) return;  // a FIFO is not opened here: that would wait for its reader
+  if (t.kind == Target::Kind::Node) {  // not opened here: a FIFO would wait for its reader
+    if (::access(t.path.c_str(), W_OK) != 0) throw Error("cannot write " + path + ": " + errno_text());
+    return;
+  }
   if (t.kind == Target::Kind::Descriptor) {
-    if (::fcntl(t.descriptor, F_GETFL) < 0) throw Error("cannot write " + path + ": " + errno_text());
+    const int flags = ::fcntl(t.descriptor, F_GETFL);
+    if (flags < 0) throw Error("cannot write " + path + ": " + errno_text());
+    if ((flags & O_ACCMODE) == O_RDONLY) throw Error("cannot write " + path + ": it is open for reading only");
     return;
   }
   std::string name;
@@ -223,6 +233,10 @@ AtomicFile::~AtomicFile() {
 }
 
 void AtomicFile::commit() {
+  if (descriptor_) {  // the process's own output so far, then this file's
+    std::fflush(stdout);
+    std::fflush(stderr);
+  }
   const bool written = std::fflush(file_) == 0 && !std::ferror(file_);
   const int close_status = std::fclose(file_);
   file_ = nullptr;

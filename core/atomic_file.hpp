@@ -32,6 +32,9 @@ class AtomicFile {
   const std::string& temp_path() const { return temp_; }
   /// True when the target is a device, a FIFO or a descriptor, written through rather than replaced.
   bool writes_through() const { return through_; }
+  /// True when the target is a descriptor of this process (/dev/stdout, /dev/fd/N), which a child process given
+  /// temp_path() would not reach.
+  bool writes_to_descriptor() const { return descriptor_; }
   /// Closes the stream, checks it, and renames the temporary file onto the target; throws koop::Error on failure.
   void commit();
 
@@ -39,7 +42,7 @@ class AtomicFile {
   std::string path_, target_, temp_;
   std::FILE* file_ = nullptr;
   int slot_ = -1;  ///< where temp_ is registered for remove_temp_files_on_stop_signals(), or -1
-  bool through_ = false;
+  bool through_ = false, descriptor_ = false;
   bool committed_ = false;
 };
 

@@ -4,11 +4,11 @@
 // under AddressSanitizer) would otherwise link cleanly and then free a matrix with the other allocator or alignment:
 // heap corruption far from its cause.
 
-#include "core/x86_intrinsics.hpp"  // first: see there
+#include "koop/core/x86_intrinsics.hpp"  // first: see there
 
 #include <Eigen/Core>
 
-#include "core/abi_config.hpp"
+#include "koop/core/abi_config.hpp"
 
 static_assert(EIGEN_MAX_ALIGN_BYTES == KOOP_EIGEN_MAX_ALIGN_BYTES && EIGEN_MAX_STATIC_ALIGN_BYTES ==
                                                                         KOOP_EIGEN_MAX_STATIC_ALIGN_BYTES,

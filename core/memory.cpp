@@ -1,4 +1,4 @@
-#include "core/memory.hpp"
+#include "koop/core/memory.hpp"
 
 #if defined(__GLIBC__)
 #include <malloc.h>

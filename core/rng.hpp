@@ -8,7 +8,7 @@
 #include <cstdint>
 #include <numbers>
 
-#include "core/eigen.hpp"
+#include "koop/core/eigen.hpp"
 
 namespace koop {
 

@@ -1,8 +1,8 @@
-#include "envs/ant.hpp"
+#include "koop/envs/ant.hpp"
 
 #include <numbers>
 
-#include "envs/locomotor_model.hpp"
+#include "koop/envs/locomotor_model.hpp"
 
 namespace koop::envs {
 

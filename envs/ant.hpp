@@ -1,8 +1,8 @@
 #pragma once
-// pybullet's AntBulletEnv-v0 (specs/envs.md §2.5): a 182.2 kg four-legged robot, a sphere torso on a floating base
+// pybullet's AntBulletEnv-v0 (pybullet_envs, ant.xml): a 182.2 kg four-legged robot, a sphere torso on a floating base
 // with eight torque-driven hinges, on double-precision Bullet. Bullet stays in the .cpp files.
 
-#include "envs/locomotor.hpp"
+#include "koop/envs/locomotor.hpp"
 
 namespace koop::envs {
 

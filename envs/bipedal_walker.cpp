@@ -1,10 +1,10 @@
-#include "envs/bipedal_walker.hpp"
+#include "koop/envs/bipedal_walker.hpp"
 
 #include <cmath>
 #include <numbers>
 
-#include "envs/walker_constants.hpp"
-#include "envs/walker_world.hpp"
+#include "koop/envs/walker_constants.hpp"
+#include "koop/envs/walker_world.hpp"
 
 namespace koop::envs {
 

@@ -1,11 +1,11 @@
 #pragma once
-// BipedalWalker on Box2D 2.4.1 (specs/envs.md §1): a hull on two two-segment legs with four torque-limited motors,
+// BipedalWalker on Box2D 2.4.1 (after Gymnasium's bipedal_walker.py): a hull on two two-segment legs with four torque-limited motors,
 // walking a generated track to the finish line. Box2D types stay behind the pointer, so this header needs no Box2D.
 
 #include <memory>
 
-#include "envs/env.hpp"
-#include "envs/walker_terrain.hpp"
+#include "koop/envs/env.hpp"
+#include "koop/envs/walker_terrain.hpp"
 
 namespace koop::envs {
 

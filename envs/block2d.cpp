@@ -1,4 +1,4 @@
-#include "envs/block2d.hpp"
+#include "koop/envs/block2d.hpp"
 
 #include <btBulletDynamicsCommon.h>
 #include <BulletDynamics/Featherstone/btMultiBody.h>
@@ -10,7 +10,7 @@
 #include <array>
 #include <cmath>
 
-#include "envs/bullet_settings.hpp"
+#include "koop/envs/bullet_settings.hpp"
 
 namespace koop::envs {
 

@@ -1,12 +1,12 @@
 #pragma once
-// Block insertion, the paper's Fig. 4(e) (the official Block2DBulletEnv-v0; specs/manipulation.md §1): a block
+// Block insertion, the paper's Fig. 4(e) (the official Block2DBulletEnv-v0): a block
 // pushed in a plane without gravity by forces along two prismatic joints, into a slot between static walls that is
 // 0.5 mm wider than the block. Simulated with Bullet's btMultiBody in double precision, with pybullet's contact and
 // solver settings; Bullet types stay in the .cpp.
 
 #include <memory>
 
-#include "envs/env.hpp"
+#include "koop/envs/env.hpp"
 
 namespace koop::envs {
 

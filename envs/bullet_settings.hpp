@@ -1,11 +1,11 @@
 #pragma once
 // Internal to envs/ (includes Bullet): what the Bullet envs share — the solver settings pybullet's physics server
-// gives every world, so that they cannot drift apart, and vector conversions (specs/envs.md §2.2). pybullet_envs' scenes then set 5
+// gives every world, so that they cannot drift apart, and vector conversions. pybullet_envs' scenes then set 5
 // iterations and a contact ERP of 0.9 (the defaults here); DEDO keeps the server's own 50 and 0.08.
 
 #include <btBulletDynamicsCommon.h>
 
-#include "core/eigen.hpp"
+#include "koop/core/eigen.hpp"
 
 namespace koop::envs {
 

@@ -1,7 +1,7 @@
-#include "envs/button.hpp"
+#include "koop/envs/button.hpp"
 
 // First: its Bullet includes silence a warning of Bullet's own that later includes would trip first.
-#include "envs/deformable_world.hpp"
+#include "koop/envs/deformable_world.hpp"
 
 #include <Eigen/Geometry>
 
@@ -9,8 +9,8 @@
 #include <cmath>
 #include <numbers>
 
-#include "envs/bullet_settings.hpp"
-#include "envs/button_cloth.hpp"
+#include "koop/envs/bullet_settings.hpp"
+#include "koop/envs/button_cloth.hpp"
 
 namespace koop::envs {
 

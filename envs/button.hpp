@@ -1,13 +1,13 @@
 #pragma once
 // Fabric buttoning, the paper's Fig. 4(f) (DEDO's Button task, version 1, as the official ButtonSimpleBulletEnv-v1
-// wraps it; specs/manipulation.md §2): a cloth flap hinged on a torso is to be pulled by two corner anchors so that
+// wraps it): a cloth flap hinged on a torso is to be pulled by two corner anchors so that
 // its two holes go over two buttons. Bullet's deformable world (btDeformableMultiBodyDynamicsWorld) in double
 // precision, with DEDO's cloth, contact and solver settings; Bullet types stay in the .cpp.
 
 #include <array>
 #include <memory>
 
-#include "envs/env.hpp"
+#include "koop/envs/env.hpp"
 
 namespace koop::envs {
 

@@ -1,4 +1,4 @@
-#include "envs/button_cloth.hpp"
+#include "koop/envs/button_cloth.hpp"
 
 namespace koop::envs {
 

@@ -1,12 +1,12 @@
 #pragma once
-// The cloth of DEDO's Button task (v1), regenerated from its description (specs/manipulation.md §2.3) rather than
+// The cloth of DEDO's Button task (v1), regenerated from its description in DEDO rather than
 // read from an OBJ file: a 20 x 20 grid with two 3 x 3-cell holes, hanging as a vertical flap in the plane x = 0.
 // Plain geometry, no Bullet: the Button env builds its soft body from this.
 
 #include <array>
 #include <vector>
 
-#include "core/eigen.hpp"
+#include "koop/core/eigen.hpp"
 
 namespace koop::envs {
 

@@ -1,4 +1,4 @@
-#include "envs/deformable_world.hpp"
+#include "koop/envs/deformable_world.hpp"
 
 #include <algorithm>
 #include <numeric>

@@ -1,4 +1,4 @@
-#include "envs/env.hpp"
+#include "koop/envs/env.hpp"
 
 #include <cmath>
 #include <string>

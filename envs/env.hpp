@@ -8,10 +8,10 @@
 #include <optional>
 #include <string>
 
-#include "core/eigen.hpp"
-#include "core/error.hpp"
-#include "envs/rng.hpp"
-#include "envs/scene.hpp"
+#include "koop/core/eigen.hpp"
+#include "koop/core/error.hpp"
+#include "koop/envs/rng.hpp"
+#include "koop/envs/scene.hpp"
 
 namespace koop::envs {
 

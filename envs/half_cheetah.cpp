@@ -1,8 +1,8 @@
-#include "envs/half_cheetah.hpp"
+#include "koop/envs/half_cheetah.hpp"
 
 #include <cmath>
 
-#include "envs/locomotor_planar.hpp"
+#include "koop/envs/locomotor_planar.hpp"
 
 namespace koop::envs {
 

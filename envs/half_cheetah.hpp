@@ -1,8 +1,8 @@
 #pragma once
-// pybullet's HalfCheetahBulletEnv-v0 (specs/envs.md §2.4): a planar 38.2 kg cheetah of nine capsules on a floor,
+// pybullet's HalfCheetahBulletEnv-v0 (pybullet_envs, half_cheetah.xml): a planar 38.2 kg cheetah of nine capsules on a floor,
 // six torque-driven hinges, never terminated, on double-precision Bullet. Bullet stays in the .cpp files.
 
-#include "envs/locomotor.hpp"
+#include "koop/envs/locomotor.hpp"
 
 namespace koop::envs {
 

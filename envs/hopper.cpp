@@ -1,8 +1,8 @@
-#include "envs/hopper.hpp"
+#include "koop/envs/hopper.hpp"
 
 #include <cmath>
 
-#include "envs/locomotor_planar.hpp"
+#include "koop/envs/locomotor_planar.hpp"
 
 namespace koop::envs {
 

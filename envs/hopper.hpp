@@ -2,7 +2,7 @@
 // pybullet's HopperBulletEnv-v0 (pybullet_data/mjcf/hopper.xml, robot_locomotors.py Hopper): a planar 15.8 kg
 // one-legged hopper of four capsules and three torque-driven hinges, on double-precision Bullet.
 
-#include "envs/locomotor.hpp"
+#include "koop/envs/locomotor.hpp"
 
 namespace koop::envs {
 

@@ -1,4 +1,4 @@
-#include "envs/inverted_pendulum.hpp"
+#include "koop/envs/inverted_pendulum.hpp"
 
 #include <btBulletDynamicsCommon.h>
 #include <BulletDynamics/Featherstone/btMultiBody.h>
@@ -12,13 +12,13 @@
 #include <cmath>
 #include <numbers>
 
-#include "envs/bullet_settings.hpp"
+#include "koop/envs/bullet_settings.hpp"
 
 namespace koop::envs {
 
 namespace {
 
-// Model facts (specs/envs.md §3): masses come from density 1000 times the capsule volumes, inertias from
+// Model facts (pybullet_envs' inverted_pendulum.xml): masses come from density 1000 times the capsule volumes, inertias from
 // Bullet's own estimate for the same collision shapes, as pybullet's importer computes them.
 constexpr double kDensity = 1000;
 constexpr double kCartRadius = 0.1, kCartHalfLength = 0.1;

@@ -1,11 +1,11 @@
 #pragma once
-// The cart-pole of pybullet's InvertedPendulumBulletEnv and InvertedPendulumSwingupBulletEnv (specs/envs.md §3):
+// The cart-pole of pybullet's InvertedPendulumBulletEnv and InvertedPendulumSwingupBulletEnv:
 // a capsule cart on a [−1, 1] m slider pushed by up to 100 N, carrying a free 0.6 m pole, simulated with Bullet's
 // btMultiBody in double precision. Bullet types stay in the .cpp, so including this header needs no Bullet.
 
 #include <memory>
 
-#include "envs/env.hpp"
+#include "koop/envs/env.hpp"
 
 namespace koop::envs {
 

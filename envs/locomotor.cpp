@@ -1,10 +1,10 @@
-#include "envs/locomotor.hpp"
+#include "koop/envs/locomotor.hpp"
 
 #include <algorithm>
 #include <cmath>
 
-#include "envs/bullet_settings.hpp"
-#include "envs/locomotor_world.hpp"
+#include "koop/envs/bullet_settings.hpp"
+#include "koop/envs/locomotor_world.hpp"
 
 namespace koop::envs {
 

@@ -1,5 +1,5 @@
 #pragma once
-// What pybullet's 3D walkers (HalfCheetahBulletEnv, AntBulletEnv; specs/envs.md §2) share: a btMultiBody robot on
+// What pybullet's 3D walkers (HalfCheetahBulletEnv, AntBulletEnv of pybullet_envs) share: a btMultiBody robot on
 // a floor, torques power·power_coef·clip(a) held over 4 substeps of 0.004125 s, the observation of
 // WalkerBase.calc_state, the reward of WalkerBaseBulletEnv.step and resets with U(−0.1, 0.1) on every joint. A robot
 // (half_cheetah.hpp, ant.hpp) adds its model and its alive rule. Bullet stays in the .cpp files.
@@ -10,7 +10,7 @@
 #include <string>
 #include <vector>
 
-#include "envs/env.hpp"
+#include "koop/envs/env.hpp"
 
 namespace koop::envs {
 

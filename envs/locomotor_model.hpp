@@ -1,9 +1,9 @@
 #pragma once
-// A walking robot described the way pybullet's MJCF importer sees it (specs/envs.md §2.3), without Bullet types:
+// A walking robot described the way pybullet's MJCF importer sees it, without Bullet types:
 // bodies made of capsules and spheres, each hanging on one joint from its parent. locomotor_world.cpp turns it into
 // a btMultiBody; half_cheetah.cpp and ant.cpp write the two robots down.
 
-#include "core/eigen.hpp"
+#include "koop/core/eigen.hpp"
 
 #include <string>
 #include <vector>

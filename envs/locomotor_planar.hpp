@@ -8,7 +8,7 @@
 #include <utility>
 #include <vector>
 
-#include "envs/locomotor_model.hpp"
+#include "koop/envs/locomotor_model.hpp"
 
 namespace koop::envs::locomotor {
 

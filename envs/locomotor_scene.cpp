@@ -7,8 +7,8 @@
 #include <cmath>
 #include <numbers>
 
-#include "envs/locomotor.hpp"
-#include "envs/locomotor_world.hpp"
+#include "koop/envs/locomotor.hpp"
+#include "koop/envs/locomotor_world.hpp"
 
 namespace koop::envs {
 

@@ -1,11 +1,11 @@
-#include "envs/locomotor_world.hpp"
+#include "koop/envs/locomotor_world.hpp"
 
 #include <BulletCollision/CollisionShapes/btMultiSphereShape.h>
 
 #include <numbers>
 
-#include "envs/bullet_settings.hpp"
-#include "envs/env.hpp"
+#include "koop/envs/bullet_settings.hpp"
+#include "koop/envs/env.hpp"
 
 namespace koop::envs::locomotor {
 
@@ -247,7 +247,7 @@ btVector3 LocomotorWorld::link_angular_velocity(int i) const {
 btVector3 LocomotorWorld::parts_centre() const {
   btVector3 sum(0, 0, 0);
   for (const LinkPoint& p : parts_) sum += link_transform(p.link) * p.local;
-  // The floor joins the parts after the first reset (specs/envs.md §2.6) and sits at the origin.
+  // The floor joins the parts after the first reset (as in pybullet_envs' WalkerBase) and sits at the origin.
   const double count = static_cast<double>(parts_.size() + 1);
   return btVector3(sum.x() / count, sum.y() / count, 0);
 }

@@ -1,6 +1,6 @@
 #pragma once
 // The Bullet side of the 3D walkers (internal to envs/): one btMultiBody built from a locomotor::Robot on a floor
-// plane, stepped as pybullet's stadium scene steps it (specs/envs.md §2.2), with the kinematics and floor contacts
+// plane, stepped as pybullet's stadium scene steps it, with the kinematics and floor contacts
 // the observation needs. locomotor.cpp turns it into observations and rewards.
 
 #include <btBulletDynamicsCommon.h>
@@ -13,7 +13,7 @@
 #include <memory>
 #include <vector>
 
-#include "envs/locomotor_model.hpp"
+#include "koop/envs/locomotor_model.hpp"
 
 namespace koop::envs::locomotor {
 

@@ -1,4 +1,4 @@
-#include "envs/pendulum.hpp"
+#include "koop/envs/pendulum.hpp"
 
 #include <algorithm>
 #include <cmath>

@@ -3,7 +3,7 @@
 
 #include <string>
 
-#include "envs/env.hpp"
+#include "koop/envs/env.hpp"
 
 namespace koop::envs {
 

@@ -1,4 +1,4 @@
-#include "envs/pivoting.hpp"
+#include "koop/envs/pivoting.hpp"
 
 #include <algorithm>
 #include <cmath>

@@ -1,12 +1,12 @@
 #pragma once
-// The pivoting task of the paper's section V-C (the official PivotingEnv-v0; specs/manipulation.md §3): a pole held
+// The pivoting task of the paper's section V-C (the official PivotingEnv-v0): a pole held
 // between two fingers of a gripper that turns in a horizontal plane. The policy sets the gripper's angular
 // acceleration and the finger distance; tilting the gripper while the grip is loose lets the pole swing relative to
 // the fingers, and squeezing holds it. The goal is the pole aligned with the gripper (θ = 0). Pure C++, no engine.
 
 #include <limits>
 
-#include "envs/env.hpp"
+#include "koop/envs/env.hpp"
 
 namespace koop::envs {
 

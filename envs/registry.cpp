@@ -1,21 +1,21 @@
-#include "envs/registry.hpp"
+#include "koop/envs/registry.hpp"
 
 #include <charconv>
 #include <cmath>
 #include <functional>
 #include <numbers>
 
-#include "core/text.hpp"
-#include "envs/ant.hpp"
-#include "envs/bipedal_walker.hpp"
-#include "envs/block2d.hpp"
-#include "envs/button.hpp"
-#include "envs/half_cheetah.hpp"
-#include "envs/inverted_pendulum.hpp"
-#include "envs/pendulum.hpp"
-#include "envs/pivoting.hpp"
-#include "envs/hopper.hpp"
-#include "envs/walker2d.hpp"
+#include "koop/core/text.hpp"
+#include "koop/envs/ant.hpp"
+#include "koop/envs/bipedal_walker.hpp"
+#include "koop/envs/block2d.hpp"
+#include "koop/envs/button.hpp"
+#include "koop/envs/half_cheetah.hpp"
+#include "koop/envs/inverted_pendulum.hpp"
+#include "koop/envs/pendulum.hpp"
+#include "koop/envs/pivoting.hpp"
+#include "koop/envs/hopper.hpp"
+#include "koop/envs/walker2d.hpp"
 
 namespace koop::envs {
 

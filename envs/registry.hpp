@@ -6,7 +6,7 @@
 #include <string>
 #include <vector>
 
-#include "envs/env.hpp"
+#include "koop/envs/env.hpp"
 
 namespace koop::envs {
 

@@ -4,7 +4,7 @@
 
 #include <cstdint>
 
-#include "core/rng.hpp"
+#include "koop/core/rng.hpp"
 
 namespace koop::envs {
 

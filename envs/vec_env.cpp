@@ -1,4 +1,4 @@
-#include "envs/vec_env.hpp"
+#include "koop/envs/vec_env.hpp"
 
 #include <algorithm>
 #include <cmath>

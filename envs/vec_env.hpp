@@ -4,13 +4,13 @@
 // is seeded stream_seed(s, i) and later episodes continue its own stream, so every result is the same for any
 // thread count.
 
-#include "core/eigen.hpp"
+#include "koop/core/eigen.hpp"
 
 #include <memory>
 #include <vector>
 
-#include "envs/registry.hpp"
-#include "envs/worker_pool.hpp"
+#include "koop/envs/registry.hpp"
+#include "koop/envs/worker_pool.hpp"
 
 namespace koop::envs {
 

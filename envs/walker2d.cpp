@@ -1,9 +1,9 @@
-#include "envs/walker2d.hpp"
+#include "koop/envs/walker2d.hpp"
 
 #include <cmath>
 #include <string>
 
-#include "envs/locomotor_planar.hpp"
+#include "koop/envs/locomotor_planar.hpp"
 
 namespace koop::envs {
 

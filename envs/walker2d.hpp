@@ -2,7 +2,7 @@
 // pybullet's Walker2DBulletEnv-v0 (pybullet_data/mjcf/walker2d.xml, robot_locomotors.py Walker2D): a planar 23.7 kg
 // biped of seven capsules, six torque-driven hinges, on double-precision Bullet. Bullet stays in the .cpp files.
 
-#include "envs/locomotor.hpp"
+#include "koop/envs/locomotor.hpp"
 
 namespace koop::envs {
 

@@ -1,5 +1,5 @@
 #pragma once
-// BipedalWalker's model constants (specs/envs.md §1.1), in Box2D units (metres) unless the name says pixels.
+// BipedalWalker's model constants (Gymnasium's bipedal_walker.py), in Box2D units (metres) unless the name says pixels.
 
 namespace koop::envs::walker {
 

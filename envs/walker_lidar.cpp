@@ -4,8 +4,8 @@
 #include <algorithm>
 #include <cmath>
 
-#include "envs/walker_constants.hpp"
-#include "envs/walker_world.hpp"
+#include "koop/envs/walker_constants.hpp"
+#include "koop/envs/walker_world.hpp"
 
 namespace koop::envs::walker {
 

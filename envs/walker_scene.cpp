@@ -2,9 +2,9 @@
 
 #include <cmath>
 
-#include "envs/bipedal_walker.hpp"
-#include "envs/walker_constants.hpp"
-#include "envs/walker_world.hpp"
+#include "koop/envs/bipedal_walker.hpp"
+#include "koop/envs/walker_constants.hpp"
+#include "koop/envs/walker_world.hpp"
 
 namespace koop::envs {
 

@@ -1,6 +1,6 @@
-#include "envs/walker_terrain.hpp"
+#include "koop/envs/walker_terrain.hpp"
 
-#include "envs/walker_constants.hpp"
+#include "koop/envs/walker_constants.hpp"
 
 namespace koop::envs::walker {
 

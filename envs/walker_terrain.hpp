@@ -1,13 +1,13 @@
 #pragma once
-// BipedalWalker's terrain as plain geometry (specs/envs.md §1.2): the ground profile's vertices and, in hardcore
+// BipedalWalker's terrain as plain geometry (as bipedal_walker.py generates it): the ground profile's vertices and, in hardcore
 // mode, the static obstacle polygons (pit walls, stumps, stairs). Box2D bodies are made from it elsewhere, so the
 // generator can be tested on its own.
 
 #include <array>
 #include <vector>
 
-#include "envs/rng.hpp"
-#include "envs/scene.hpp"
+#include "koop/envs/rng.hpp"
+#include "koop/envs/scene.hpp"
 
 namespace koop::envs::walker {
 

@@ -1,8 +1,8 @@
-#include "envs/walker_world.hpp"
+#include "koop/envs/walker_world.hpp"
 
 #include <cmath>
 
-#include "envs/walker_constants.hpp"
+#include "koop/envs/walker_constants.hpp"
 
 namespace koop::envs::walker {
 

@@ -8,8 +8,8 @@
 #include <optional>
 #include <vector>
 
-#include "envs/rng.hpp"
-#include "envs/walker_terrain.hpp"
+#include "koop/envs/rng.hpp"
+#include "koop/envs/walker_terrain.hpp"
 
 namespace koop::envs::walker {
 

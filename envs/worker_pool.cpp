@@ -1,8 +1,8 @@
-#include "envs/worker_pool.hpp"
+#include "koop/envs/worker_pool.hpp"
 
 #include <algorithm>
 
-#include "envs/env.hpp"
+#include "koop/envs/env.hpp"
 
 namespace koop::envs {
 

@@ -1,4 +1,4 @@
-#include "il/behaviour_cloning.hpp"
+#include "koop/il/behaviour_cloning.hpp"
 
 #include <algorithm>
 #include <chrono>
@@ -7,8 +7,8 @@
 
 #include <fmt/format.h>
 
-#include "core/rng.hpp"
-#include "nn/optim.hpp"
+#include "koop/core/rng.hpp"
+#include "koop/nn/optim.hpp"
 
 namespace koop::il {
 

@@ -7,8 +7,8 @@
 #include <functional>
 #include <vector>
 
-#include "envs/env.hpp"
-#include "rl/actor_critic.hpp"
+#include "koop/envs/env.hpp"
+#include "koop/rl/actor_critic.hpp"
 
 namespace koop::il {
 

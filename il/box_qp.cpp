@@ -1,4 +1,4 @@
-#include "il/box_qp.hpp"
+#include "koop/il/box_qp.hpp"
 
 #include <algorithm>
 #include <cmath>
@@ -7,7 +7,7 @@
 #include <Eigen/Cholesky>
 #include <fmt/format.h>
 
-#include "core/error.hpp"
+#include "koop/core/error.hpp"
 
 namespace koop::il {
 

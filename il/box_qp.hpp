@@ -3,7 +3,7 @@
 // (Bertsekas 1982; the boxQP of control-limited DDP and mpc.pytorch's pnqp): Newton steps on the free coordinates,
 // a projected Armijo backtracking, the clamped set re-read from the gradient at every iterate.
 
-#include "core/eigen.hpp"
+#include "koop/core/eigen.hpp"
 
 namespace koop::il {
 

@@ -1,6 +1,6 @@
 // The iLQR iterations without a tape: linearise, backward pass with the box QP, rollout with backtracking.
 
-#include "il/ilqr.hpp"
+#include "koop/il/ilqr.hpp"
 
 #include <algorithm>
 #include <cmath>

@@ -25,8 +25,8 @@
 
 #include <vector>
 
-#include "il/box_qp.hpp"
-#include "il/nn_dynamics.hpp"
+#include "koop/il/box_qp.hpp"
+#include "koop/il/nn_dynamics.hpp"
 
 namespace koop::il {
 

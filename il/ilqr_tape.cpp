@@ -12,7 +12,7 @@
 
 #include <fmt/format.h>
 
-#include "il/ilqr.hpp"
+#include "koop/il/ilqr.hpp"
 
 namespace koop::il {
 

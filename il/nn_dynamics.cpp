@@ -1,4 +1,4 @@
-#include "il/nn_dynamics.hpp"
+#include "koop/il/nn_dynamics.hpp"
 
 #include <fmt/format.h>
 

@@ -5,7 +5,7 @@
 
 #include <vector>
 
-#include "nn/linear.hpp"
+#include "koop/nn/linear.hpp"
 
 namespace koop::il {
 

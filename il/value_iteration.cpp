@@ -1,4 +1,4 @@
-#include "il/value_iteration.hpp"
+#include "koop/il/value_iteration.hpp"
 
 #include <algorithm>
 #include <chrono>
@@ -8,7 +8,7 @@
 
 #include <fmt/format.h>
 
-#include "core/error.hpp"
+#include "koop/core/error.hpp"
 
 namespace koop::il {
 

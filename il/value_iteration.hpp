@@ -5,8 +5,8 @@
 
 #include <functional>
 
-#include "core/eigen.hpp"
-#include "envs/pendulum.hpp"
+#include "koop/core/eigen.hpp"
+#include "koop/envs/pendulum.hpp"
 
 namespace koop::il {
 

@@ -1,10 +1,10 @@
-#include "koopman/block_diagonal.hpp"
+#include "koop/koopman/block_diagonal.hpp"
 
 #include <cmath>
 
 #include <fmt/format.h>
 
-#include "tape/op_builder.hpp"
+#include "koop/tape/op_builder.hpp"
 
 namespace koop::koopman {
 

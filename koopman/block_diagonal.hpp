@@ -9,7 +9,7 @@
 // C(0, i) = A(i, i) and C(1, i) is ignored (0 where these functions write it). BlockRiccatiSolver (riccati_blocks.hpp)
 // reads A in this form.
 
-#include "tape/ops.hpp"
+#include "koop/tape/ops.hpp"
 
 namespace koop::koopman {
 

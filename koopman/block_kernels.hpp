@@ -8,9 +8,9 @@
 
 #include <algorithm>
 
-#include "core/simd.hpp"
-#include "koopman/small_kernels.hpp"
-#include "tape/tape.hpp"
+#include "koop/core/simd.hpp"
+#include "koop/koopman/small_kernels.hpp"
+#include "koop/tape/tape.hpp"
 
 namespace koop::koopman::blocks {
 

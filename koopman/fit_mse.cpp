@@ -1,11 +1,11 @@
-#include "koopman/fit_mse.hpp"
+#include "koop/koopman/fit_mse.hpp"
 
 #include <algorithm>
 
 #include <fmt/format.h>
 
-#include "tape/op_builder.hpp"
-#include "tape/products.hpp"
+#include "koop/tape/op_builder.hpp"
+#include "koop/tape/products.hpp"
 
 namespace koop::koopman {
 

@@ -3,7 +3,7 @@
 // mask keeps. The composed ops cost two products, two transposes and four elementwise nodes per minibatch, several
 // times the arithmetic at the usual latent sizes (k 4 to 16, minibatches of 64 to 256).
 
-#include "tape/ops.hpp"
+#include "koop/tape/ops.hpp"
 
 namespace koop::koopman {
 

@@ -1,15 +1,15 @@
-#include "koopman/gradcheck_koopman.hpp"
+#include "koop/koopman/gradcheck_koopman.hpp"
 
 #include <functional>
 #include <memory>
 
 #include <fmt/format.h>
 
-#include "koopman/block_diagonal.hpp"
-#include "koopman/fit_mse.hpp"
-#include "koopman/koopman_lqr.hpp"
-#include "koopman/residual.hpp"
-#include "koopman/riccati_blocks.hpp"
+#include "koop/koopman/block_diagonal.hpp"
+#include "koop/koopman/fit_mse.hpp"
+#include "koop/koopman/koopman_lqr.hpp"
+#include "koop/koopman/residual.hpp"
+#include "koop/koopman/riccati_blocks.hpp"
 
 namespace koop::koopman {
 

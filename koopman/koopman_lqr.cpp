@@ -1,4 +1,4 @@
-#include "koopman/koopman_lqr.hpp"
+#include "koop/koopman/koopman_lqr.hpp"
 
 #include <algorithm>
 #include <cmath>
@@ -11,8 +11,8 @@
 
 #include <fmt/format.h>
 
-#include "koopman/block_diagonal.hpp"
-#include "koopman/fit_mse.hpp"
+#include "koop/koopman/block_diagonal.hpp"
+#include "koop/koopman/fit_mse.hpp"
 
 namespace koop::koopman {
 

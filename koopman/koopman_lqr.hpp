@@ -7,9 +7,9 @@
 #include <string>
 #include <vector>
 
-#include "koopman/riccati.hpp"
-#include "koopman/riccati_blocks.hpp"
-#include "nn/linear.hpp"
+#include "koop/koopman/riccati.hpp"
+#include "koop/koopman/riccati_blocks.hpp"
+#include "koop/nn/linear.hpp"
 
 namespace koop::koopman {
 

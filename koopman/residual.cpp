@@ -1,4 +1,4 @@
-#include "koopman/residual.hpp"
+#include "koop/koopman/residual.hpp"
 
 namespace koop::koopman {
 

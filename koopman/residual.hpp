@@ -2,7 +2,7 @@
 // The Koopman residual policy (paper section IV-D): the Koopman LQR output plus an MLP that learns what the
 // linear-quadratic structure misses, u = Koopman(x) + MLP(x).
 
-#include "koopman/koopman_lqr.hpp"
+#include "koop/koopman/koopman_lqr.hpp"
 
 namespace koop::koopman {
 

@@ -1,16 +1,16 @@
-#include "koopman/riccati.hpp"
+#include "koop/koopman/riccati.hpp"
 
 #include <cstdint>
 
 #include <fmt/format.h>
 
-#include "koopman/block_kernels.hpp"
-#include "koopman/riccati_fixed.hpp"
-#include "koopman/riccati_record.hpp"
-#include "koopman/small_kernels.hpp"
-#include "tape/guarded.hpp"
-#include "tape/op_builder.hpp"
-#include "tape/products.hpp"
+#include "koop/koopman/block_kernels.hpp"
+#include "koop/koopman/riccati_fixed.hpp"
+#include "koop/koopman/riccati_record.hpp"
+#include "koop/koopman/small_kernels.hpp"
+#include "koop/tape/guarded.hpp"
+#include "koop/tape/op_builder.hpp"
+#include "koop/tape/products.hpp"
 
 namespace koop::koopman {
 

@@ -11,7 +11,7 @@
 // tape with a hand-written adjoint: the k x k recursion is tiny, float overflows where double does not, and a node
 // per step costs more than the arithmetic at these sizes.
 
-#include "tape/ops.hpp"
+#include "koop/tape/ops.hpp"
 
 namespace koop::koopman {
 

@@ -1,4 +1,4 @@
-#include "koopman/riccati_blocks.hpp"
+#include "koop/koopman/riccati_blocks.hpp"
 
 #include <algorithm>
 #include <cstdint>
@@ -6,12 +6,12 @@
 
 #include <fmt/format.h>
 
-#include "koopman/block_diagonal.hpp"
-#include "koopman/block_kernels.hpp"
-#include "koopman/riccati_record.hpp"
-#include "koopman/small_kernels.hpp"
-#include "tape/guarded.hpp"
-#include "tape/op_builder.hpp"
+#include "koop/koopman/block_diagonal.hpp"
+#include "koop/koopman/block_kernels.hpp"
+#include "koop/koopman/riccati_record.hpp"
+#include "koop/koopman/small_kernels.hpp"
+#include "koop/tape/guarded.hpp"
+#include "koop/tape/op_builder.hpp"
 
 // The forward pass is RiccatiSolver's with A's products replaced by block kernels: (B^T S A)^T = A^T (S B) as row
 // operations, and A^T S A = A^T (S A) one block column of S at a time, together with sym(Q) and (B^T S A)^T K,

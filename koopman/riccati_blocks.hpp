@@ -8,7 +8,7 @@
 // guarded Cholesky of M = B^T S B + R, the same adjoint guard on the same solves, the same non-finite checks
 // (tests/koopman/riccati_blocks_test.cpp checks this). Q is taken as given (symmetric in every policy).
 
-#include "koopman/riccati.hpp"
+#include "koop/koopman/riccati.hpp"
 
 namespace koop::koopman {
 

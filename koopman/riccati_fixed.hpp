@@ -6,8 +6,8 @@
 // adds, the lower triangle of S_t mirrored, the guarded solves and adjoint guards), and the same record for the
 // adjoint.
 
-#include "koopman/riccati_record.hpp"
-#include "tape/guarded.hpp"
+#include "koop/koopman/riccati_record.hpp"
+#include "koop/tape/guarded.hpp"
 
 namespace koop::koopman::riccati_detail {
 

@@ -9,10 +9,10 @@
 #include <new>
 #include <type_traits>
 
-#include "koopman/block_kernels.hpp"
-#include "koopman/riccati.hpp"
-#include "koopman/small_kernels.hpp"
-#include "tape/op_builder.hpp"
+#include "koop/koopman/block_kernels.hpp"
+#include "koop/koopman/riccati.hpp"
+#include "koop/koopman/small_kernels.hpp"
+#include "koop/tape/op_builder.hpp"
 
 namespace koop::koopman::riccati_detail {
 

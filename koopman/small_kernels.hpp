@@ -5,8 +5,8 @@
 
 #include <algorithm>
 
-#include "core/simd.hpp"
-#include "tape/tape.hpp"
+#include "koop/core/simd.hpp"
+#include "koop/tape/tape.hpp"
 
 namespace koop::koopman::small {
 

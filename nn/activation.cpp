@@ -1,4 +1,4 @@
-#include "nn/activation.hpp"
+#include "koop/nn/activation.hpp"
 
 #include <fmt/format.h>
 

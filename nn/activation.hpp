@@ -4,7 +4,7 @@
 #include <string>
 #include <string_view>
 
-#include "tape/ops.hpp"
+#include "koop/tape/ops.hpp"
 
 namespace koop::nn {
 

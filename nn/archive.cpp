@@ -1,4 +1,4 @@
-#include "nn/archive.hpp"
+#include "koop/nn/archive.hpp"
 
 #include <limits>
 
@@ -9,7 +9,7 @@
 
 #include <fmt/format.h>
 
-#include "core/atomic_file.hpp"
+#include "koop/core/atomic_file.hpp"
 
 namespace koop::nn {
 

@@ -11,7 +11,7 @@
 #include <string>
 #include <vector>
 
-#include "tape/tape.hpp"
+#include "koop/tape/tape.hpp"
 
 namespace koop::nn {
 

@@ -2,8 +2,8 @@
 
 #include <fmt/format.h>
 
-#include "nn/gradcheck_nn.hpp"
-#include "nn/linear.hpp"
+#include "koop/nn/gradcheck_nn.hpp"
+#include "koop/nn/linear.hpp"
 
 namespace koop::nn {
 

@@ -1,5 +1,5 @@
 #pragma once
-#include "tape/gradcheck.hpp"
+#include "koop/tape/gradcheck.hpp"
 
 namespace koop::nn {
 

@@ -1,4 +1,4 @@
-#include "nn/init.hpp"
+#include "koop/nn/init.hpp"
 
 #include <Eigen/QR>
 

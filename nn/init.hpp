@@ -1,8 +1,8 @@
 #pragma once
 // Weight initialisers. Weights are in x out (a layer computes x W + b for a batch x of N x in rows).
 
-#include "core/rng.hpp"
-#include "tape/tape.hpp"
+#include "koop/core/rng.hpp"
+#include "koop/tape/tape.hpp"
 
 namespace koop::nn {
 

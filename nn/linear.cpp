@@ -1,10 +1,10 @@
-#include "nn/linear.hpp"
+#include "koop/nn/linear.hpp"
 
 #include <cmath>
 
 #include <fmt/format.h>
 
-#include "core/simd.hpp"
+#include "koop/core/simd.hpp"
 
 namespace koop::nn {
 

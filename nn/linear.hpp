@@ -4,8 +4,8 @@
 #include <string>
 #include <vector>
 
-#include "nn/activation.hpp"
-#include "nn/init.hpp"
+#include "koop/nn/activation.hpp"
+#include "koop/nn/init.hpp"
 
 namespace koop::nn {
 

@@ -1,4 +1,4 @@
-#include "nn/optim.hpp"
+#include "koop/nn/optim.hpp"
 
 #include <cmath>
 #include <set>

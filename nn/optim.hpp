@@ -7,8 +7,8 @@
 #include <string>
 #include <vector>
 
-#include "nn/archive.hpp"
-#include "nn/linear.hpp"
+#include "koop/nn/archive.hpp"
+#include "koop/nn/linear.hpp"
 
 namespace koop::nn {
 

@@ -1,4 +1,4 @@
-#include "nn/params.hpp"
+#include "koop/nn/params.hpp"
 
 #include <cmath>
 #include <type_traits>

@@ -3,8 +3,8 @@
 
 #include <string>
 
-#include "nn/archive.hpp"
-#include "nn/linear.hpp"
+#include "koop/nn/archive.hpp"
+#include "koop/nn/linear.hpp"
 
 namespace koop::nn {
 

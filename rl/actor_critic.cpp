@@ -1,8 +1,8 @@
-#include "rl/actor_critic.hpp"
+#include "koop/rl/actor_critic.hpp"
 
 #include <fmt/format.h>
 
-#include "core/text.hpp"
+#include "koop/core/text.hpp"
 
 namespace koop::rl {
 

@@ -8,7 +8,7 @@
 #include <string>
 #include <vector>
 
-#include "koopman/residual.hpp"
+#include "koop/koopman/residual.hpp"
 
 namespace koop::rl {
 

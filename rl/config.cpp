@@ -1,4 +1,4 @@
-#include "rl/config.hpp"
+#include "koop/rl/config.hpp"
 
 #include <toml++/toml.h>
 
@@ -14,8 +14,8 @@
 
 #include <fmt/format.h>
 
-#include "core/text.hpp"
-#include "rl/run_dir.hpp"
+#include "koop/core/text.hpp"
+#include "koop/rl/run_dir.hpp"
 
 namespace koop::rl {
 

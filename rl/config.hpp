@@ -9,10 +9,10 @@
 #include <utility>
 #include <vector>
 
-#include "envs/registry.hpp"
-#include "rl/actor_critic.hpp"
-#include "rl/ppo.hpp"
-#include "rl/sac.hpp"
+#include "koop/envs/registry.hpp"
+#include "koop/rl/actor_critic.hpp"
+#include "koop/rl/ppo.hpp"
+#include "koop/rl/sac.hpp"
 
 namespace koop::rl {
 

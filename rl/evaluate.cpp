@@ -1,4 +1,4 @@
-#include "rl/evaluate.hpp"
+#include "koop/rl/evaluate.hpp"
 
 #include <cmath>
 

@@ -7,9 +7,9 @@
 #include <optional>
 #include <vector>
 
-#include "envs/env.hpp"
-#include "rl/actor_critic.hpp"
-#include "rl/normalize.hpp"
+#include "koop/envs/env.hpp"
+#include "koop/rl/actor_critic.hpp"
+#include "koop/rl/normalize.hpp"
 
 namespace koop::rl {
 

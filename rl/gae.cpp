@@ -1,4 +1,4 @@
-#include "rl/gae.hpp"
+#include "koop/rl/gae.hpp"
 
 namespace koop::rl {
 

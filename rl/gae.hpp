@@ -1,7 +1,7 @@
 #pragma once
 // Generalised advantage estimation over a rollout of T steps of N envs (matrices are T x N, step-major).
 
-#include "core/eigen.hpp"
+#include "koop/core/eigen.hpp"
 
 namespace koop::rl {
 

@@ -7,9 +7,9 @@
 #include <string>
 #include <vector>
 
-#include "core/clock.hpp"
-#include "nn/archive.hpp"
-#include "rl/normalize.hpp"
+#include "koop/core/clock.hpp"
+#include "koop/nn/archive.hpp"
+#include "koop/rl/normalize.hpp"
 
 namespace koop::rl {
 

@@ -1,10 +1,10 @@
-#include "rl/normalize.hpp"
+#include "koop/rl/normalize.hpp"
 
 #include <cmath>
 
 #include <fmt/format.h>
 
-#include "core/error.hpp"
+#include "koop/core/error.hpp"
 
 namespace koop::rl {
 

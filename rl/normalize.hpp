@@ -3,11 +3,11 @@
 // observations are standardised by a running mean and variance and clipped to +-clip; rewards are divided by the
 // running standard deviation of the discounted return and clipped.
 
-#include "core/eigen.hpp"
+#include "koop/core/eigen.hpp"
 
 #include <string>
 
-#include "nn/archive.hpp"
+#include "koop/nn/archive.hpp"
 
 namespace koop::rl {
 

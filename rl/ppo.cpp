@@ -1,7 +1,7 @@
 // PPO, top to bottom. One iteration = rollout (the real-time inference path, no tape) + GAE + update epochs of
-// minibatch gradient steps on the tape. The details that matter (specs/rl.md section 1) are marked "detail:".
+// minibatch gradient steps on the tape. The details that matter (against CleanRL's ppo_continuous_action.py) are marked "detail:".
 
-#include "rl/ppo.hpp"
+#include "koop/rl/ppo.hpp"
 
 #include <algorithm>
 #include <chrono>
@@ -11,9 +11,9 @@
 
 #include <fmt/format.h>
 
-#include "nn/params.hpp"
-#include "rl/gae.hpp"
-#include "rl/ppo_loss.hpp"
+#include "koop/nn/params.hpp"
+#include "koop/rl/gae.hpp"
+#include "koop/rl/ppo_loss.hpp"
 
 namespace koop::rl {
 

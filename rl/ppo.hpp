@@ -7,15 +7,15 @@
 #include <functional>
 #include <vector>
 
-#include "envs/vec_env.hpp"
-#include "nn/optim.hpp"
-#include "rl/actor_critic.hpp"
-#include "rl/learner.hpp"
-#include "rl/normalize.hpp"
+#include "koop/envs/vec_env.hpp"
+#include "koop/nn/optim.hpp"
+#include "koop/rl/actor_critic.hpp"
+#include "koop/rl/learner.hpp"
+#include "koop/rl/normalize.hpp"
 
 namespace koop::rl {
 
-/// Every PPO setting; the defaults are the CleanRL continuous-action ones (specs/rl.md section 1a).
+/// Every PPO setting; the defaults are the CleanRL continuous-action ones (ppo_continuous_action.py).
 struct PpoConfig {
   int num_envs = 1;
   int num_steps = 2048;            ///< rollout length per env

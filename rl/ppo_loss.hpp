@@ -1,7 +1,7 @@
 #pragma once
 // The PPO objective's terms on the tape, for one minibatch.
 
-#include "tape/ops.hpp"
+#include "koop/tape/ops.hpp"
 
 namespace koop::rl {
 

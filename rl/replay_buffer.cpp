@@ -1,8 +1,8 @@
-#include "rl/replay_buffer.hpp"
+#include "koop/rl/replay_buffer.hpp"
 
 #include <fmt/format.h>
 
-#include "core/error.hpp"
+#include "koop/core/error.hpp"
 
 namespace koop::rl {
 

@@ -6,9 +6,9 @@
 #include <cstdint>
 #include <string>
 
-#include "core/eigen.hpp"
-#include "core/rng.hpp"
-#include "nn/archive.hpp"
+#include "koop/core/eigen.hpp"
+#include "koop/core/rng.hpp"
+#include "koop/nn/archive.hpp"
 
 namespace koop::rl {
 

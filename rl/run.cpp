@@ -1,4 +1,4 @@
-#include "rl/run.hpp"
+#include "koop/rl/run.hpp"
 
 #include <unistd.h>
 
@@ -7,8 +7,8 @@
 
 #include <fmt/format.h>
 
-#include "nn/archive.hpp"
-#include "nn/params.hpp"
+#include "koop/nn/archive.hpp"
+#include "koop/nn/params.hpp"
 
 namespace koop::rl {
 

@@ -5,10 +5,10 @@
 #include <memory>
 #include <string>
 
-#include "rl/config.hpp"
-#include "rl/learner.hpp"
-#include "rl/ppo.hpp"
-#include "rl/sac.hpp"
+#include "koop/rl/config.hpp"
+#include "koop/rl/learner.hpp"
+#include "koop/rl/ppo.hpp"
+#include "koop/rl/sac.hpp"
 
 namespace koop::rl {
 

@@ -1,4 +1,4 @@
-#include "rl/run_dir.hpp"
+#include "koop/rl/run_dir.hpp"
 
 #include <fcntl.h>
 #include <sys/file.h>
@@ -14,8 +14,8 @@
 
 #include <fmt/format.h>
 
-#include "core/atomic_file.hpp"
-#include "core/error.hpp"
+#include "koop/core/atomic_file.hpp"
+#include "koop/core/error.hpp"
 
 namespace koop::rl {
 
@@ -91,7 +91,7 @@ std::string file_koop_did_not_write(const std::string& dir) {
   };
   std::error_code ec;
   for (const auto& [name, signature] : signatures) {
-    if (!fs::is_regular_file(d / name, ec)) continue;
+    if (!fs::is_regular_file(d / name, ec) || fs::is_empty(d / name, ec)) continue;
     if (!starts_with(head_of(d / name, signature.size()), signature)) return name;
   }
   return "";

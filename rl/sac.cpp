@@ -1,8 +1,8 @@
 // SAC, top to bottom. One iteration = steps_per_iteration env steps; after learning_starts, every train_freq steps
 // gradient_steps updates on replay batches: critics, actor (with the Koopman losses), entropy coefficient, targets.
-// The details that matter (specs/rl.md section 4) are marked "detail:".
+// The details that matter (against garage's torch SAC) are marked "detail:".
 
-#include "rl/sac.hpp"
+#include "koop/rl/sac.hpp"
 
 #include <algorithm>
 #include <chrono>
@@ -10,9 +10,9 @@
 
 #include <fmt/format.h>
 
-#include "nn/params.hpp"
-#include "tape/op_builder.hpp"
-#include "rl/sac_loss.hpp"
+#include "koop/nn/params.hpp"
+#include "koop/tape/op_builder.hpp"
+#include "koop/rl/sac_loss.hpp"
 
 namespace koop::rl {
 

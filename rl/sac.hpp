@@ -1,22 +1,22 @@
 #pragma once
-// Soft Actor-Critic for continuous actions (specs/rl.md section 4: the garage SAC the paper trained its locomotion
+// Soft Actor-Critic for continuous actions (the garage SAC the paper trained its locomotion
 // tasks with), with the Koopman auxiliary losses in the actor's objective on the replay batch. Read sac.cpp top to
 // bottom: collect, then critic, actor, entropy coefficient and target updates, every detail in view.
 
 #include <cstdint>
 #include <vector>
 
-#include "envs/vec_env.hpp"
-#include "envs/worker_pool.hpp"
-#include "nn/linear.hpp"
-#include "nn/optim.hpp"
-#include "rl/actor_critic.hpp"
-#include "rl/learner.hpp"
-#include "rl/replay_buffer.hpp"
+#include "koop/envs/vec_env.hpp"
+#include "koop/envs/worker_pool.hpp"
+#include "koop/nn/linear.hpp"
+#include "koop/nn/optim.hpp"
+#include "koop/rl/actor_critic.hpp"
+#include "koop/rl/learner.hpp"
+#include "koop/rl/replay_buffer.hpp"
 
 namespace koop::rl {
 
-/// Every SAC setting; the defaults are garage's as the paper used them (specs/rl.md section 4).
+/// Every SAC setting; the defaults are garage's as the paper used them.
 struct SacConfig {
   int num_envs = 1;
   std::int64_t total_steps = 1000000;

@@ -4,7 +4,7 @@
 
 #include <numbers>
 
-#include "tape/ops.hpp"
+#include "koop/tape/ops.hpp"
 
 namespace koop::rl {
 

@@ -1,4 +1,4 @@
-#include "rl/trainer.hpp"
+#include "koop/rl/trainer.hpp"
 
 #include <algorithm>
 #include <chrono>
@@ -10,9 +10,9 @@
 
 #include <fmt/format.h>
 
-#include "core/atomic_file.hpp"
-#include "rl/run.hpp"
-#include "rl/run_dir.hpp"
+#include "koop/core/atomic_file.hpp"
+#include "koop/rl/run.hpp"
+#include "koop/rl/run_dir.hpp"
 
 namespace koop::rl {
 

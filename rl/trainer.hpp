@@ -7,10 +7,10 @@
 #include <optional>
 #include <string>
 
-#include "rl/config.hpp"
-#include "rl/evaluate.hpp"
-#include "rl/ppo.hpp"
-#include "rl/run.hpp"
+#include "koop/rl/config.hpp"
+#include "koop/rl/evaluate.hpp"
+#include "koop/rl/ppo.hpp"
+#include "koop/rl/run.hpp"
 
 namespace koop::rl {
 

@@ -1,4 +1,4 @@
-#include "tape/arena.hpp"
+#include "koop/tape/arena.hpp"
 
 #include <algorithm>
 #include <cstdint>

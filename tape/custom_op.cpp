@@ -1,6 +1,6 @@
 // The errors of custom ops and their checked views, kept out of the headers.
 
-#include "tape/custom_op.hpp"
+#include "koop/tape/custom_op.hpp"
 
 #include <fmt/format.h>
 

@@ -15,8 +15,8 @@
 #include <limits>
 #include <utility>
 
-#include "tape/op_builder.hpp"
-#include "tape/op_view.hpp"
+#include "koop/tape/op_builder.hpp"
+#include "koop/tape/op_view.hpp"
 
 namespace koop {
 

@@ -1,11 +1,11 @@
-#include "tape/gradcheck.hpp"
+#include "koop/tape/gradcheck.hpp"
 
 #include <cmath>
 #include <ostream>
 
 #include <fmt/format.h>
 
-#include "tape/ops.hpp"
+#include "koop/tape/ops.hpp"
 
 namespace koop {
 

@@ -8,8 +8,8 @@
 #include <string_view>
 #include <vector>
 
-#include "core/rng.hpp"
-#include "tape/tape.hpp"
+#include "koop/core/rng.hpp"
+#include "koop/tape/tape.hpp"
 
 namespace koop {
 

@@ -3,8 +3,8 @@
 
 #include <fmt/format.h>
 
-#include "tape/gradcheck.hpp"
-#include "tape/ops.hpp"
+#include "koop/tape/gradcheck.hpp"
+#include "koop/tape/ops.hpp"
 
 namespace koop {
 

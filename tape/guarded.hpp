@@ -11,7 +11,7 @@
 #include <algorithm>
 #include <cmath>
 
-#include "tape/op_builder.hpp"
+#include "koop/tape/op_builder.hpp"
 
 namespace koop {
 

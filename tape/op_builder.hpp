@@ -23,7 +23,7 @@
 #include <type_traits>
 #include <utility>
 
-#include "tape/tape.hpp"
+#include "koop/tape/tape.hpp"
 
 namespace koop {
 

@@ -10,7 +10,7 @@
 
 #include <type_traits>
 
-#include "tape/tape.hpp"
+#include "koop/tape/tape.hpp"
 
 namespace koop {
 

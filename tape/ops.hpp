@@ -12,7 +12,7 @@
 #include <type_traits>
 #include <vector>
 
-#include "tape/tape.hpp"
+#include "koop/tape/tape.hpp"
 
 namespace koop {
 

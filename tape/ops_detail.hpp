@@ -4,9 +4,9 @@
 
 #include <fmt/format.h>
 
-#include "tape/op_builder.hpp"
-#include "tape/ops.hpp"
-#include "tape/products.hpp"
+#include "koop/tape/op_builder.hpp"
+#include "koop/tape/ops.hpp"
+#include "koop/tape/products.hpp"
 
 namespace koop::detail {
 

@@ -2,7 +2,7 @@
 
 #include <cmath>
 
-#include "tape/ops_detail.hpp"
+#include "koop/tape/ops_detail.hpp"
 
 namespace koop {
 

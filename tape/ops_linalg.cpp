@@ -1,6 +1,6 @@
 // Rule table: products, transposes and diagonal ops.
 
-#include "tape/ops_detail.hpp"
+#include "koop/tape/ops_detail.hpp"
 
 namespace koop {
 

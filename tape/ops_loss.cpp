@@ -2,7 +2,7 @@
 
 #include <numbers>
 
-#include "tape/ops_detail.hpp"
+#include "koop/tape/ops_detail.hpp"
 
 namespace koop {
 

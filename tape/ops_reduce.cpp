@@ -1,6 +1,6 @@
 // Rule table: reductions, concatenation and slicing.
 
-#include "tape/ops_detail.hpp"
+#include "koop/tape/ops_detail.hpp"
 
 namespace koop {
 

@@ -11,8 +11,8 @@
 #include <cmath>
 #include <limits>
 
-#include "tape/guarded.hpp"
-#include "tape/ops_detail.hpp"
+#include "koop/tape/guarded.hpp"
+#include "koop/tape/ops_detail.hpp"
 
 namespace koop {
 

@@ -4,7 +4,7 @@
 
 #include <type_traits>
 
-#include "core/eigen.hpp"
+#include "koop/core/eigen.hpp"
 
 namespace koop {
 

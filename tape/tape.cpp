@@ -1,6 +1,6 @@
-#include "tape/tape.hpp"
+#include "koop/tape/tape.hpp"
 
-#include "tape/op_builder.hpp"
+#include "koop/tape/op_builder.hpp"
 
 #include <atomic>
 #include <cstring>

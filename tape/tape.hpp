@@ -3,7 +3,7 @@
 // topological order), storage from an arena that reset() rewinds. Ops are in tape/ops.hpp; the op author's side
 // of the tape is OpBuilder in tape/op_builder.hpp. See docs/design.md §3 and tape/README.md.
 
-#include "core/eigen.hpp"
+#include "koop/core/eigen.hpp"
 
 #include <cstdint>
 #include <iosfwd>
@@ -11,8 +11,8 @@
 #include <utility>
 #include <vector>
 
-#include "tape/arena.hpp"
-#include "core/error.hpp"
+#include "koop/tape/arena.hpp"
+#include "koop/core/error.hpp"
 
 namespace koop {
 

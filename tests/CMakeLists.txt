@@ -32,7 +32,7 @@ function(koop_test name)
   endif()
 endfunction()
 
-foreach(dir core tape nn koopman envs rl il tools fuzz package)
+foreach(dir core tape nn koopman envs rl il tools fuzz package docs)
   if(EXISTS ${CMAKE_CURRENT_SOURCE_DIR}/${dir}/CMakeLists.txt)
     add_subdirectory(${dir})
   endif()

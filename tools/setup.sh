@@ -12,7 +12,7 @@ cd "$(dirname "$0")/.."
 
 packages=(build-essential cmake pkg-config libeigen3-dev libfmt-dev doctest-dev libcli11-dev libbenchmark-dev
           libbox2d-dev libbullet-dev libtomlplusplus-dev libcairo2-dev fonts-dejavu-core ffmpeg
-          openmpi-bin libopenmpi-dev ninja-build)
+          openmpi-bin libopenmpi-dev ninja-build python3)
 missing=()
 for p in "${packages[@]}"; do
   dpkg-query -W -f='${Status}' "$p" 2>/dev/null | grep -q "install ok installed" || missing+=("$p")

@@ -1,4 +1,4 @@
-#include "core/atomic_file.hpp"
+#include "koop/core/atomic_file.hpp"
 
 #include <doctest/doctest.h>
 #include <fcntl.h>
@@ -10,15 +10,15 @@
 #include <sys/wait.h>
 #include <unistd.h>
 
+#include <algorithm>
 #include <csignal>
 #include <cstring>
 #include <filesystem>
 #include <fstream>
-#include <future>
 #include <set>
 #include <string>
 
-#include "core/error.hpp"
+#include "koop/core/error.hpp"
 
 using namespace koop;
 namespace fs = std::filesystem;
@@ -158,9 +158,15 @@ TEST_CASE("a FIFO is written through, not replaced") {
   TempDir dir;
   const std::string fifo = dir.file("pipe");
   REQUIRE(::mkfifo(fifo.c_str(), 0600) == 0);
-  auto reader = std::async(std::launch::async, [&] { return read(fifo); });
+  // A reader opened first, without blocking: the write finds it, and a write that replaced the FIFO instead would
+  // leave it empty rather than hang the test.
+  const int reader = ::open(fifo.c_str(), O_RDONLY | O_NONBLOCK);
+  REQUIRE(reader >= 0);
   write_file_atomically(fifo, "through the pipe\n");
-  CHECK(reader.get() == "through the pipe\n");
+  char buf[64] = {};
+  const ssize_t n = ::read(reader, buf, sizeof buf);
+  ::close(reader);
+  CHECK(std::string(buf, static_cast<std::size_t>(std::max<ssize_t>(n, 0))) == "through the pipe\n");
   CHECK(S_ISFIFO(mode_of(fifo)));
   CHECK(dir.names() == std::set<std::string>{"pipe"});
 }
@@ -169,9 +175,14 @@ TEST_CASE("a character device is written through, not replaced") {
   // Private nodes of the null and full devices, so that a regression replaces a file of the test's, not /dev/null.
   TempDir dir;
   const std::string null = dir.file("null"), full = dir.file("full");
+  const auto usable = [](const std::string& node) {
+    const int fd = ::open(node.c_str(), O_WRONLY);  // fails on a nodev filesystem even for root
+    if (fd >= 0) ::close(fd);
+    return fd >= 0;
+  };
   if (::mknod(null.c_str(), S_IFCHR | 0666, ::makedev(1, 3)) != 0 ||
-      ::mknod(full.c_str(), S_IFCHR | 0666, ::makedev(1, 7)) != 0) {
-    MESSAGE("mknod needs root: the character-device case is skipped");
+      ::mknod(full.c_str(), S_IFCHR | 0666, ::makedev(1, 7)) != 0 || !usable(null) || !usable(full)) {
+    MESSAGE("no usable device nodes here (mknod needs root and a filesystem that allows devices): skipped");
     return;
   }
   write_file_atomically(null, "discarded");

@@ -6,9 +6,9 @@
 #include <algorithm>
 
 #include "alloc_counter.hpp"
-#include "envs/bipedal_walker.hpp"
-#include "envs/registry.hpp"
-#include "envs/vec_env.hpp"
+#include "koop/envs/bipedal_walker.hpp"
+#include "koop/envs/registry.hpp"
+#include "koop/envs/vec_env.hpp"
 
 using namespace koop::envs;
 

@@ -5,7 +5,7 @@
 
 #include <cmath>
 
-#include "envs/ant.hpp"
+#include "koop/envs/ant.hpp"
 
 using namespace koop::envs;
 
@@ -79,7 +79,7 @@ TEST_CASE("terminated, with alive -1, once the torso is at or below 0.26 m") {
 
 TEST_CASE("zero torque: with its ankles reset outside their ranges, the ant sinks onto its torso and dies") {
   // U(-0.1, 0.1) is outside every ankle range (|30..100| degrees); the limit constraints only stop the ankles from
-  // going further out, so the legs lie flat and the torso (r 0.25 m) ends on the floor (specs/envs.md §2.8).
+  // going further out, so the legs lie flat and the torso (r 0.25 m) ends on the floor.
   Ant a;
   for (std::uint64_t seed = 0; seed < 3; ++seed) {
     CAPTURE(seed);

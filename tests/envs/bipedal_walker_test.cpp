@@ -6,8 +6,8 @@
 #include <algorithm>
 #include <cmath>
 
-#include "envs/bipedal_walker.hpp"
-#include "envs/walker_constants.hpp"
+#include "koop/envs/bipedal_walker.hpp"
+#include "koop/envs/walker_constants.hpp"
 
 using namespace koop::envs;
 using namespace koop::envs::walker;

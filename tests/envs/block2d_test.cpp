@@ -5,8 +5,8 @@
 
 #include <cmath>
 
-#include "envs/block2d.hpp"
-#include "envs/rng.hpp"
+#include "koop/envs/block2d.hpp"
+#include "koop/envs/rng.hpp"
 #include "approx.hpp"
 
 using namespace koop::envs;

@@ -8,10 +8,10 @@
 #include <map>
 #include <set>
 
-#include "envs/button.hpp"
-#include "envs/button_cloth.hpp"
-#include "envs/registry.hpp"
-#include "envs/rng.hpp"
+#include "koop/envs/button.hpp"
+#include "koop/envs/button_cloth.hpp"
+#include "koop/envs/registry.hpp"
+#include "koop/envs/rng.hpp"
 #include "approx.hpp"
 
 using namespace koop::envs;

@@ -5,7 +5,7 @@
 #include <cmath>
 #include <limits>
 
-#include "envs/env.hpp"
+#include "koop/envs/env.hpp"
 
 using namespace koop::envs;
 

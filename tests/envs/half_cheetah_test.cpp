@@ -5,7 +5,7 @@
 
 #include <cmath>
 
-#include "envs/half_cheetah.hpp"
+#include "koop/envs/half_cheetah.hpp"
 
 using namespace koop::envs;
 
@@ -29,7 +29,7 @@ TEST_CASE("inertias: Bullet's box-of-bounds estimate of each body's capsules") {
     const char* body;
     double x, y, z;
   };
-  // specs/envs.md §2.4, computed there by hand to about 2 digits.
+  // From half_cheetah.xml's capsules at density 1000, computed by hand to about 2 digits.
   for (const Expect& e : {Expect{"torso", 0.089, 1.467, 1.391}, Expect{"bthigh", 0.027, 0.043, 0.020},
                           Expect{"bshin", 0.015, 0.044, 0.033}, Expect{"bfoot", 0.079, 0.095, 0.029},
                           Expect{"fthigh", 0.025, 0.035, 0.014}, Expect{"fshin", 0.015, 0.023, 0.011},
@@ -122,7 +122,7 @@ TEST_CASE("the body stays in the x-z plane") {
 
 TEST_CASE("zero torque: a joint reset outside its range is kept from going further out, not pushed back in") {
   // ffoot's range is [-3.1, -0.3]; resets put it near 0. Pressed outwards with its full torque, in the air, it
-  // stays where it started instead of being driven back to -0.3 (specs/envs.md §2.8).
+  // stays where it started instead of being driven back to -0.3 (the limit only stops it going further out).
   HalfCheetah c;
   c.reset(0);
   Locomotor::State s = c.state();

@@ -4,7 +4,7 @@
 
 #include <cmath>
 
-#include "envs/hopper.hpp"
+#include "koop/envs/hopper.hpp"
 
 using namespace koop::envs;
 

@@ -5,7 +5,7 @@
 
 #include <cmath>
 
-#include "envs/inverted_pendulum.hpp"
+#include "koop/envs/inverted_pendulum.hpp"
 
 using namespace koop::envs;
 

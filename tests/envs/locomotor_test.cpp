@@ -6,10 +6,10 @@
 #include <cmath>
 #include <memory>
 
-#include "envs/ant.hpp"
-#include "envs/half_cheetah.hpp"
-#include "envs/hopper.hpp"
-#include "envs/walker2d.hpp"
+#include "koop/envs/ant.hpp"
+#include "koop/envs/half_cheetah.hpp"
+#include "koop/envs/hopper.hpp"
+#include "koop/envs/walker2d.hpp"
 
 using namespace koop::envs;
 

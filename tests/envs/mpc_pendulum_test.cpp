@@ -7,8 +7,8 @@
 #include <cmath>
 #include <numbers>
 
-#include "envs/pendulum.hpp"
-#include "envs/registry.hpp"
+#include "koop/envs/pendulum.hpp"
+#include "koop/envs/registry.hpp"
 #include "torque.hpp"
 
 using namespace koop::envs;

@@ -5,7 +5,7 @@
 #include <cmath>
 #include <numbers>
 
-#include "envs/pendulum.hpp"
+#include "koop/envs/pendulum.hpp"
 #include "torque.hpp"
 
 using namespace koop::envs;

@@ -7,9 +7,9 @@
 #include <numbers>
 #include <set>
 
-#include "envs/pivoting.hpp"
-#include "envs/registry.hpp"
-#include "envs/rng.hpp"
+#include "koop/envs/pivoting.hpp"
+#include "koop/envs/registry.hpp"
+#include "koop/envs/rng.hpp"
 #include "approx.hpp"
 
 using namespace koop::envs;

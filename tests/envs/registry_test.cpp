@@ -4,7 +4,7 @@
 
 #include <string>
 
-#include "envs/registry.hpp"
+#include "koop/envs/registry.hpp"
 
 using namespace koop::envs;
 

@@ -4,7 +4,7 @@
 
 #include <cmath>
 
-#include "envs/vec_env.hpp"
+#include "koop/envs/vec_env.hpp"
 
 using namespace koop::envs;
 

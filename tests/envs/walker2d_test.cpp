@@ -4,7 +4,7 @@
 
 #include <cmath>
 
-#include "envs/walker2d.hpp"
+#include "koop/envs/walker2d.hpp"
 
 using namespace koop::envs;
 

@@ -5,8 +5,8 @@
 #include <algorithm>
 #include <cmath>
 
-#include "envs/walker_constants.hpp"
-#include "envs/walker_terrain.hpp"
+#include "koop/envs/walker_constants.hpp"
+#include "koop/envs/walker_terrain.hpp"
 
 using namespace koop::envs;
 using namespace koop::envs::walker;

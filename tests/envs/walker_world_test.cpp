@@ -5,8 +5,8 @@
 
 #include <cmath>
 
-#include "envs/walker_constants.hpp"
-#include "envs/walker_world.hpp"
+#include "koop/envs/walker_constants.hpp"
+#include "koop/envs/walker_world.hpp"
 
 using namespace koop::envs;
 using namespace koop::envs::walker;

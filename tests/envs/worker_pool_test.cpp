@@ -7,8 +7,8 @@
 #include <stdexcept>
 #include <vector>
 
-#include "envs/env.hpp"
-#include "envs/worker_pool.hpp"
+#include "koop/envs/env.hpp"
+#include "koop/envs/worker_pool.hpp"
 
 using namespace koop::envs;
 

@@ -16,9 +16,9 @@
 #include <sstream>
 
 #include "fuzz/mutator.hpp"
-#include "nn/archive.hpp"
-#include "rl/run.hpp"
-#include "rl/trainer.hpp"
+#include "koop/nn/archive.hpp"
+#include "koop/rl/run.hpp"
+#include "koop/rl/trainer.hpp"
 #include "tools/koop/sweep_grid.hpp"
 
 using namespace koop;

@@ -11,7 +11,7 @@
 #include <string>
 #include <vector>
 
-#include "core/rng.hpp"
+#include "koop/core/rng.hpp"
 
 namespace koop::fuzz {
 

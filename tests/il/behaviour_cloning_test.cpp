@@ -3,9 +3,9 @@
 
 #include <doctest/doctest.h>
 
-#include "core/error.hpp"
-#include "envs/registry.hpp"
-#include "il/behaviour_cloning.hpp"
+#include "koop/core/error.hpp"
+#include "koop/envs/registry.hpp"
+#include "koop/il/behaviour_cloning.hpp"
 
 using namespace koop;
 using namespace koop::il;

@@ -6,7 +6,7 @@
 #include <Eigen/Cholesky>
 
 #include "approx.hpp"
-#include "il/box_qp.hpp"
+#include "koop/il/box_qp.hpp"
 #include "ilqr_fixtures.hpp"
 
 using namespace koop;

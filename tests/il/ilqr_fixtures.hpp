@@ -4,8 +4,8 @@
 
 #include <cmath>
 
-#include "core/rng.hpp"
-#include "il/ilqr.hpp"
+#include "koop/core/rng.hpp"
+#include "koop/il/ilqr.hpp"
 
 namespace koop::il::test {
 

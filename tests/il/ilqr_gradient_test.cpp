@@ -6,7 +6,7 @@
 
 #include "approx.hpp"
 #include "ilqr_fixtures.hpp"
-#include "tape/gradcheck.hpp"
+#include "koop/tape/gradcheck.hpp"
 
 using namespace koop;
 using namespace koop::il;

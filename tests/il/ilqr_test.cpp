@@ -5,7 +5,7 @@
 
 #include "approx.hpp"
 #include "ilqr_fixtures.hpp"
-#include "koopman/riccati.hpp"
+#include "koop/koopman/riccati.hpp"
 
 using namespace koop;
 using namespace koop::il;

@@ -4,8 +4,8 @@
 #include <doctest/doctest.h>
 
 #include "approx.hpp"
-#include "il/nn_dynamics.hpp"
-#include "tape/gradcheck.hpp"
+#include "koop/il/nn_dynamics.hpp"
+#include "koop/tape/gradcheck.hpp"
 #include "ilqr_fixtures.hpp"
 
 using namespace koop;

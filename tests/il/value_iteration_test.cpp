@@ -6,8 +6,8 @@
 #include <cmath>
 #include <numbers>
 
-#include "core/error.hpp"
-#include "il/value_iteration.hpp"
+#include "koop/core/error.hpp"
+#include "koop/il/value_iteration.hpp"
 
 using namespace koop;
 using namespace koop::il;

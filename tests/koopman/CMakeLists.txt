@@ -12,7 +12,7 @@ koop_test(koopman_alloc_tests LABEL "koopman;alloc"
 # for AVX2 (4 doubles a packet) and SSE2 (2), with Eigen's alignment pinned to the library's so that the layout
 # check passes, and link nothing of koop's compiled code, whose copies of the same inline functions are built for
 # the machine's width.
-file(STRINGS ${PROJECT_BINARY_DIR}/generated/core/abi_config.hpp koop_align REGEX "define KOOP_EIGEN_MAX_ALIGN_BYTES ")
+file(STRINGS ${PROJECT_BINARY_DIR}/generated/koop/core/abi_config.hpp koop_align REGEX "define KOOP_EIGEN_MAX_ALIGN_BYTES ")
 if(KOOP_NATIVE AND koop_align MATCHES " 64$")
   foreach(width IN ITEMS avx2 sse2)
     set(name koopman_kernels_${width}_tests)

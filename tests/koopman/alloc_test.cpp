@@ -5,7 +5,7 @@
 #include <vector>
 
 #include "alloc_counter.hpp"
-#include "koopman/koopman_lqr.hpp"
+#include "koop/koopman/koopman_lqr.hpp"
 
 using namespace koop;
 using namespace koop::koopman;

@@ -9,10 +9,10 @@
 #include <Eigen/Eigenvalues>
 
 #include "approx.hpp"
-#include "koopman/block_diagonal.hpp"
-#include "koopman/koopman_lqr.hpp"
-#include "nn/archive.hpp"
-#include "nn/params.hpp"
+#include "koop/koopman/block_diagonal.hpp"
+#include "koop/koopman/koopman_lqr.hpp"
+#include "koop/nn/archive.hpp"
+#include "koop/nn/params.hpp"
 
 using namespace koop;
 using namespace koop::koopman;

@@ -8,8 +8,8 @@
 #include <limits>
 
 #include "approx.hpp"
-#include "core/rng.hpp"
-#include "koopman/block_kernels.hpp"
+#include "koop/core/rng.hpp"
+#include "koop/koopman/block_kernels.hpp"
 
 using namespace koop;
 using namespace koop::koopman;

@@ -3,8 +3,8 @@
 
 #include <doctest/doctest.h>
 
-#include "koopman/gradcheck_koopman.hpp"
-#include "nn/gradcheck_nn.hpp"
+#include "koop/koopman/gradcheck_koopman.hpp"
+#include "koop/nn/gradcheck_nn.hpp"
 
 using namespace koop;
 

@@ -9,10 +9,10 @@
 #include <vector>
 
 #include "approx.hpp"
-#include "koopman/koopman_lqr.hpp"
-#include "koopman/residual.hpp"
-#include "nn/optim.hpp"
-#include "nn/params.hpp"
+#include "koop/koopman/koopman_lqr.hpp"
+#include "koop/koopman/residual.hpp"
+#include "koop/nn/optim.hpp"
+#include "koop/nn/params.hpp"
 
 using namespace koop;
 using namespace koop::koopman;

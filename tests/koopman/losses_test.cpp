@@ -7,7 +7,7 @@
 #include <vector>
 
 #include "approx.hpp"
-#include "koopman/koopman_lqr.hpp"
+#include "koop/koopman/koopman_lqr.hpp"
 
 using namespace koop;
 using namespace koop::koopman;

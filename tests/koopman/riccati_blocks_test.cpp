@@ -7,9 +7,9 @@
 #include <cmath>
 
 #include "approx.hpp"
-#include "core/rng.hpp"
-#include "koopman/block_diagonal.hpp"
-#include "koopman/riccati_blocks.hpp"
+#include "koop/core/rng.hpp"
+#include "koop/koopman/block_diagonal.hpp"
+#include "koop/koopman/riccati_blocks.hpp"
 
 using namespace koop;
 using namespace koop::koopman;

@@ -11,8 +11,8 @@
 #include <limits>
 
 #include "approx.hpp"
-#include "core/rng.hpp"
-#include "koopman/small_kernels.hpp"
+#include "koop/core/rng.hpp"
+#include "koop/koopman/small_kernels.hpp"
 
 using namespace koop;
 using namespace koop::koopman;

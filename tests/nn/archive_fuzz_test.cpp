@@ -8,7 +8,7 @@
 #include <cstring>
 
 #include "fuzz/mutator.hpp"
-#include "nn/archive.hpp"
+#include "koop/nn/archive.hpp"
 
 using namespace koop;
 using namespace koop::fuzz;

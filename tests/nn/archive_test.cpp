@@ -7,7 +7,7 @@
 #include <fstream>
 
 #include "approx.hpp"
-#include "nn/params.hpp"
+#include "koop/nn/params.hpp"
 
 using namespace koop;
 using namespace koop::nn;

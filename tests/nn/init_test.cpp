@@ -1,7 +1,7 @@
 #include <doctest/doctest.h>
 
 #include "approx.hpp"
-#include "nn/init.hpp"
+#include "koop/nn/init.hpp"
 
 using namespace koop;
 using namespace koop::nn;

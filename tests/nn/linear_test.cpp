@@ -3,7 +3,7 @@
 #include <type_traits>
 
 #include "approx.hpp"
-#include "nn/linear.hpp"
+#include "koop/nn/linear.hpp"
 
 using namespace koop;
 using namespace koop::nn;

@@ -4,9 +4,9 @@
 #include <limits>
 
 #include "approx.hpp"
-#include "core/rng.hpp"
-#include "nn/optim.hpp"
-#include "nn/params.hpp"
+#include "koop/core/rng.hpp"
+#include "koop/nn/optim.hpp"
+#include "koop/nn/params.hpp"
 
 using namespace koop;
 using namespace koop::nn;

@@ -11,14 +11,14 @@ function(koop_layering_probe name target header expect_failure)
   set_tests_properties(${name} PROPERTIES LABELS package WILL_FAIL ${expect_failure} RESOURCE_LOCK koop_build_tree)
 endfunction()
 
-koop_layering_probe(layering_core_sees_tape koop_core tape/tape.hpp TRUE)
-koop_layering_probe(layering_tape_sees_nn koop_tape nn/linear.hpp TRUE)
-koop_layering_probe(layering_nn_sees_koopman koop_nn koopman/koopman_lqr.hpp TRUE)
-koop_layering_probe(layering_envs_sees_tape koop_envs tape/tape.hpp TRUE)
-koop_layering_probe(layering_koopman_sees_envs koop_koopman envs/env.hpp TRUE)
-koop_layering_probe(layering_koopman_sees_rl koop_koopman rl/ppo.hpp TRUE)
-koop_layering_probe(layering_envs_control koop_envs envs/env.hpp FALSE)
-koop_layering_probe(layering_koopman_control koop_koopman koopman/koopman_lqr.hpp FALSE)
+koop_layering_probe(layering_core_sees_tape koop_core koop/tape/tape.hpp TRUE)
+koop_layering_probe(layering_tape_sees_nn koop_tape koop/nn/linear.hpp TRUE)
+koop_layering_probe(layering_nn_sees_koopman koop_nn koop/koopman/koopman_lqr.hpp TRUE)
+koop_layering_probe(layering_envs_sees_tape koop_envs koop/tape/tape.hpp TRUE)
+koop_layering_probe(layering_koopman_sees_envs koop_koopman koop/envs/env.hpp TRUE)
+koop_layering_probe(layering_koopman_sees_rl koop_koopman koop/rl/ppo.hpp TRUE)
+koop_layering_probe(layering_envs_control koop_envs koop/envs/env.hpp FALSE)
+koop_layering_probe(layering_koopman_control koop_koopman koop/koopman/koopman_lqr.hpp FALSE)
 
 # The installed package, used as a user uses it: install, build tools/examples on its own with find_package(koop),
 # a pkg-config build, and the refusal of a program compiled with other vector flags.

@@ -36,10 +36,10 @@ fi
 # library and freed here, made here and freed there) and takes a few optimiser steps.
 cat >"$tmp/probe.cpp" <<'CPP'
 #include <cstdio>
-#include "envs/registry.hpp"
-#include "nn/linear.hpp"
-#include "nn/optim.hpp"
-#include "tape/ops.hpp"
+#include "koop/envs/registry.hpp"
+#include "koop/nn/linear.hpp"
+#include "koop/nn/optim.hpp"
+#include "koop/tape/ops.hpp"
 int main() {
   koop::Tape<double> t;
   koop::Var<double> x = t.leaf(koop::Matrix<double>::Constant(2, 2, 3.0), true);

@@ -4,8 +4,8 @@
 #include <doctest/doctest.h>
 
 #include "alloc_counter.hpp"
-#include "rl/run.hpp"
-#include "rl/sac.hpp"
+#include "koop/rl/run.hpp"
+#include "koop/rl/sac.hpp"
 
 using namespace koop;
 using namespace koop::rl;

@@ -2,8 +2,8 @@
 
 #include <doctest/doctest.h>
 
-#include "rl/actor_critic.hpp"
-#include "rl/config.hpp"
+#include "koop/rl/actor_critic.hpp"
+#include "koop/rl/config.hpp"
 
 using namespace koop;
 using namespace koop::rl;

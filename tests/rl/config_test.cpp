@@ -7,7 +7,7 @@
 #include <cmath>
 #include <sstream>
 
-#include "rl/config.hpp"
+#include "koop/rl/config.hpp"
 
 using namespace koop;
 using namespace koop::rl;

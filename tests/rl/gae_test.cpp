@@ -3,7 +3,7 @@
 #include <doctest/doctest.h>
 
 #include "approx.hpp"
-#include "rl/gae.hpp"
+#include "koop/rl/gae.hpp"
 
 using namespace koop::rl;
 using Eigen::MatrixXd;

@@ -3,8 +3,8 @@
 #include <algorithm>
 
 #include "approx.hpp"
-#include "rl/normalize.hpp"
-#include "core/rng.hpp"
+#include "koop/rl/normalize.hpp"
+#include "koop/core/rng.hpp"
 
 using namespace koop;
 using namespace koop::rl;

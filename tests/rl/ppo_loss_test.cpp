@@ -5,8 +5,8 @@
 #include <cmath>
 #include <numbers>
 
-#include "rl/ppo_loss.hpp"
-#include "tape/gradcheck.hpp"
+#include "koop/rl/ppo_loss.hpp"
+#include "koop/tape/gradcheck.hpp"
 
 using namespace koop;
 using namespace koop::rl;

@@ -3,9 +3,9 @@
 
 #include <doctest/doctest.h>
 
-#include "rl/evaluate.hpp"
-#include "rl/ppo.hpp"
-#include "tape/op_builder.hpp"
+#include "koop/rl/evaluate.hpp"
+#include "koop/rl/ppo.hpp"
+#include "koop/tape/op_builder.hpp"
 
 using namespace koop;
 using namespace koop::rl;

@@ -10,10 +10,10 @@
 #include <set>
 #include <sstream>
 
-#include "rl/run.hpp"
-#include "rl/sac.hpp"
-#include "rl/sac_loss.hpp"
-#include "rl/trainer.hpp"
+#include "koop/rl/run.hpp"
+#include "koop/rl/sac.hpp"
+#include "koop/rl/sac_loss.hpp"
+#include "koop/rl/trainer.hpp"
 #include "run_files.hpp"
 
 using namespace koop;

@@ -7,8 +7,8 @@
 #include <filesystem>
 #include <functional>
 
-#include "rl/run.hpp"
-#include "rl/trainer.hpp"
+#include "koop/rl/run.hpp"
+#include "koop/rl/trainer.hpp"
 
 using namespace koop;
 using namespace koop::rl;

@@ -11,12 +11,12 @@
 #include <sstream>
 #include <utility>
 
-#include "envs/registry.hpp"
-#include "rl/evaluate.hpp"
-#include "rl/run.hpp"
-#include "nn/archive.hpp"
-#include "rl/run_dir.hpp"
-#include "rl/trainer.hpp"
+#include "koop/envs/registry.hpp"
+#include "koop/rl/evaluate.hpp"
+#include "koop/rl/run.hpp"
+#include "koop/nn/archive.hpp"
+#include "koop/rl/run_dir.hpp"
+#include "koop/rl/trainer.hpp"
 #include "run_files.hpp"
 
 using namespace koop;

@@ -4,8 +4,8 @@
 #include <doctest/doctest.h>
 
 #include "alloc_counter.hpp"
-#include "tape/ops.hpp"
-#include "core/rng.hpp"
+#include "koop/tape/ops.hpp"
+#include "koop/core/rng.hpp"
 
 using namespace koop;
 

@@ -6,7 +6,7 @@
 #include <cstdint>
 #include <vector>
 
-#include "tape/arena.hpp"
+#include "koop/tape/arena.hpp"
 
 using namespace koop;
 

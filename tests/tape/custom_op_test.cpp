@@ -4,10 +4,10 @@
 #include <doctest/doctest.h>
 
 #include "approx.hpp"
-#include "tape/custom_op.hpp"
-#include "tape/gradcheck.hpp"
-#include "tape/ops.hpp"
-#include "core/rng.hpp"
+#include "koop/tape/custom_op.hpp"
+#include "koop/tape/gradcheck.hpp"
+#include "koop/tape/ops.hpp"
+#include "koop/core/rng.hpp"
 
 using namespace koop;
 using Md = Matrix<double>;

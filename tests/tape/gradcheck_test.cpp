@@ -5,9 +5,9 @@
 #include <sstream>
 #include <string>
 
-#include "tape/custom_op.hpp"
-#include "tape/gradcheck.hpp"
-#include "tape/ops.hpp"
+#include "koop/tape/custom_op.hpp"
+#include "koop/tape/gradcheck.hpp"
+#include "koop/tape/ops.hpp"
 
 using namespace koop;
 using Md = Matrix<double>;

@@ -6,10 +6,10 @@
 #include <cmath>
 
 #include "approx.hpp"
-#include "tape/gradcheck.hpp"
-#include "tape/op_builder.hpp"
-#include "tape/ops.hpp"
-#include "core/rng.hpp"
+#include "koop/tape/gradcheck.hpp"
+#include "koop/tape/op_builder.hpp"
+#include "koop/tape/ops.hpp"
+#include "koop/core/rng.hpp"
 
 using namespace koop;
 using Md = Matrix<double>;

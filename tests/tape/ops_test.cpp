@@ -12,8 +12,8 @@
 #include <vector>
 
 #include "approx.hpp"
-#include "tape/ops.hpp"
-#include "core/rng.hpp"
+#include "koop/tape/ops.hpp"
+#include "koop/core/rng.hpp"
 
 using namespace koop;
 

@@ -6,9 +6,9 @@
 #include <Eigen/Eigenvalues>
 
 #include "approx.hpp"
-#include "tape/gradcheck.hpp"
-#include "tape/ops.hpp"
-#include "core/rng.hpp"
+#include "koop/tape/gradcheck.hpp"
+#include "koop/tape/ops.hpp"
+#include "koop/core/rng.hpp"
 
 using namespace koop;
 using Md = Matrix<double>;

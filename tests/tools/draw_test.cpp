@@ -9,7 +9,7 @@
 #include <filesystem>
 #include <fstream>
 
-#include "core/error.hpp"
+#include "koop/core/error.hpp"
 #include "tools/draw/cairo_handles.hpp"
 #include "tools/draw/curves.hpp"
 #include "tools/draw/scene_painter.hpp"

@@ -11,8 +11,8 @@
 #include <exception>
 #include <string>
 
-#include "rl/evaluate.hpp"
-#include "rl/run.hpp"
+#include "koop/rl/evaluate.hpp"
+#include "koop/rl/run.hpp"
 
 namespace {
 

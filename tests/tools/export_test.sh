@@ -96,6 +96,18 @@ grep -q "actor_1_bias\[1\]" "$tmp/sac-mlp-export/policy.hpp" ||
   fail "the SAC mlp header should keep the mean head alone (1 output for Pendulum)"
 if grep -q "squash" "$tmp/mlp-export/policy.hpp"; then fail "a PPO header squashes its action"; fi
 check koopman "$tolerance" --namespace robot::pendulum_policy
+# The control loop tools/README.md shows, compiled against a real exported header and run for a few ticks.
+{
+  printf '#include "policy.hpp"\n'
+  printf 'struct Robot {\n  int ticks = 3;\n  bool running() { return ticks-- > 0; }\n'
+  printf '  void observe(double* o) { for (int i = 0; i < koop_policy::kObsDim; ++i) o[i] = 0.1 * i; }\n'
+  printf '  void apply(const double*) {}\n  void wait_for_next_tick() {}\n};\n'
+  python3 "$here/../docs/extract_snippets.py" --print "$here/../.." tools/README.md 1
+  printf 'int main() {\n  Robot robot;\n  control_loop(robot);\n  return robot.ticks == -1 ? 0 : 1;\n}\n'
+} >"$tmp/readme_loop.cpp"
+"$cxx" -std=c++17 -Wall -Wextra -Werror -pedantic -I "$tmp/koopman-export" "$tmp/readme_loop.cpp" -o "$tmp/readme_loop" \
+  2>"$tmp/readme_loop.err" && "$tmp/readme_loop" ||
+  fail "tools/README.md's control loop does not compile and run against an exported header: $(head -5 "$tmp/readme_loop.err")"
 check koopman "$tolerance" --namespace robot::size_t  # a C library name is fine below the top
 "$cxx" -std=gnu++17 -Wall -Wextra -Werror -DPOLICY_NS=robot::size_t -include cstdio -include cstdlib -include cstdint \
   -include unistd.h -I "$tmp/koopman-export--namespacerobot::size_t" "$here/export/driver.cpp" \

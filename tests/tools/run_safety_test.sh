@@ -107,7 +107,7 @@ grep -q '"op": "matmul"' "$out_paths/real/g.json" || fail "--json did not write 
 "$koop" gradcheck --op matmul --json /dev/stdout >"$out_paths/stdout" 2>&1 || fail "gradcheck --json /dev/stdout failed"
 grep -q '"op": "matmul"' "$out_paths/stdout" || fail "--json /dev/stdout wrote nothing to stdout"
 # A private null device (root only), so that a regression replaces the test's node, not /dev/null.
-if mknod "$out_paths/null" c 1 3 2>/dev/null; then
+if mknod "$out_paths/null" c 1 3 2>/dev/null && (: >"$out_paths/null") 2>/dev/null; then
   "$koop" gradcheck --op matmul --json "$out_paths/null" >/dev/null || fail "gradcheck --json onto a null device failed"
   [ -c "$out_paths/null" ] || fail "--json onto a character device replaced it with a file"
 fi

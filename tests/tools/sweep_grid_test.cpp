@@ -10,7 +10,7 @@
 #include <fstream>
 #include <string>
 
-#include "core/error.hpp"
+#include "koop/core/error.hpp"
 
 using namespace koop;
 using namespace koop::cli;

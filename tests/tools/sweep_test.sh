@@ -102,7 +102,7 @@ expect_error 2 "a second sweep into a live sweep's directory" -- "${long_sweep[@
 grep -q "another koop sweep (pid $sweep_pid)" "$tmp/err" || fail "a second sweep: $(cat "$tmp/err")"
 victim=$(pgrep -P "$sweep_pid" | head -1)
 kill -9 "$victim"
-sleep 1
+for _ in $(seq 300); do grep -q "FAILED: killed by signal 9" "$tmp/live.out" && break; sleep 0.1; done
 kill -TERM "$sweep_pid"
 wait "$sweep_pid"
 got=$?
@@ -127,6 +127,24 @@ for _ in $(seq 300); do
   sleep 0.1
 done
 [ "$alive" -eq 0 ] || { fail "koop train runs outlived a killed sweep"; kill -9 $children 2>/dev/null; }
+# Ctrl-C at a terminal signals the whole foreground process group: the runs still get one SIGINT, from the sweep,
+# and stop after saving (two would abort them unsaved).
+rm -f "$live"/runs/*/summary.json  # so that only a run that saved on this stop has one
+setsid "$koop" "${long_sweep[@]}" >"$tmp/live3.out" 2>&1 &
+sweep_pid=$!
+for _ in $(seq 600); do
+  [ "$(pgrep -P "$sweep_pid" | wc -l)" -eq 2 ] && break
+  sleep 0.1
+done
+sleep 1
+kill -INT -- -"$sweep_pid"
+wait "$sweep_pid"
+got=$?
+[ "$got" -eq 130 ] || fail "a sweep stopped by Ctrl-C exits $got, expected 130"
+for d in "$live"/runs/*; do
+  grep -q '"interrupted": true' "$d/summary.json" 2>/dev/null ||
+    fail "a run of a sweep stopped by Ctrl-C did not save and stop: $d: $(tail -2 "$live/logs/$(basename "$d").log")"
+done
 
 # The table counts the runs that diverged (train.on_divergence = stop) beside those that did not.
 "$koop" sweep -o "$tmp/div" --env Pendulum --policy koopman --seeds 1-2 --steps 4096 --set ppo.num_steps=2048 \

@@ -23,9 +23,9 @@
 
 #include <fmt/format.h>
 
-#include "envs/registry.hpp"
-#include "envs/vec_env.hpp"
-#include "core/error.hpp"
+#include "koop/envs/registry.hpp"
+#include "koop/envs/vec_env.hpp"
+#include "koop/core/error.hpp"
 #include "tools/bench/harness.hpp"
 
 namespace koop::bench {

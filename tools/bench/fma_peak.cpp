@@ -9,7 +9,7 @@
 #include <thread>
 #include <vector>
 
-#include "core/simd.hpp"
+#include "koop/core/simd.hpp"
 #include "tools/bench/harness.hpp"
 
 namespace koop::bench {

@@ -8,8 +8,8 @@
 
 #include <fmt/format.h>
 
-#include "core/atomic_file.hpp"
-#include "core/error.hpp"
+#include "koop/core/atomic_file.hpp"
+#include "koop/core/error.hpp"
 
 namespace koop::bench {
 

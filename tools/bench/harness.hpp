@@ -8,7 +8,7 @@
 #include <string>
 #include <vector>
 
-#include "core/clock.hpp"
+#include "koop/core/clock.hpp"
 
 namespace koop::bench {
 

@@ -24,8 +24,8 @@
 
 #include <fmt/format.h>
 
-#include "koopman/koopman_lqr.hpp"
-#include "nn/optim.hpp"
+#include "koop/koopman/koopman_lqr.hpp"
+#include "koop/nn/optim.hpp"
 #include "tools/bench/harness.hpp"
 #include "tools/bench/riccati_grid.hpp"
 

@@ -4,7 +4,7 @@
 
 #include <fmt/format.h>
 
-#include "koopman/koopman_lqr.hpp"
+#include "koop/koopman/koopman_lqr.hpp"
 
 namespace koop::bench {
 

@@ -18,8 +18,8 @@
 
 #include <fmt/format.h>
 
-#include "rl/run.hpp"
-#include "rl/sac.hpp"
+#include "koop/rl/run.hpp"
+#include "koop/rl/sac.hpp"
 #include "tools/bench/fma_peak.hpp"
 #include "tools/bench/harness.hpp"
 

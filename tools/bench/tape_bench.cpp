@@ -11,8 +11,8 @@
 
 #include <fmt/format.h>
 
-#include "tape/ops.hpp"
-#include "core/rng.hpp"
+#include "koop/tape/ops.hpp"
+#include "koop/core/rng.hpp"
 #include "tools/bench/harness.hpp"
 
 namespace koop::bench {

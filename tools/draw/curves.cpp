@@ -8,7 +8,7 @@
 #include <numeric>
 #include <sstream>
 
-#include "core/error.hpp"
+#include "koop/core/error.hpp"
 
 namespace koop::draw {
 

@@ -7,7 +7,7 @@
 
 #include <fmt/format.h>
 
-#include "core/error.hpp"
+#include "koop/core/error.hpp"
 #include "tools/draw/text.hpp"
 #include "tools/draw/ticks.hpp"
 

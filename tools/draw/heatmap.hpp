@@ -7,7 +7,7 @@
 #include <string>
 #include <vector>
 
-#include "core/eigen.hpp"
+#include "koop/core/eigen.hpp"
 
 namespace koop::draw {
 

@@ -6,8 +6,8 @@
 #include <cctype>
 #include <cstdio>
 
-#include "core/error.hpp"
-#include "core/atomic_file.hpp"
+#include "koop/core/error.hpp"
+#include "koop/core/atomic_file.hpp"
 #include "tools/draw/cairo_handles.hpp"
 
 namespace koop::draw {

@@ -7,7 +7,7 @@
 #include <string>
 #include <vector>
 
-#include "envs/scene.hpp"
+#include "koop/envs/scene.hpp"
 
 namespace koop::draw {
 

@@ -9,7 +9,7 @@
 #include <csignal>
 #include <cstring>
 
-#include "core/error.hpp"
+#include "koop/core/error.hpp"
 
 extern char** environ;
 

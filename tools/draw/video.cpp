@@ -9,8 +9,8 @@
 
 #include <fmt/format.h>
 
-#include "core/error.hpp"
-#include "core/atomic_file.hpp"
+#include "koop/core/error.hpp"
+#include "koop/core/atomic_file.hpp"
 #include "tools/draw/picture.hpp"
 #include "tools/draw/subprocess.hpp"
 
@@ -57,6 +57,8 @@ class FfmpegVideo final : public FrameSink {
                                   "-pix_fmt", std::endian::native == std::endian::little ? "bgra" : "argb",
                                   "-video_size", fmt::format("{}x{}", width, height),
                                   "-framerate", fmt::format("{:g}", fps), "-i", "pipe:0"};
+    if (out_.writes_to_descriptor())  // ffmpeg's own stdout and stderr are its log
+      throw Error("cannot write a video to " + path + ", a descriptor of koop's: give a file or a FIFO");
     argv.insert(argv.end(), encoding.begin(), encoding.end());
     argv.push_back(out_.temp_path());
     ffmpeg_ = std::make_unique<ChildProcess>(argv);

@@ -5,8 +5,8 @@
 #include <cstdio>
 #include <cstdlib>
 
-#include "koopman/koopman_lqr.hpp"
-#include "nn/optim.hpp"
+#include "koop/koopman/koopman_lqr.hpp"
+#include "koop/nn/optim.hpp"
 
 using namespace koop;
 using M = Matrix<double>;

@@ -4,8 +4,8 @@
 #include <cstdio>
 #include <cstdlib>
 
-#include "rl/config.hpp"
-#include "rl/trainer.hpp"
+#include "koop/rl/config.hpp"
+#include "koop/rl/trainer.hpp"
 
 using namespace koop;
 

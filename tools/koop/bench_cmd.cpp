@@ -5,7 +5,7 @@
 
 #include <fmt/format.h>
 
-#include "core/error.hpp"
+#include "koop/core/error.hpp"
 #include "tools/bench/harness.hpp"
 #include "tools/koop/bench_mpc.hpp"
 #include "tools/koop/commands.hpp"

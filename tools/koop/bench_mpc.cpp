@@ -19,11 +19,11 @@
 
 #include <fmt/format.h>
 
-#include "envs/registry.hpp"
-#include "il/behaviour_cloning.hpp"
-#include "il/ilqr.hpp"
-#include "koopman/koopman_lqr.hpp"
-#include "nn/optim.hpp"
+#include "koop/envs/registry.hpp"
+#include "koop/il/behaviour_cloning.hpp"
+#include "koop/il/ilqr.hpp"
+#include "koop/koopman/koopman_lqr.hpp"
+#include "koop/nn/optim.hpp"
 #include "tools/draw/figure.hpp"
 #include "tools/draw/picture.hpp"
 

@@ -11,10 +11,10 @@
 
 #include <fmt/format.h>
 
-#include "envs/registry.hpp"
-#include "il/behaviour_cloning.hpp"
-#include "il/value_iteration.hpp"
-#include "rl/run.hpp"
+#include "koop/envs/registry.hpp"
+#include "koop/il/behaviour_cloning.hpp"
+#include "koop/il/value_iteration.hpp"
+#include "koop/rl/run.hpp"
 #include "tools/bench/harness.hpp"
 #include "tools/draw/heatmap.hpp"
 #include "tools/draw/picture.hpp"

@@ -10,10 +10,10 @@
 
 #include <fmt/format.h>
 
-#include "envs/registry.hpp"
-#include "core/text.hpp"
-#include "envs/vec_env.hpp"
-#include "core/error.hpp"
+#include "koop/envs/registry.hpp"
+#include "koop/core/text.hpp"
+#include "koop/envs/vec_env.hpp"
+#include "koop/core/error.hpp"
 #include "tools/koop/commands.hpp"
 #include "tools/koop/flags.hpp"
 #include "tools/koop/format.hpp"

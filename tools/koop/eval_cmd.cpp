@@ -7,9 +7,9 @@
 
 #include <fmt/format.h>
 
-#include "envs/registry.hpp"
-#include "rl/evaluate.hpp"
-#include "rl/run.hpp"
+#include "koop/envs/registry.hpp"
+#include "koop/rl/evaluate.hpp"
+#include "koop/rl/run.hpp"
 #include "tools/bench/harness.hpp"
 #include "tools/koop/commands.hpp"
 #include "tools/koop/flags.hpp"

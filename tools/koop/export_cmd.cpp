@@ -7,9 +7,9 @@
 
 #include <fmt/format.h>
 
-#include "core/abi_config.hpp"
-#include "core/atomic_file.hpp"
-#include "rl/run.hpp"
+#include "koop/core/abi_config.hpp"
+#include "koop/core/atomic_file.hpp"
+#include "koop/rl/run.hpp"
 #include "tools/koop/commands.hpp"
 #include "tools/koop/policy_header.hpp"
 

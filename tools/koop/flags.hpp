@@ -14,7 +14,7 @@
 
 #include <fmt/format.h>
 
-#include "core/text.hpp"
+#include "koop/core/text.hpp"
 
 namespace koop::cli {
 

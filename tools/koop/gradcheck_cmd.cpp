@@ -5,9 +5,9 @@
 
 #include <fmt/format.h>
 
-#include "koopman/gradcheck_koopman.hpp"
-#include "nn/gradcheck_nn.hpp"
-#include "tape/gradcheck.hpp"
+#include "koop/koopman/gradcheck_koopman.hpp"
+#include "koop/nn/gradcheck_nn.hpp"
+#include "koop/tape/gradcheck.hpp"
 #include "tools/bench/harness.hpp"
 #include "tools/koop/commands.hpp"
 #include "tools/koop/flags.hpp"

@@ -9,12 +9,12 @@
 
 #include <fmt/format.h>
 
-#include "core/atomic_file.hpp"
-#include "envs/registry.hpp"
-#include "il/behaviour_cloning.hpp"
-#include "il/value_iteration.hpp"
-#include "rl/evaluate.hpp"
-#include "rl/run.hpp"
+#include "koop/core/atomic_file.hpp"
+#include "koop/envs/registry.hpp"
+#include "koop/il/behaviour_cloning.hpp"
+#include "koop/il/value_iteration.hpp"
+#include "koop/rl/evaluate.hpp"
+#include "koop/rl/run.hpp"
 #include "tools/bench/harness.hpp"
 #include "tools/koop/commands.hpp"
 #include "tools/koop/flags.hpp"

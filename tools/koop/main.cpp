@@ -3,10 +3,10 @@
 #include <iostream>
 #include <new>
 
-#include "core/abi_config.hpp"
-#include "core/atomic_file.hpp"
-#include "core/error.hpp"
-#include "core/memory.hpp"
+#include "koop/core/abi_config.hpp"
+#include "koop/core/atomic_file.hpp"
+#include "koop/core/error.hpp"
+#include "koop/core/memory.hpp"
 #include "tools/koop/commands.hpp"
 
 int main(int argc, char** argv) {

@@ -12,9 +12,9 @@
 
 #include <fmt/format.h>
 
-#include "rl/config.hpp"
-#include "rl/trainer.hpp"
-#include "core/error.hpp"
+#include "koop/rl/config.hpp"
+#include "koop/rl/trainer.hpp"
+#include "koop/core/error.hpp"
 #include "tools/draw/curves.hpp"
 #include "tools/draw/figure.hpp"
 #include "tools/draw/picture.hpp"

@@ -9,7 +9,7 @@
 
 #include <fmt/format.h>
 
-#include "core/error.hpp"
+#include "koop/core/error.hpp"
 
 namespace koop::cli {
 

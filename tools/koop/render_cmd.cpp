@@ -12,11 +12,11 @@
 
 #include <fmt/format.h>
 
-#include "envs/registry.hpp"
-#include "rl/evaluate.hpp"
-#include "rl/run.hpp"
-#include "core/error.hpp"
-#include "core/rng.hpp"
+#include "koop/envs/registry.hpp"
+#include "koop/rl/evaluate.hpp"
+#include "koop/rl/run.hpp"
+#include "koop/core/error.hpp"
+#include "koop/core/rng.hpp"
 #include "tools/draw/cairo_handles.hpp"
 #include "tools/draw/picture.hpp"
 #include "tools/draw/scene_painter.hpp"

@@ -22,6 +22,7 @@
 #include <optional>
 #include <set>
 #include <sstream>
+#include <string_view>
 #include <thread>
 
 #include <fmt/format.h>
@@ -30,10 +31,10 @@
 #include <mpi.h>
 #endif
 
-#include "core/atomic_file.hpp"
-#include "core/error.hpp"
-#include "rl/config.hpp"
-#include "rl/run_dir.hpp"
+#include "koop/core/atomic_file.hpp"
+#include "koop/core/error.hpp"
+#include "koop/rl/config.hpp"
+#include "koop/rl/run_dir.hpp"
 #include "tools/koop/commands.hpp"
 #include "tools/koop/flags.hpp"
 #include "tools/koop/format.hpp"
@@ -125,28 +126,41 @@ std::vector<std::string> train_argv(const SweepArgs& a, const SweepRun& r, const
 }
 
 /// Starts argv with stdout and stderr appended to `log` and stdin from /dev/null; returns the child's pid. The child
-/// gets SIGTERM, which koop train answers by saving a checkpoint, when the sweep dies, however it dies.
+/// gets a process group of its own, so that only the sweep signals it (a terminal's Ctrl-C reaches the sweep, which
+/// passes one SIGINT on: two would abort the run unsaved), and SIGTERM, which koop train answers by saving a
+/// checkpoint, when the sweep dies, however it dies.
 pid_t spawn(const std::vector<std::string>& argv, const fs::path& log) {
   std::vector<char*> args;
   for (const std::string& s : argv) args.push_back(const_cast<char*>(s.c_str()));
   args.push_back(nullptr);
   const int out = ::open(log.c_str(), O_WRONLY | O_CREAT | O_APPEND | O_CLOEXEC | O_NOFOLLOW, 0644);
   if (out < 0) throw Error(fmt::format("sweep: cannot write {}: {}", log.string(), std::strerror(errno)));
+  const int in = ::open("/dev/null", O_RDONLY | O_CLOEXEC);
+  if (in < 0) {
+    ::close(out);
+    throw Error(fmt::format("sweep: cannot open /dev/null: {}", std::strerror(errno)));
+  }
   const pid_t parent = ::getpid();
   const pid_t pid = ::fork();
   if (pid == 0) {
     // The child: only async-signal-safe calls until exec. A sweep that died before prctl took effect is noticed
-    // by the parent pid having changed.
-    if (::prctl(PR_SET_PDEATHSIG, SIGTERM) != 0 || ::getppid() != parent) ::_exit(127);
-    const int in = ::open("/dev/null", O_RDONLY);
-    if (in < 0 || ::dup2(in, STDIN_FILENO) < 0 || ::dup2(out, STDOUT_FILENO) < 0 || ::dup2(out, STDERR_FILENO) < 0)
+    // by the parent pid having changed. The descriptors move above 2 first (close-on-exec), so that dup2 onto
+    // 0, 1 and 2 always makes fresh ones that stay open across exec.
+    const int hi_in = ::fcntl(in, F_DUPFD_CLOEXEC, 10), hi_out = ::fcntl(out, F_DUPFD_CLOEXEC, 10);
+    if (::setpgid(0, 0) != 0 || ::prctl(PR_SET_PDEATHSIG, SIGTERM) != 0 || ::getppid() != parent || hi_in < 0 ||
+        hi_out < 0 || ::dup2(hi_in, STDIN_FILENO) < 0 || ::dup2(hi_out, STDOUT_FILENO) < 0 ||
+        ::dup2(hi_out, STDERR_FILENO) < 0)
       ::_exit(127);
     ::execve(args[0], args.data(), environ);
+    constexpr char kExecFailed[] = "koop sweep: could not start koop train (exec failed)\n";
+    [[maybe_unused]] const ssize_t n = ::write(STDERR_FILENO, kExecFailed, sizeof kExecFailed - 1);
     ::_exit(127);
   }
   const int err = errno;
+  ::close(in);
   ::close(out);
   if (pid < 0) throw Error(fmt::format("sweep: cannot start {}: {}", args[0], std::strerror(err)));
+  ::setpgid(pid, pid);  // also here, so that a signal right after fork() already finds the group (EACCES after exec)
   return pid;
 }
 
@@ -159,10 +173,12 @@ std::string last_line(const fs::path& log) {
   return last;
 }
 
-/// How a child that did not succeed ended, for its line: the signal that killed it, else its log's last line.
+/// How a child that did not succeed ended, for its line: the signal that killed it, a start that failed, else its
+/// log's last line.
 std::string failure_of(int status, const fs::path& log) {
   if (WIFSIGNALED(status))
     return fmt::format("killed by signal {} ({})", WTERMSIG(status), ::strsignal(WTERMSIG(status)));
+  if (WIFEXITED(status) && WEXITSTATUS(status) == 127) return "could not start koop train (exit 127)";
   return last_line(log);
 }
 
@@ -232,6 +248,14 @@ void check_sweep_dir(const fs::path& root, const std::string& out) {
   if (ec) throw Error(fmt::format("sweep: cannot read -o {} ({})", out, ec.message()));
   if (any && !ours)
     throw Error(fmt::format("sweep: -o {} holds files that are not a koop sweep; choose a new or empty directory", out));
+  // The sweep's own files are plain files and directories: a link planted in their place would be written through.
+  for (const char* known : kSweepFiles) {
+    const fs::file_status s = fs::symlink_status(root / known, ec);
+    if (!fs::exists(s)) continue;
+    const bool folder = std::string_view(known) == "runs" || std::string_view(known) == "logs";
+    if (folder ? !fs::is_directory(s) : !fs::is_regular_file(s))
+      throw Error(fmt::format("sweep: -o {}: {} is not a regular {}", out, known, folder ? "directory" : "file"));
+  }
   const fs::path stored = root / "sweep.toml";
   if (!fs::exists(fs::symlink_status(stored, ec))) return;
   std::string first;
@@ -374,7 +398,7 @@ int sweep(SweepArgs& a) {
             << std::flush;
 
   struct sigaction sa {};
-  sa.sa_handler = on_sweep_stop_signal;  // no SA_RESTART: waitpid returns to notice the signal
+  sa.sa_handler = on_sweep_stop_signal;
   sigemptyset(&sa.sa_mask);
   for (int sig : {SIGINT, SIGTERM, SIGHUP}) sigaction(sig, &sa, nullptr);
 
@@ -396,9 +420,15 @@ int sweep(SweepArgs& a) {
       std::cout << fmt::format("{}: stopping {} runs after their checkpoints\n", who, running.size()) << std::flush;
     }
     if (running.empty()) break;
+    // Polled, not blocking: a signal that comes between the check above and a blocking wait would otherwise go
+    // unforwarded until some run ends on its own.
     int status = 0;
-    const pid_t pid = ::waitpid(-1, &status, 0);
-    if (pid < 0) continue;  // a signal: forward it above
+    const pid_t pid = ::waitpid(-1, &status, WNOHANG);
+    if (pid <= 0) {
+      if (pid < 0 && errno == ECHILD) break;
+      ::usleep(100000);
+      continue;
+    }
     const auto it = running.find(pid);
     if (it == running.end()) continue;
     const SweepRun& r = *it->second.first;

@@ -16,9 +16,9 @@
 
 #include <fmt/format.h>
 
-#include "core/error.hpp"
-#include "core/text.hpp"
-#include "rl/trainer.hpp"
+#include "koop/core/error.hpp"
+#include "koop/core/text.hpp"
+#include "koop/rl/trainer.hpp"
 
 namespace koop::cli {
 
@@ -310,9 +310,9 @@ std::vector<SweepRun> expand(const SweepGrid& g) {
         if (setting.size() + 24 > kMaxRunName)  // room for "-s" and the seed
           setting = setting.substr(0, kMaxRunName - 24 - 17) + "-" + hash_text(full);
         if (const auto [it, fresh] = owner.emplace(setting, full); !fresh && it->second != full)
-          throw Error(fmt::format("sweep: two settings would share the run directory {} (values that differ only "
-                                  "in characters a file name cannot hold); give them values that differ in letters "
-                                  "or digits",
+          throw Error(fmt::format("sweep: two settings would share the run directory {} (their names differ only in "
+                                  "characters a file name cannot hold, or where the '-' between settings falls); "
+                                  "give them values that differ in letters or digits",
                                   shown(setting)));
         for (std::int64_t seed : g.seeds)
           runs.push_back({setting, fmt::format("{}-s{}", setting, seed), env, policy, seed, sets});

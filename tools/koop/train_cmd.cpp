@@ -13,10 +13,10 @@
 
 #include <fmt/format.h>
 
-#include "envs/registry.hpp"
-#include "core/text.hpp"
-#include "rl/run.hpp"
-#include "rl/trainer.hpp"
+#include "koop/envs/registry.hpp"
+#include "koop/core/text.hpp"
+#include "koop/rl/run.hpp"
+#include "koop/rl/trainer.hpp"
 #include "tools/koop/commands.hpp"
 #include "tools/koop/flags.hpp"
 #include "tools/koop/format.hpp"

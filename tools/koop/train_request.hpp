@@ -6,7 +6,7 @@
 #include <string>
 #include <vector>
 
-#include "rl/config.hpp"
+#include "koop/rl/config.hpp"
 
 namespace koop::cli {
 
