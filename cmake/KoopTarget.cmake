@@ -69,15 +69,22 @@ function(koop_include_root target folder scope)
   target_include_directories(${target} ${scope} $<BUILD_INTERFACE:${root}>)
 endfunction()
 
-# koop_library(<target> <folder>): a library folder of koop: warnings, its include root, and its install rules
-# (the library, its headers under include/koop/<folder>, and its place in the exported koop:: targets).
+# koop_library(<target> <folder> [INTERNAL <header>...]): a library folder of koop: warnings, its include root, and
+# its install rules (the library, its headers under include/koop/<folder> but the INTERNAL ones — which include
+# third-party headers or serve only the folder's sources, and which no installed header includes — and its place in
+# the exported koop:: targets).
 function(koop_library target folder)
+  cmake_parse_arguments(L "" "" "INTERNAL" ${ARGN})
   koop_target(${target})
   koop_include_root(${target} ${folder} PUBLIC)
   target_include_directories(${target} PUBLIC $<INSTALL_INTERFACE:${CMAKE_INSTALL_INCLUDEDIR}>)
   add_library(koop::${folder} ALIAS ${target})
   set_target_properties(${target} PROPERTIES EXPORT_NAME ${folder})
   install(TARGETS ${target} EXPORT koopTargets ARCHIVE DESTINATION ${CMAKE_INSTALL_LIBDIR})
+  set(internal)
+  foreach(header IN LISTS L_INTERNAL)
+    list(APPEND internal PATTERN ${header} EXCLUDE)
+  endforeach()
   install(DIRECTORY ${PROJECT_SOURCE_DIR}/${folder}/ DESTINATION ${CMAKE_INSTALL_INCLUDEDIR}/koop/${folder}
-          FILES_MATCHING PATTERN "*.hpp")
+          FILES_MATCHING PATTERN "*.hpp" ${internal})
 endfunction()

@@ -27,7 +27,7 @@ add_library(koop_envs
 # Bullet's headers are included by inverted_pendulum.cpp and the locomotor .cpp files only, so its precision flag
 # stays private to this target; Box2D's by the walker's .cpp files only.
 target_link_libraries(koop_envs PUBLIC koop_core Threads::Threads PRIVATE box2d::box2d koop::bullet_float64)
-koop_library(koop_envs envs)
+koop_library(koop_envs envs INTERNAL bullet_settings.hpp deformable_world.hpp locomotor_world.hpp walker_world.hpp)
 # Bullet's deformable solver headers (btModifiedGramSchmidt) trip GCC 12's -Wmaybe-uninitialized once inlined.
 # deformable_world.hpp silences it around its Bullet includes, which only works where they come first: on their own,
 # not in the unity file after the other Bullet envs.

@@ -11,4 +11,4 @@ add_library(koop_tape
   gradcheck_ops.cpp
 )
 target_link_libraries(koop_tape PUBLIC koop_core fmt::fmt)
-koop_library(koop_tape tape)
+koop_library(koop_tape tape INTERNAL ops_detail.hpp)

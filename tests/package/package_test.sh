@@ -15,6 +15,16 @@ cmake --install "$build" --prefix "$prefix" >"$tmp/install.log" 2>&1 || { cat "$
 for f in include/koop/core/abi_config.hpp include/koop/tape/tape.hpp include/koop/rl/trainer.hpp bin/koop; do
   [ -e "$prefix/$f" ] || fail "install: $f missing"
 done
+# Internal headers (Bullet and Box2D behind them, or only the folder's sources use them) stay out, and every koop
+# header an installed header includes is installed.
+for f in envs/deformable_world.hpp envs/locomotor_world.hpp tape/ops_detail.hpp koopman/riccati_record.hpp; do
+  [ ! -e "$prefix/include/koop/$f" ] || fail "install: the internal header $f is installed"
+done
+for h in $(cd "$prefix/include" && find koop -name '*.hpp'); do
+  for inc in $(sed -n 's/^#include "\(koop\/[^"]*\)".*/\1/p' "$prefix/include/$h"); do
+    [ -e "$prefix/include/$inc" ] || fail "install: $h includes $inc, which is not installed"
+  done
+done
 config=$(find "$prefix" -name koopConfig.cmake | head -1)
 pc=$(find "$prefix" -name koop.pc | head -1)
 [ -n "$config" ] || fail "install: no koopConfig.cmake"
