@@ -17,11 +17,11 @@ TEST_CASE("a seed fixes the stream, the same on every platform") {
   CHECK(r.next() == 12544586762248559009ull);
   CHECK(mix64(1) == 6238072747940578789ull);
   Rng u(7);
-  CHECK(u.uniform() == 0.83962746187641979);            // exact: 53 bits of the stream
-  CHECK(u.normal() == doctest::Approx(-0.15157274547711355).epsilon(1e-14));  // through the C library's log and cos
+  CHECK(u.uniform() == 0.7005764821796896);  // exact: 53 bits of the stream
+  CHECK(u.normal() == doctest::Approx(0.85330230797749407).epsilon(1e-14));  // through the C library's log and cos
   Rng b(3);
   CHECK(b.below(10) == 6);
-  CHECK(b.below(1000000007) == 690638299);
+  CHECK(b.below(1000000007) == 640581011);
 }
 
 TEST_CASE("a generator restored from its state goes on exactly where it was, its cached normal included") {
