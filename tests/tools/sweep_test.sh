@@ -95,6 +95,14 @@ live_rows() {
   done
   fail "no $2 metric rows for seed $1 after 60 s"
 }
+# wait_two_runs PID: waits (at most 60 s) until sweep PID has started both its runs, and a second more.
+wait_two_runs() {
+  for _ in $(seq 600); do
+    [ "$(pgrep -P "$1" | wc -l)" -eq 2 ] && break
+    sleep 0.1
+  done
+  sleep 1
+}
 "$koop" "${long_sweep[@]}" >"$tmp/live.out" 2>&1 &
 sweep_pid=$!
 live_rows 1 1 && live_rows 2 1
@@ -111,11 +119,7 @@ grep -q "FAILED: killed by signal 9" "$tmp/live.out" || fail "a killed run is no
 # Killed hard itself, the sweep leaves no koop train running: each gets SIGTERM, saves and stops.
 "$koop" "${long_sweep[@]}" >"$tmp/live2.out" 2>&1 &
 sweep_pid=$!
-for _ in $(seq 600); do
-  [ "$(pgrep -P "$sweep_pid" | wc -l)" -eq 2 ] && break
-  sleep 0.1
-done
-sleep 1
+wait_two_runs "$sweep_pid"
 children=$(pgrep -P "$sweep_pid" | tr '\n' ' ')
 [ "$(echo $children | wc -w)" -eq 2 ] || fail "the continued sweep did not start its two runs: $(cat "$tmp/live2.out")"
 kill -9 "$sweep_pid"
@@ -132,11 +136,7 @@ done
 rm -f "$live"/runs/*/summary.json  # so that only a run that saved on this stop has one
 setsid "$koop" "${long_sweep[@]}" >"$tmp/live3.out" 2>&1 &
 sweep_pid=$!
-for _ in $(seq 600); do
-  [ "$(pgrep -P "$sweep_pid" | wc -l)" -eq 2 ] && break
-  sleep 0.1
-done
-sleep 1
+wait_two_runs "$sweep_pid"
 kill -INT -- -"$sweep_pid"
 wait "$sweep_pid"
 got=$?
