@@ -13,8 +13,9 @@
 
 #include <fmt/format.h>
 
-#include "koop/envs/registry.hpp"
 #include "koop/core/text.hpp"
+#include "koop/envs/registry.hpp"
+#include "koop/nn/archive.hpp"
 #include "koop/rl/run.hpp"
 #include "koop/rl/trainer.hpp"
 #include "tools/koop/commands.hpp"
@@ -85,6 +86,7 @@ void note_checkpoint_size(const rl::TrainConfig& c, bool resume, bool quiet) {
   }
   if (quiet) return;
   const double bytes = rl::replay_checkpoint_bytes(c, envs::make_env(c.env, c.env_options)->spec());
+  if (bytes > static_cast<double>(nn::kMaxArchiveBytes)) return;  // the run refuses it next, saying why
   const std::string size = bytes < (1 << 30) ? fmt::format("{:.0f} MiB", bytes / (1 << 20))
                                              : fmt::format("{:.1f} GiB", bytes / (1 << 30));
   std::cout << fmt::format("  checkpoints hold the replay buffer: up to {} each (sac.save_replay_buffer = false "
