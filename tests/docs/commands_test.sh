@@ -1,6 +1,7 @@
 #!/usr/bin/env bash
-# Every koop command line the READMEs show — in ```sh blocks and in `koop ...` code spans — names a subcommand and
-# flags that `koop SUBCOMMAND --help` lists, so the docs cannot drift from the command line.
+# Every koop command line the READMEs show — in shell and plain ``` blocks (the usage synopses) and in `koop ...`
+# code spans — names a subcommand and flags that `koop SUBCOMMAND --help` lists, so the docs cannot drift from the
+# command line.
 # Usage: commands_test.sh PATH/TO/koop SOURCE_ROOT DOC...
 set -u
 koop=$1 root=$2
@@ -17,13 +18,15 @@ import os, re, sys
 root, help_dir, docs = sys.argv[1], sys.argv[2], sys.argv[3:]
 subs = {f for f in os.listdir(help_dir) if f != "koop"}
 def commands(text):
-    """koop command lines: lines of ```sh blocks, and `...` code spans, that run koop."""
-    out, in_sh = [], False
+    """koop command lines: lines of shell and plain ``` blocks, and `...` code spans, that run koop."""
+    out, in_block, commands_block = [], False, False
     for n, line in enumerate(text.split("\n"), 1):
         if line.startswith("```"):
-            in_sh = line.strip() in ("```sh", "```bash", "```console")
+            # Shell blocks and plain ones (the usage synopses) hold commands; C++ and TOML blocks do not.
+            in_block = not in_block
+            commands_block = in_block and line.strip() in ("```", "```sh", "```bash", "```console")
             continue
-        if in_sh:
+        if commands_block:
             out.append((n, line.split(" #")[0]))
         else:
             out.extend((n, span) for span in re.findall(r"`([^`]+)`", line))
