@@ -310,6 +310,7 @@ std::vector<Field> fields(TrainConfig& c) {
       float_field("ppo.reward_clip", o.reward_clip, {0, kInf, true}),
       bool_field("ppo.bootstrap_truncation", o.bootstrap_truncation),
       float_field("ppo.fit_coef", o.fit_coef, {0, kMaxCoef}),
+      bool_field("ppo.fit_shuffled_pairs", o.fit_shuffled_pairs),
       float_field("ppo.recons_coef", o.recons_coef, {0, kMaxCoef}),
       float_field("ppo.matrix_norm_coef", o.matrix_norm_coef, {0, kMaxCoef}),
       int_field("sac.num_envs", q.num_envs, 1, kMaxEnvs),

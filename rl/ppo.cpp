@@ -53,6 +53,14 @@ void gaussian_log_prob_rows(const Eigen::MatrixXf& a, const Eigen::MatrixXf& mea
 
 }  // namespace
 
+void use_shuffled_fit_pairs(const Eigen::MatrixXf& obs, Eigen::MatrixXf& next, Eigen::MatrixXf& mask) {
+  const Index rows = obs.rows();
+  if (rows == 0) return;
+  next.topRows(rows - 1) = obs.bottomRows(rows - 1);
+  mask.setOnes();
+  mask(rows - 1, 0) = 0;
+}
+
 Ppo::Ppo(envs::VecEnv& env, ActorCritic<float>& policy, const PpoConfig& config, std::uint64_t seed)
     : env_(env),
       policy_(policy),
@@ -197,7 +205,7 @@ void Ppo::update(IterationStats& s) {
   Eigen::MatrixXf mb_obs(mb_size, n), mb_next(mb_size, n), mb_act(mb_size, m), mb_clipped(mb_size, m);
   Eigen::MatrixXf mb_logprob(mb_size, 1), mb_adv(mb_size, 1), mb_ret(mb_size, 1), mb_oldv(mb_size, 1);
   Eigen::MatrixXf mb_mask(mb_size, 1);
-  const bool any_masked = s.masked_transitions > 0;
+  const bool any_masked = s.masked_transitions > 0 || config_.fit_shuffled_pairs;
   koopman::KoopmanLqr<float>* kp = policy_.koopman();
   const float clip = static_cast<float>(config_.clip_coef);
   const std::uint64_t guard_before = tape_.guard_stats().events();
@@ -222,6 +230,8 @@ void Ppo::update(IterationStats& s) {
         mb_oldv(r, 0) = buf_old_values_(k);
         mb_mask(r, 0) = buf_fit_mask_(k);
       }
+      // Off by default: the official code's pairing of the Koopman fit (see PpoConfig::fit_shuffled_pairs).
+      if (config_.fit_shuffled_pairs) use_shuffled_fit_pairs(mb_obs, mb_next, mb_mask);
       // detail: advantages standardised per minibatch.
       if (config_.norm_adv) {
         const float mu = mb_adv.mean();

@@ -43,12 +43,20 @@ struct PpoConfig {
   double reward_clip = 10.0;
   bool bootstrap_truncation = true;  ///< V(final obs) after a time-limit end, instead of treating it as terminal
   double fit_coef = 1.0;           ///< Koopman kinds only
+  /// The official code's fit pairs, a switch to test whether its curves depended on them (off: koop fits real
+  /// transitions, as the paper's text says): each row of a shuffled minibatch paired with the next row's
+  /// observation instead of its own successor, as garage's minibatches reach the official fit loss.
+  bool fit_shuffled_pairs = false;
   double recons_coef = 1.0;
   /// The paper's lambda_reg is 0.01; koop's default is 0: with the unsquared norm (a gradient of constant size)
   /// and Adam at koopman_lr, it drove A to a spectral radius of 0.005 on the swing-up, so K0 = 0 and the policy
   /// lost its feedback (docs/results.md). configs/paper/ keep 0.01.
   double matrix_norm_coef = 0.0;
 };
+
+/// ppo.fit_shuffled_pairs: `next` := the following row of `obs` (the minibatch's order), and the last row, which
+/// has none, masked out of the fit (`mask` 0 there, 1 elsewhere).
+void use_shuffled_fit_pairs(const Eigen::MatrixXf& obs, Eigen::MatrixXf& next, Eigen::MatrixXf& mask);
 
 class Ppo final : public Learner {
  public:

@@ -3,6 +3,8 @@
 
 #include <doctest/doctest.h>
 
+#include <cmath>
+
 #include "koop/rl/evaluate.hpp"
 #include "koop/rl/ppo.hpp"
 #include "koop/tape/op_builder.hpp"
@@ -72,6 +74,30 @@ TEST_CASE("the Koopman auxiliary losses are part of the PPO objective") {
   CHECK_FALSE(ka.a.value == kb.a.value);
 }
 
+
+TEST_CASE("the official code's fit pairs: each shuffled row with the next row's observation, the last left out") {
+  Eigen::MatrixXf obs(4, 2), next = Eigen::MatrixXf::Constant(4, 2, -1), mask = Eigen::MatrixXf::Zero(4, 1);
+  obs << 1, 2, 3, 4, 5, 6, 7, 8;
+  use_shuffled_fit_pairs(obs, next, mask);
+  CHECK(next.topRows(3) == obs.bottomRows(3));
+  CHECK(mask(0, 0) == 1);
+  CHECK(mask(2, 0) == 1);
+  CHECK(mask(3, 0) == 0);
+  // In a run: off by default; on, the same rollout gives the same policy loss before the first update but a fit
+  // loss on other pairs (a random observation is a worse successor than the real one).
+  PpoConfig official = small_config();
+  official.fit_shuffled_pairs = true;
+  official.update_epochs = 1;
+  official.num_minibatches = 1;
+  PpoConfig real = official;
+  real.fit_shuffled_pairs = false;
+  CHECK_FALSE(PpoConfig{}.fit_shuffled_pairs);
+  Setup a(PolicyKind::Koopman, official), b(PolicyKind::Koopman, real);
+  const IterationStats sa = a.ppo.iterate(), sb = b.ppo.iterate();
+  CHECK(sa.episode_returns == sb.episode_returns);  // the same rollout: the switch acts in the update only
+  CHECK(sa.fit_loss > sb.fit_loss);
+  CHECK(std::isfinite(sa.fit_loss));
+}
 
 TEST_CASE("a short deterministic Pendulum run improves its return by at least 300, for mlp and koopman") {
   PpoConfig c;  // the rl-zoo Pendulum settings (lr 1e-3, gamma 0.9) with 64-unit networks, 24 iterations (98k steps)
